@@ -1,0 +1,28 @@
+"""Communication backends (radio channel + UDP/TCP stack) and their registry."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from ..errors import unknown_name
+from .base import (
+    EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommBackend, CommStats, Delivered, Event, Kind, messages,
+)
+from .ideal import IdealComm
+
+BACKENDS: dict[str, Callable[..., CommBackend]] = {"ideal": IdealComm}
+
+
+def make_backend(name: str, **kwargs) -> CommBackend:
+    """Instantiate the comm backend registered as ``name``."""
+    try:
+        factory = BACKENDS[name]
+    except KeyError:
+        raise unknown_name("comm backend", name, BACKENDS) from None
+    return factory(**kwargs)
+
+
+__all__ = [
+    "BACKENDS", "EVENT_DTYPE", "MESSAGE_DTYPE", "VEHICLE_BASE", "CommBackend", "CommStats", "Delivered",
+    "Event", "IdealComm", "Kind", "make_backend", "messages",
+]

@@ -1,0 +1,187 @@
+"""The communication-backend contract, messages as columnar batches.
+
+Nodes are integers. The Simulation numbers RSUs ``0 .. n_rsu - 1`` (the index
+of their junction) and vehicles ``VEHICLE_BASE + trip row``. A node exists
+from the first :meth:`CommBackend.update_positions` that lists it until the
+first one that does not (the vehicle left the network); frames to or from a
+node that does not exist are counted as dropped, never an error.
+
+Application messages travel as rows of a structured numpy array of dtype
+:data:`MESSAGE_DTYPE`. The backend reads ``src``, ``dst``, ``conn``, ``size``
+and ``sent``, fills ``recv`` on delivery, and carries the other fields
+(the payload) untouched. Connection life-cycle events come back as rows of
+:data:`EVENT_DTYPE`.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+from typing import Protocol, runtime_checkable
+
+import attrs
+import numpy as np
+
+#: First node id of vehicles; RSU ids are below it.
+VEHICLE_BASE = 1 << 20
+
+
+class Kind(IntEnum):
+    """Application message kinds of the V2I protocol (SPEC section 2)."""
+
+    BEACON = 1  # RSU -> all, UDP: address and junction coordinates
+    REPORT = 2  # vehicle -> RSU, TCP: timestamped position
+    ELECTED = 3  # RSU -> vehicle, TCP: "you are elected"
+    REQUEST = 4  # vehicle -> RSU, TCP: green for my edge
+    DATA = 5  # anything else (validation traffic, user applications)
+
+
+MESSAGE_DTYPE = np.dtype(
+    [
+        ("kind", "i1"),
+        ("src", "i8"),  # sending node
+        ("dst", "i8"),  # receiving node (-1: broadcast)
+        ("conn", "i8"),  # TCP connection id (-1: UDP)
+        ("size", "i4"),  # B, application payload
+        ("sent", "f8"),  # s, handed to the stack by the application
+        ("recv", "f8"),  # s, handed to the peer application (set by the backend)
+        ("x", "f8"),  # m, payload: a position
+        ("y", "f8"),  # m
+        ("stamp", "f8"),  # s, payload: GPS time of the position
+        ("value", "i8"),  # payload: e.g. the edge of a request
+    ]
+)
+
+
+class Event(IntEnum):
+    """Connection life-cycle events."""
+
+    ESTABLISHED = 1  # handshake done; both ends may send
+    FAILED = 2  # handshake gave up (peer unreachable)
+    CLOSED = 3  # closed by the peer, or broken (retransmissions exhausted, node gone)
+
+
+EVENT_DTYPE = np.dtype([("conn", "i8"), ("event", "i1"), ("t", "f8"), ("src", "i8"), ("dst", "i8")])
+
+
+def messages(n: int, **fields) -> np.ndarray:
+    """A batch of ``n`` messages with the given fields (scalars broadcast).
+
+    Unset fields: ``dst = conn = -1``, ``recv = nan``, the rest zero.
+    """
+    out = np.zeros(n, dtype=MESSAGE_DTYPE)
+    out["dst"] = -1
+    out["conn"] = -1
+    out["recv"] = np.nan
+    for k, val in fields.items():
+        out[k] = val
+    return out
+
+
+@attrs.frozen
+class Delivered:
+    """What :meth:`CommBackend.advance` hands back, each sorted by time.
+
+    ``messages`` holds one row per (message, receiver): a broadcast heard by
+    three nodes gives three rows, with ``dst`` set to each receiver.
+    """
+
+    messages: np.ndarray
+    events: np.ndarray
+
+    @classmethod
+    def empty(cls) -> Delivered:
+        return cls(np.zeros(0, MESSAGE_DTYPE), np.zeros(0, EVENT_DTYPE))
+
+
+@attrs.define(kw_only=True)
+class CommStats:
+    """Counters of a comm backend since :meth:`CommBackend.attach`.
+
+    Application-level counters (what the indicators of SPEC section 4 use):
+
+    Attributes
+    ----------
+    udp_sent : int
+        Datagrams handed to UDP by applications (a broadcast counts once).
+    udp_received : int
+        Datagram receptions (a broadcast heard by three nodes counts three).
+    tcp_sent, tcp_delivered : int
+        Application messages handed to TCP / delivered in order to the peer.
+    tcp_delay_sum : float
+        s, sum over delivered TCP messages of (delivered - sent).
+    tcp_bytes_sent_by_vehicles : int
+        B, TCP application payload sent by vehicles.
+    tcp_bytes_received_by_rsus : int
+        B, TCP application payload delivered to RSUs.
+    connections_opened, connections_established, connections_failed : int
+    dropped : int
+        Messages dropped without a reception (out of range, lost, no node, ...).
+    extra : dict
+        Model-specific counters (frames, collisions, retries, events, ...).
+    """
+
+    udp_sent: int = 0
+    udp_received: int = 0
+    tcp_sent: int = 0
+    tcp_delivered: int = 0
+    tcp_delay_sum: float = 0.0
+    tcp_bytes_sent_by_vehicles: int = 0
+    tcp_bytes_received_by_rsus: int = 0
+    connections_opened: int = 0
+    connections_established: int = 0
+    connections_failed: int = 0
+    dropped: int = 0
+    extra: dict = attrs.field(factory=dict)
+
+
+@runtime_checkable
+class CommBackend(Protocol):
+    """A model of the radio channel and the network stack (UDP, TCP).
+
+    Calls come in time order: the Simulation calls ``update_positions`` then
+    the send methods at time ``t``, then ``advance(t')`` for ``t' >= t`` to
+    collect what has arrived by ``t'``.
+    """
+
+    name: str
+    #: e.g. ``{"range", "loss", "delay", "contention"}``.
+    capabilities: frozenset[str]
+
+    def attach(self, rsu_ids: np.ndarray, rsu_xy: np.ndarray, params, rng: np.random.Generator) -> None:
+        """Start fresh with fixed RSU nodes (ids, (n, 2) positions in m)."""
+        ...
+
+    def update_positions(self, ids: np.ndarray, xy: np.ndarray, t: float) -> None:
+        """The vehicle nodes present at ``t`` and their positions (m); absent ones are gone."""
+        ...
+
+    def broadcast(self, msgs: np.ndarray, t: float) -> None:
+        """UDP broadcast of each row from ``msgs['src']`` to every node that hears it."""
+        ...
+
+    def unicast(self, msgs: np.ndarray, t: float) -> None:
+        """UDP unicast of each row to ``msgs['dst']``."""
+        ...
+
+    def connect(self, src: np.ndarray, dst: np.ndarray, t: float) -> np.ndarray:
+        """Open TCP connections ``src[i] -> dst[i]``; returns their ids (int64).
+
+        An :attr:`Event.ESTABLISHED` (or ``FAILED``) event follows from
+        :meth:`advance` once the handshake is over.
+        """
+        ...
+
+    def send(self, msgs: np.ndarray, t: float) -> None:
+        """Send each row over TCP connection ``msgs['conn']`` from ``msgs['src']`` to its peer."""
+        ...
+
+    def close(self, conns: np.ndarray, t: float) -> None:
+        """Close connections (FIN); the peer gets an :attr:`Event.CLOSED`."""
+        ...
+
+    def advance(self, until: float) -> Delivered:
+        """Run the model up to ``until`` (s); return what was delivered meanwhile."""
+        ...
+
+    def stats(self) -> CommStats:
+        ...

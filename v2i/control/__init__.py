@@ -1,0 +1,1 @@
+"""Signal controllers and their registry."""

@@ -1,0 +1,113 @@
+"""The signal head: one junction's light state machine with its timing rules.
+
+A *state* lasts from its green onset to the next state's green onset,
+clearance (yellow, then all-red) included (SPEC 2, step 8). The head
+
+* switches automatically when a state reaches its maximum duration;
+* switches on request, but never before the minimum duration: a request made
+  earlier waits, and a newer request replaces it;
+* always goes through the clearance, so two approaches of different phases are
+  never green or yellow together (P1).
+
+Transitions happen at their exact times, whatever the tick at which
+:meth:`SignalHead.advance` is called.
+"""
+
+from __future__ import annotations
+
+from ..scenario import Junction
+from .base import SignalTiming
+
+GREEN, YELLOW, RED = "G", "y", "r"
+
+
+class SignalHead:
+    """The light of one junction.
+
+    Parameters
+    ----------
+    junction : Junction
+        Its phases give which incoming edges are green in which phase.
+    timing : SignalTiming
+    """
+
+    def __init__(self, junction: Junction, timing: SignalTiming) -> None:
+        if len(timing.max_state) != len(junction.phases):
+            raise ValueError("timing.max_state needs one entry per phase")
+        self.junction = junction
+        self.timing = timing
+        self.n = len(junction.phases)
+        self.phase = 0
+        self.onset = 0.0
+        self._start_at_offset(junction.offset)
+        self.target: int | None = None  # phase being switched to (clearance running)
+        self.clear_start = 0.0
+        self.pending: int | None = None
+        self._requested_at = 0.0
+        #: Green onset times of new states (for the mean action interval).
+        self.onsets: list[float] = [0.0]
+
+    def _start_at_offset(self, offset: float) -> None:
+        # Phase 0's green onset is at ``offset`` modulo the cycle: find the
+        # state running at t = 0 and its onset (<= 0).
+        cycle = sum(self.timing.max_state)
+        t = -(offset % cycle) if offset else 0.0
+        k = 0
+        while t + self.timing.max_state[k] <= 0:
+            t += self.timing.max_state[k]
+            k = (k + 1) % self.n
+        self.phase, self.onset = k, t
+
+    # -- queries ---------------------------------------------------------------
+    @property
+    def in_clearance(self) -> bool:
+        return self.target is not None
+
+    def age(self, t: float) -> float:
+        return t - self.onset
+
+    def colors(self, t: float) -> dict[str, str]:
+        """Colour of every incoming edge at time ``t`` (after :meth:`advance`)."""
+        green = self.junction.phases[self.phase].green
+        if self.target is None:
+            return {e: GREEN if e in green else RED for e in self.junction.incoming}
+        yellow = t < self.clear_start + self.timing.yellow
+        return {e: (YELLOW if yellow else RED) if e in green else RED for e in self.junction.incoming}
+
+    # -- commands --------------------------------------------------------------
+    def request(self, phase: int, t: float) -> None:
+        """Ask for ``phase`` to be green as soon as the rules allow."""
+        if not 0 <= phase < self.n:
+            raise ValueError(f"junction {self.junction.id!r}: phase {phase} out of range 0..{self.n - 1}")
+        if self.target is not None:
+            return  # a clearance is running; the next state is decided
+        self.pending = None if phase == self.phase else phase
+        self._requested_at = t
+
+    def advance(self, t: float) -> list[float]:
+        """Run every transition due by ``t``; return the times at which colours changed."""
+        changes: list[float] = []
+        tm = self.timing
+        while True:
+            if self.target is None:
+                auto = self.onset + tm.max_state[self.phase] - tm.clearance
+                if self.pending is not None:
+                    # A request switches at once once the minimum is served,
+                    # and never later than the automatic switch.
+                    earliest = self.onset + tm.min_state - tm.clearance
+                    start, target = min(max(earliest, self._requested_at), auto), self.pending
+                else:
+                    start, target = auto, (self.phase + 1) % self.n
+                if start > t + 1e-9:
+                    return changes
+                self.target, self.clear_start, self.pending = target, start, None
+                changes.append(start)
+                if tm.all_red > 0:
+                    changes.append(start + tm.yellow)
+            else:
+                green_at = self.clear_start + tm.clearance
+                if green_at > t + 1e-9:
+                    return changes
+                self.phase, self.onset, self.target = self.target, green_at, None
+                self.onsets.append(green_at)
+                changes.append(green_at)

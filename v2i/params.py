@@ -1,0 +1,160 @@
+"""Parameters of the V2I protocol, the election controller and the radio.
+
+Defaults are the paper's Table II (SPEC section 3). Every field carries its unit
+in the comment and a validator; bad values fail at construction with a
+:class:`~v2i.errors.ConfigError` naming the parameter, the value and the rule.
+Use :func:`attrs.evolve` (which re-runs the validators) to make variants.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import attrs
+
+from . import validate as v
+from .errors import ConfigError
+
+
+@attrs.frozen(kw_only=True)
+class V2IParams:
+    """Protocol, control and radio parameters of one run.
+
+    Attributes
+    ----------
+    position_send_interval : float
+        s, period of a vehicle's position reports over TCP.
+    beacon_interval : float
+        s, period of an RSU's UDP advertisement.
+    election_interval : float
+        s, period of the election at an RSU (and retry delay after a failed one).
+    cycle_duration : float
+        s, cycle of the open-loop program; priority alternates every half cycle.
+    max_state_duration : float
+        s, a light state (green onset to next green onset) held this long is
+        switched automatically.
+    min_state_duration : float
+        s, a light state is held at least this long before a request switches it.
+    yellow_duration : float
+        s, yellow between a green and the next state's green.
+    all_red_duration : float
+        s, all-red clearance after the yellow (0 = none).
+    map_timeout : float
+        s, the RSU map is synchronised when every vehicle in it was heard within
+        this time.
+    map_length : float
+        s, map records not refreshed within this time are dropped (both sides).
+    d_min : float
+        m, distance under which a challenger may take the green (Algorithm 1).
+    alpha : float
+        Factor (> 1) on ``d_min`` beyond which the priority lead is "far".
+    connect_distance : float
+        m, a vehicle connects to its elected RSU only within this distance
+        (inf: as soon as it is heard and elected).
+    disconnect_distance : float
+        m, a vehicle that has passed the junction disconnects once this far
+        from it.
+    payload_bytes : int
+        B, application payload of a position report (and of every V2I message).
+    tx_power_dbm : float
+        dBm, transmit power of every radio.
+    sensitivity_dbm : float
+        dBm, receiver sensitivity (frames weaker than this are not decoded).
+    frequency_hz : float
+        Hz, carrier (5.890 GHz: an 802.11p service channel).
+    bandwidth_hz : float
+        Hz, channel width (10 MHz).
+    data_rate_bps : float
+        bit/s, PHY rate of data frames (27 Mbit/s).
+    """
+
+    position_send_interval: float = attrs.field(default=0.5, validator=v.positive)  # s
+    beacon_interval: float = attrs.field(default=0.5, validator=v.positive)  # s
+    election_interval: float = attrs.field(default=0.5, validator=v.positive)  # s
+    cycle_duration: float = attrs.field(default=90.0, validator=v.positive)  # s
+    max_state_duration: float = attrs.field(default=45.0, validator=v.positive)  # s
+    min_state_duration: float = attrs.field(default=8.0, validator=v.positive)  # s
+    yellow_duration: float = attrs.field(default=3.0, validator=v.non_negative)  # s
+    all_red_duration: float = attrs.field(default=0.0, validator=v.non_negative)  # s
+    map_timeout: float = attrs.field(default=2.0, validator=v.positive)  # s
+    map_length: float = attrs.field(default=5.0, validator=v.positive)  # s
+    d_min: float = attrs.field(default=100.0, validator=v.positive)  # m
+    alpha: float = attrs.field(default=2.0, validator=v.greater_than(1.0))
+    connect_distance: float = attrs.field(default=math.inf, validator=v.positive_or_inf)  # m
+    disconnect_distance: float = attrs.field(default=20.0, validator=v.non_negative)  # m
+    payload_bytes: int = attrs.field(default=30, validator=v.positive_int)  # B
+    tx_power_dbm: float = attrs.field(default=0.0, validator=v.finite)  # dBm
+    sensitivity_dbm: float = attrs.field(default=-89.0, validator=v.finite)  # dBm
+    frequency_hz: float = attrs.field(default=5.890e9, validator=v.positive)  # Hz
+    bandwidth_hz: float = attrs.field(default=10e6, validator=v.positive)  # Hz
+    data_rate_bps: float = attrs.field(default=27e6, validator=v.positive)  # bit/s
+
+    def __attrs_post_init__(self) -> None:
+        if self.min_state_duration > self.max_state_duration:
+            raise ConfigError(
+                f"min_state_duration ({self.min_state_duration} s) must not exceed "
+                f"max_state_duration ({self.max_state_duration} s)"
+            )
+        clearance = self.yellow_duration + self.all_red_duration
+        if clearance >= self.min_state_duration:
+            raise ConfigError(
+                f"yellow_duration + all_red_duration ({clearance} s) must be shorter than "
+                f"min_state_duration ({self.min_state_duration} s): a state includes its clearance"
+            )
+        if self.map_timeout > self.map_length:
+            raise ConfigError(
+                f"map_timeout ({self.map_timeout} s) must not exceed map_length "
+                f"({self.map_length} s): records are dropped after map_length"
+            )
+
+    @classmethod
+    def from_dict(cls, values: Mapping[str, Any]) -> V2IParams:
+        """Build from a mapping, converting strings (e.g. from ``--param``)."""
+        return cls().with_values(values)
+
+    def with_values(self, values: Mapping[str, Any]) -> V2IParams:
+        """A copy with some fields replaced; strings are converted to the field's type."""
+        return evolve_checked(self, values)
+
+    def to_dict(self) -> dict[str, Any]:
+        return attrs.asdict(self)
+
+
+def coerce(cls: type, name: str, value: Any) -> Any:
+    """Convert ``value`` (possibly a string) to the type of field ``name`` of ``cls``."""
+    fields = attrs.fields_dict(cls)
+    if name not in fields:
+        import difflib
+
+        close = difflib.get_close_matches(name, list(fields), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(f"unknown parameter {name!r} of {cls.__name__}{hint}")
+    if not isinstance(value, str):
+        return value
+    default = fields[name].default
+    kind = type(default) if default is not attrs.NOTHING and default is not None else str
+    text = value.strip()
+    try:
+        if kind is bool:
+            low = text.lower()
+            if low in ("1", "true", "yes", "on"):
+                return True
+            if low in ("0", "false", "no", "off"):
+                return False
+            raise ValueError(text)
+        if kind is int:
+            return int(text)
+        if kind is float:
+            return float(text)
+    except ValueError:
+        raise ConfigError(f"{name} must be a {kind.__name__}, got {value!r}") from None
+    return text
+
+
+def evolve_checked(inst: Any, values: Mapping[str, Any]) -> Any:
+    """``attrs.evolve`` with names checked and strings converted to field types."""
+    cls = type(inst)
+    converted = {k: coerce(cls, k, val) for k, val in values.items()}
+    return attrs.evolve(inst, **converted)

@@ -1,0 +1,471 @@
+"""Backend-neutral description of a run: network, demand, equipment, duration.
+
+A :class:`Scenario` is a pure value. The random parts (departure times of
+random demand, which vehicles and junctions are equipped) are drawn by
+:meth:`Scenario.realise` from the run's *demand* stream, so every traffic
+backend, radio model and controller faces the same vehicles for the same seed.
+
+Geometry conventions: coordinates in metres in a planar frame (x east, y
+north); an edge is a straight segment from its ``from_node`` to its
+``to_node`` unless ``shape`` gives a polyline; positions on an edge are metres
+from its start.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from functools import cached_property
+from typing import Protocol, Union
+
+import attrs
+import numpy as np
+
+from . import validate as v
+from .errors import ConfigError
+
+Point = tuple[float, float]
+
+
+@attrs.frozen
+class Node:
+    """A point where edges meet (junction, or source/sink at the boundary)."""
+
+    id: str
+    x: float  # m
+    y: float  # m
+
+
+@attrs.frozen(kw_only=True)
+class Edge:
+    """A directed road segment.
+
+    Attributes
+    ----------
+    id : str
+    from_node, to_node : str
+        Node ids.
+    length : float
+        m, along the road.
+    speed_limit : float
+        m/s.
+    lanes : int
+        Number of lanes (same direction).
+    shape : tuple of (x, y)
+        m, the polyline from start to end (at least two points).
+    """
+
+    id: str
+    from_node: str
+    to_node: str
+    length: float = attrs.field(validator=v.positive)  # m
+    speed_limit: float = attrs.field(validator=v.positive)  # m/s
+    lanes: int = attrs.field(default=1, validator=v.positive_int)
+    shape: tuple[Point, ...] = attrs.field(converter=lambda s: tuple((float(a), float(b)) for a, b in s))
+
+    @shape.validator
+    def _shape(self, attr, value) -> None:
+        if len(value) < 2:
+            raise ConfigError(f"edge {self.id!r}: shape needs at least two points, got {len(value)}")
+
+    def point_at(self, pos: np.ndarray | float) -> tuple[np.ndarray, np.ndarray]:
+        """Coordinates (m) of positions ``pos`` (m from the start), vectorised.
+
+        The polyline is scaled to ``length`` so that ``pos = length`` is its end.
+        """
+        pts = np.asarray(self.shape)
+        seg = np.hypot(*np.diff(pts, axis=0).T)
+        cum = np.concatenate([[0.0], np.cumsum(seg)])
+        s = np.asarray(pos, dtype=float) * (cum[-1] / self.length)
+        return np.interp(s, cum, pts[:, 0]), np.interp(s, cum, pts[:, 1])
+
+
+@attrs.frozen(kw_only=True)
+class Phase:
+    """One state of a signal program.
+
+    Attributes
+    ----------
+    green : frozenset of str
+        Incoming edge ids that show green in this phase (all others red).
+    duration : float
+        s, green time in the open-loop program.
+    yellow : float
+        s, yellow after the green.
+    all_red : float
+        s, all-red clearance after the yellow.
+    """
+
+    green: frozenset[str] = attrs.field(converter=frozenset)
+    duration: float = attrs.field(validator=v.positive)  # s
+    yellow: float = attrs.field(default=3.0, validator=v.non_negative)  # s
+    all_red: float = attrs.field(default=0.0, validator=v.non_negative)  # s
+
+    @property
+    def state_duration(self) -> float:
+        """s, green onset to the next green onset (green + yellow + all-red)."""
+        return self.duration + self.yellow + self.all_red
+
+
+@attrs.frozen(kw_only=True)
+class Junction:
+    """A signalised junction: its approaches and its open-loop program.
+
+    Attributes
+    ----------
+    id : str
+        Also the id of its node.
+    x, y : float
+        m, position of the traffic light (the node).
+    incoming : tuple of str
+        Incoming edge ids, i.e. the approaches, in a fixed order.
+    outgoing : tuple of str
+        Outgoing edge ids.
+    phases : tuple of Phase
+        The open-loop program, in order. Each incoming edge is green in
+        exactly one phase (two conflicting approaches are never green together).
+    offset : float
+        s, time of the first phase's green onset modulo the cycle.
+    """
+
+    id: str
+    x: float
+    y: float
+    incoming: tuple[str, ...] = attrs.field(converter=tuple)
+    outgoing: tuple[str, ...] = attrs.field(converter=tuple)
+    phases: tuple[Phase, ...] = attrs.field(converter=tuple)
+    offset: float = attrs.field(default=0.0, validator=v.non_negative)  # s
+
+    def __attrs_post_init__(self) -> None:
+        if not self.phases:
+            raise ConfigError(f"junction {self.id!r}: a signal program needs at least one phase")
+        seen: dict[str, int] = {}
+        for k, ph in enumerate(self.phases):
+            for e in ph.green:
+                if e not in self.incoming:
+                    raise ConfigError(f"junction {self.id!r}: phase {k} gives green to {e!r}, not an incoming edge")
+                if e in seen:
+                    raise ConfigError(
+                        f"junction {self.id!r}: edge {e!r} is green in phases {seen[e]} and {k}; "
+                        "each approach must be green in exactly one phase"
+                    )
+                seen[e] = k
+        missing = [e for e in self.incoming if e not in seen]
+        if missing:
+            raise ConfigError(f"junction {self.id!r}: incoming edge(s) {missing} are green in no phase")
+
+    @property
+    def cycle(self) -> float:
+        """s, length of the open-loop cycle."""
+        return sum(p.state_duration for p in self.phases)
+
+    def phase_of(self, edge: str) -> int:
+        """Index of the phase that gives ``edge`` green."""
+        for k, ph in enumerate(self.phases):
+            if edge in ph.green:
+                return k
+        raise ConfigError(f"junction {self.id!r}: {edge!r} is not one of its approaches")
+
+
+@attrs.frozen(kw_only=True)
+class Network:
+    """Nodes, directed edges and signalised junctions.
+
+    Movements: from an edge into any edge leaving its end node, U-turns (back
+    to the node it came from) excluded, unless ``connections`` lists them.
+    """
+
+    nodes: tuple[Node, ...] = attrs.field(converter=tuple)
+    edges: tuple[Edge, ...] = attrs.field(converter=tuple)
+    junctions: tuple[Junction, ...] = attrs.field(converter=tuple)
+    connections: tuple[tuple[str, str], ...] | None = attrs.field(default=None)
+
+    def __attrs_post_init__(self) -> None:
+        node_ids = {n.id for n in self.nodes}
+        if len(node_ids) != len(self.nodes):
+            raise ConfigError("network: duplicate node ids")
+        if len({e.id for e in self.edges}) != len(self.edges):
+            raise ConfigError("network: duplicate edge ids")
+        for e in self.edges:
+            for end in (e.from_node, e.to_node):
+                if end not in node_ids:
+                    raise ConfigError(f"edge {e.id!r}: unknown node {end!r}")
+        edge_ids = {e.id for e in self.edges}
+        for j in self.junctions:
+            if j.id not in node_ids:
+                raise ConfigError(f"junction {j.id!r} is not a node of the network")
+            for e in (*j.incoming, *j.outgoing):
+                if e not in edge_ids:
+                    raise ConfigError(f"junction {j.id!r}: unknown edge {e!r}")
+
+    @cached_property
+    def edge_index(self) -> dict[str, int]:
+        """Edge id -> index in :attr:`edges` (the integer used in arrays)."""
+        return {e.id: i for i, e in enumerate(self.edges)}
+
+    @cached_property
+    def junction_index(self) -> dict[str, int]:
+        return {j.id: i for i, j in enumerate(self.junctions)}
+
+    @cached_property
+    def node_by_id(self) -> dict[str, Node]:
+        return {n.id: n for n in self.nodes}
+
+    def edge(self, edge_id: str) -> Edge:
+        try:
+            return self.edges[self.edge_index[edge_id]]
+        except KeyError:
+            raise ConfigError(f"unknown edge {edge_id!r}") from None
+
+    def junction(self, junction_id: str) -> Junction:
+        try:
+            return self.junctions[self.junction_index[junction_id]]
+        except KeyError:
+            valid = ", ".join(sorted(self.junction_index)) or "none"
+            raise ConfigError(f"unknown junction {junction_id!r} (junctions: {valid})") from None
+
+    @cached_property
+    def movements(self) -> tuple[tuple[int, int], ...]:
+        """(from edge index, to edge index) pairs that vehicles may take."""
+        idx = self.edge_index
+        if self.connections is not None:
+            return tuple((idx[a], idx[b]) for a, b in self.connections)
+        out: list[tuple[int, int]] = []
+        by_start: dict[str, list[int]] = {}
+        for i, e in enumerate(self.edges):
+            by_start.setdefault(e.from_node, []).append(i)
+        for i, e in enumerate(self.edges):
+            for j in by_start.get(e.to_node, []):
+                if self.edges[j].to_node != e.from_node:
+                    out.append((i, j))
+        return tuple(out)
+
+    @cached_property
+    def signal_of_edge(self) -> dict[int, int]:
+        """Edge index -> index of the junction whose light controls its end."""
+        return {self.edge_index[e]: k for k, j in enumerate(self.junctions) for e in j.incoming}
+
+    def bounds(self) -> tuple[float, float, float, float]:
+        """(xmin, ymin, xmax, ymax) of all nodes and edge shapes, m."""
+        xs = [p[0] for e in self.edges for p in e.shape] + [n.x for n in self.nodes]
+        ys = [p[1] for e in self.edges for p in e.shape] + [n.y for n in self.nodes]
+        return min(xs), min(ys), max(xs), max(ys)
+
+
+@attrs.frozen(kw_only=True)
+class Trips:
+    """Realised demand, one row per vehicle, sorted by departure time.
+
+    Vehicles are routed from origin to destination at their insertion (fastest
+    path given the traffic then, as SUMO does for trips).
+
+    Attributes
+    ----------
+    depart : ndarray of float
+        s, scheduled departure (insertion may be later if the entry is taken).
+    origin, destination : ndarray of int
+        Edge indices. Vehicles enter at speed 0 at the start of ``origin`` and
+        leave at the end of ``destination``.
+    equipped : ndarray of bool
+        Whether the vehicle has an on-board unit.
+    """
+
+    depart: np.ndarray
+    origin: np.ndarray
+    destination: np.ndarray
+    equipped: np.ndarray
+
+    def __len__(self) -> int:
+        return int(self.depart.size)
+
+
+class Demand(Protocol):
+    """Generates the trips of a run from the network and the demand stream."""
+
+    def generate(self, network: Network, duration: float, rng: np.random.Generator) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return ``(depart, origin, destination)`` arrays (s, edge index, edge index)."""
+        ...
+
+
+@attrs.frozen(kw_only=True)
+class Flow:
+    """Constant-headway flow from an origin edge to a destination edge."""
+
+    origin: str
+    destination: str
+    rate: float = attrs.field(validator=v.non_negative)  # veh/h
+    begin: float = attrs.field(default=0.0, validator=v.non_negative)  # s
+    end: float = attrs.field(default=math.inf, validator=v.positive_or_inf)  # s
+
+
+@attrs.frozen
+class ConstantHeadway:
+    """Flows inserted at constant headways (3600 / rate seconds), first at ``begin``."""
+
+    flows: tuple[Flow, ...] = attrs.field(converter=tuple)
+
+    def generate(self, network, duration, rng):
+        deps, ori, dst = [], [], []
+        for f in self.flows:
+            if f.rate <= 0:
+                continue
+            head = 3600.0 / f.rate
+            end = min(f.end, duration)
+            times = f.begin + head * np.arange(max(0, math.ceil((end - f.begin) / head - 1e-9)))
+            times = times[times < end]
+            deps.append(times)
+            ori.append(np.full(times.size, network.edge_index[f.origin]))
+            dst.append(np.full(times.size, network.edge_index[f.destination]))
+        return _cat(deps, float), _cat(ori, int), _cat(dst, int)
+
+
+@attrs.frozen(kw_only=True)
+class ZoneTrips:
+    """``count`` trips between two edge sets, departing uniformly in a window.
+
+    Origin and destination edges are drawn uniformly per vehicle.
+    """
+
+    origins: tuple[str, ...] = attrs.field(converter=tuple)
+    destinations: tuple[str, ...] = attrs.field(converter=tuple)
+    count: int = attrs.field(validator=v.non_negative_int)
+    begin: float = attrs.field(validator=v.non_negative)  # s
+    end: float = attrs.field(validator=v.positive)  # s
+
+
+@attrs.frozen
+class RandomTrips:
+    """Random trips between zones: a list of :class:`ZoneTrips` blocks."""
+
+    blocks: tuple[ZoneTrips, ...] = attrs.field(converter=tuple)
+
+    def generate(self, network, duration, rng):
+        deps, ori, dst = [], [], []
+        idx = network.edge_index
+        for b in self.blocks:
+            o = np.array([idx[e] for e in b.origins])
+            d = np.array([idx[e] for e in b.destinations])
+            deps.append(rng.uniform(b.begin, b.end, b.count))
+            ori.append(o[rng.integers(0, o.size, b.count)])
+            dst.append(d[rng.integers(0, d.size, b.count)])
+        return _cat(deps, float), _cat(ori, int), _cat(dst, int)
+
+
+@attrs.frozen
+class TripList:
+    """Explicit trips: (depart s, origin edge id, destination edge id) rows."""
+
+    rows: tuple[tuple[float, str, str], ...] = attrs.field(converter=tuple)
+
+    def generate(self, network, duration, rng):
+        idx = network.edge_index
+        return (
+            np.array([r[0] for r in self.rows], dtype=float),
+            np.array([idx[r[1]] for r in self.rows], dtype=int),
+            np.array([idx[r[2]] for r in self.rows], dtype=int),
+        )
+
+
+def _cat(parts: list[np.ndarray], dtype) -> np.ndarray:
+    return np.concatenate(parts).astype(dtype) if parts else np.zeros(0, dtype=dtype)
+
+
+def _check_equipped_junctions(inst, attr, value) -> None:
+    if isinstance(value, frozenset):
+        return
+    v.probability(inst, attr, value)
+
+
+def _equipped_converter(value):
+    if isinstance(value, (set, frozenset, list, tuple)):
+        return frozenset(value)
+    return value
+
+
+@attrs.frozen(kw_only=True)
+class Realisation:
+    """The random draws of one run: trips with equipment, equipped junctions."""
+
+    trips: Trips
+    equipped_junctions: frozenset[str]
+
+
+@attrs.frozen(kw_only=True)
+class Scenario:
+    """Everything a run needs besides the backends, the controller and the seed.
+
+    Attributes
+    ----------
+    name : str
+    network : Network
+    demand : Demand
+    duration : float
+        s, simulated time.
+    penetration : float
+        Probability that a vehicle is equipped, in [0, 1].
+    equipped_junctions : float or frozenset of str
+        Share of junctions equipped with an RSU (drawn with the seed), or the
+        explicit set of equipped junction ids.
+    step_length : float
+        s, traffic step.
+    """
+
+    name: str
+    network: Network
+    demand: Demand
+    duration: float = attrs.field(validator=v.positive)  # s
+    penetration: float = attrs.field(default=0.0, validator=v.probability)
+    equipped_junctions: Union[float, frozenset[str]] = attrs.field(
+        default=1.0, converter=_equipped_converter, validator=_check_equipped_junctions
+    )
+    step_length: float = attrs.field(default=1.0, validator=v.positive)  # s
+
+    def __attrs_post_init__(self) -> None:
+        if isinstance(self.equipped_junctions, frozenset):
+            known = {j.id for j in self.network.junctions}
+            unknown = sorted(self.equipped_junctions - known)
+            if unknown:
+                raise ConfigError(
+                    f"equipped_junctions names unknown junction(s) {unknown} (junctions: {', '.join(sorted(known))})"
+                )
+
+    def realise(self, rng: np.random.Generator) -> Realisation:
+        """Draw the trips, which vehicles and which junctions are equipped.
+
+        Each vehicle draws one uniform number and is equipped when it is below
+        the penetration rate, so the equipped fleet at 20 % is a subset of the
+        one at 50 % for the same seed; junctions are equipped in the order of
+        one seeded permutation, likewise nested across ratios.
+        """
+        depart, origin, destination = self.demand.generate(self.network, self.duration, rng)
+        order = np.argsort(depart, kind="stable")
+        depart, origin, destination = depart[order], origin[order], destination[order]
+        u = rng.random(depart.size)
+        trips = Trips(depart=depart, origin=origin, destination=destination, equipped=u < self.penetration)
+        ids = [j.id for j in self.network.junctions]
+        perm = rng.permutation(len(ids))
+        if isinstance(self.equipped_junctions, frozenset):
+            equipped = self.equipped_junctions
+        else:
+            k = int(round(self.equipped_junctions * len(ids)))
+            equipped = frozenset(ids[i] for i in perm[:k])
+        return Realisation(trips=trips, equipped_junctions=equipped)
+
+
+def straight(a: Node, b: Node) -> tuple[Point, Point]:
+    """Shape of a straight edge from node ``a`` to node ``b``."""
+    return ((a.x, a.y), (b.x, b.y))
+
+
+def edges_between(nodes: Mapping[str, Node], spec: Sequence[tuple[str, str, str]], speed: float) -> list[Edge]:
+    """Straight one-lane edges ``(id, from, to)`` with lengths from the geometry."""
+    out = []
+    for eid, a, b in spec:
+        na, nb = nodes[a], nodes[b]
+        out.append(
+            Edge(
+                id=eid, from_node=a, to_node=b, length=math.hypot(nb.x - na.x, nb.y - na.y),
+                speed_limit=speed, shape=straight(na, nb),
+            )
+        )
+    return out

@@ -1,0 +1,151 @@
+"""A run described by plain values: what the CLI, the sweeps and the store share.
+
+:class:`RunConfig` names the scenario, the three layers (by registry name),
+the information source, the parameters and the seed. It is hashable and
+serialisable (``to_dict``/``from_dict``), and :func:`v2i.simulation.run_config`
+turns it into a :class:`~v2i.result.Result`. Scenario, parameters and seed
+fully determine a run.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import attrs
+
+from . import validate as v
+from .errors import ConfigError
+from .params import V2IParams
+
+SCENARIOS = ("single-junction", "grid", "net")
+
+
+def _frozen_mapping(value: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]:
+    if value is None:
+        return ()
+    items = value.items() if isinstance(value, Mapping) else value
+    return tuple(sorted((str(k), val) for k, val in items))
+
+
+def _check_equipped(inst, attr, value) -> None:
+    if isinstance(value, tuple):
+        return
+    v.probability(inst, attr, value)
+
+
+def _equipped(value):
+    if isinstance(value, (list, tuple, set, frozenset)):
+        return tuple(sorted(value))
+    return value
+
+
+@attrs.frozen(kw_only=True)
+class RunConfig:
+    """One run, by name and value.
+
+    Attributes
+    ----------
+    scenario : str
+        ``"single-junction"``, ``"grid"`` (SPEC 5B) or ``"net"`` (``net_file``).
+    traffic, comm, controller : str
+        Registry names (``v2i.traffic.BACKENDS``, ``v2i.comm.BACKENDS``,
+        ``v2i.control.CONTROLLERS``).
+    source : str or None
+        Information source of the controller (None: the controller's default).
+    demand : float or None
+        veh/h per lane (single junction; None: the scenario's default).
+    penetration : float
+        Share of equipped vehicles, [0, 1].
+    equipped_junctions : float or tuple of str
+        Share of junctions with an RSU, or their ids.
+    duration : float or None
+        s (None: the scenario's default: 600 s single junction, 1800 s grid).
+    step_length : float or None
+        s, traffic step (None: the scenario's default, 1 s).
+    seed : int
+    params : tuple of (name, value)
+        Overrides of :class:`~v2i.params.V2IParams` fields and of controller
+        parameters (``--param NAME=VALUE``).
+    net_file : str or None
+        Path of a SUMO ``.net.xml`` for ``scenario="net"``.
+    """
+
+    scenario: str = attrs.field(default="single-junction", validator=v.one_of(*SCENARIOS))
+    traffic: str = "ca"
+    comm: str = "ideal"
+    controller: str = "election"
+    source: str | None = None
+    demand: float | None = attrs.field(default=None)
+    penetration: float = attrs.field(default=0.5, validator=v.probability)
+    equipped_junctions: float | tuple[str, ...] = attrs.field(default=1.0, converter=_equipped, validator=_check_equipped)
+    duration: float | None = attrs.field(default=None)
+    step_length: float | None = attrs.field(default=None)
+    seed: int = attrs.field(default=0, validator=v.non_negative_int)
+    params: tuple[tuple[str, Any], ...] = attrs.field(factory=tuple, converter=_frozen_mapping)
+    net_file: str | None = None
+
+    @demand.validator
+    def _demand(self, attr, value) -> None:
+        if value is not None:
+            v.non_negative(self, attr, value)
+
+    @duration.validator
+    def _duration(self, attr, value) -> None:
+        if value is not None:
+            v.positive(self, attr, value)
+
+    @step_length.validator
+    def _step(self, attr, value) -> None:
+        if value is not None:
+            v.positive(self, attr, value)
+
+    def __attrs_post_init__(self) -> None:
+        if self.scenario == "net" and not self.net_file:
+            raise ConfigError("scenario 'net' needs net_file (a SUMO .net.xml)")
+
+    # -- views -----------------------------------------------------------------
+    @property
+    def param_dict(self) -> dict[str, Any]:
+        return dict(self.params)
+
+    def v2i_params(self) -> V2IParams:
+        """The V2IParams of this run (overrides that are V2IParams fields)."""
+        names = attrs.fields_dict(V2IParams)
+        return V2IParams.from_dict({k: val for k, val in self.params if k in names})
+
+    def to_dict(self) -> dict[str, Any]:
+        d = attrs.asdict(self, recurse=False)
+        d["params"] = dict(self.params)
+        d["equipped_junctions"] = (
+            list(self.equipped_junctions) if isinstance(self.equipped_junctions, tuple) else self.equipped_junctions
+        )
+        return d
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> RunConfig:
+        fields = attrs.fields_dict(cls)
+        unknown = sorted(set(d) - set(fields))
+        if unknown:
+            import difflib
+
+            hints = [f"{u!r}" + (f" (did you mean {m[0]!r}?)" if (m := difflib.get_close_matches(u, fields, 1)) else "")
+                     for u in unknown]
+            raise ConfigError(f"unknown run setting(s): {', '.join(hints)}")
+        return cls(**d)
+
+    def key(self) -> str:
+        """Hash of everything but the seed (identifies a configuration), hex."""
+        d = self.to_dict()
+        d.pop("seed")
+        blob = json.dumps(d, sort_keys=True, default=_json_default)
+        return hashlib.sha256(blob.encode()).hexdigest()[:16]
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, float) and math.isinf(o):
+        return "inf"
+    return str(o)

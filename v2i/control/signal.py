@@ -44,6 +44,7 @@ class SignalHead:
         self.clear_start = 0.0
         self.pending: int | None = None
         self._requested_at = 0.0
+        self._red_shown = False
         #: Green onset times of new states (for the mean action interval).
         self.onsets: list[float] = [0.0]
 
@@ -84,10 +85,11 @@ class SignalHead:
         self.pending = None if phase == self.phase else phase
         self._requested_at = t
 
-    def advance(self, t: float) -> list[float]:
-        """Run every transition due by ``t``; return the times at which colours changed."""
-        changes: list[float] = []
+    def advance(self, t: float) -> list[tuple[float, dict[str, str]]]:
+        """Run every transition due by ``t``; return ``(time, colours)`` of each change, in order."""
+        changes: list[tuple[float, dict[str, str]]] = []
         tm = self.timing
+        eps = 1e-9
         while True:
             if self.target is None:
                 auto = self.onset + tm.max_state[self.phase] - tm.clearance
@@ -98,16 +100,19 @@ class SignalHead:
                     start, target = min(max(earliest, self._requested_at), auto), self.pending
                 else:
                     start, target = auto, (self.phase + 1) % self.n
-                if start > t + 1e-9:
+                if start > t + eps:
                     return changes
                 self.target, self.clear_start, self.pending = target, start, None
-                changes.append(start)
-                if tm.all_red > 0:
-                    changes.append(start + tm.yellow)
-            else:
-                green_at = self.clear_start + tm.clearance
-                if green_at > t + 1e-9:
-                    return changes
-                self.phase, self.onset, self.target = self.target, green_at, None
-                self.onsets.append(green_at)
-                changes.append(green_at)
+                self._red_shown = False
+                changes.append((start, self.colors(start)))
+                continue
+            red_at = self.clear_start + tm.yellow
+            if tm.all_red > 0 and not self._red_shown and red_at <= t + eps:
+                self._red_shown = True
+                changes.append((red_at, self.colors(red_at)))
+            green_at = self.clear_start + tm.clearance
+            if green_at > t + eps:
+                return changes
+            self.phase, self.onset, self.target = self.target, green_at, None
+            self.onsets.append(green_at)
+            changes.append((green_at, self.colors(green_at)))

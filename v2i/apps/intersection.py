@@ -1,0 +1,136 @@
+"""The road-side unit application (SPEC 2, steps 1 and 5-8), for all equipped junctions.
+
+* Advertise: broadcast the junction's coordinates every ``beacon_interval``.
+* Keep the RSU map (one :class:`~v2i.apps.dynamic_map.DynamicMap` table for
+  all junctions), fed by the position reports, keyed by vehicle, coordinates
+  relative to the light; records not refreshed within ``map_length`` are
+  dropped, and a vehicle's record goes when its connection closes (it has
+  left: the RSU need not wait for the record to age).
+* Tell whether the map is synchronised (every record heard within
+  ``map_timeout``) and build the controller's :class:`JunctionView`.
+* Send "elected" to the vehicle the controller elects, and hand that
+  vehicle's request to the signal head.
+
+The approach of a vehicle is read from its direction seen from the light:
+the incoming edge whose upstream direction is closest to ``(cos, sin)``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..comm.base import VEHICLE_BASE, Event, Kind, messages
+from ..control.base import KnownVehicles
+from ..params import V2IParams
+from ..scenario import Network
+from .dynamic_map import APPROACHING, DynamicMap
+
+
+class IntersectionApp:
+    """RSUs of the equipped junctions.
+
+    Parameters
+    ----------
+    network : Network
+    equipped : array of int
+        Indices (into ``network.junctions``) of the junctions with an RSU; an
+        RSU's node id is its junction index.
+    params : V2IParams
+    """
+
+    def __init__(self, network: Network, equipped: np.ndarray, params: V2IParams) -> None:
+        self.network = network
+        self.p = params
+        self.rsus = np.asarray(sorted(equipped), np.int64)
+        self.xy = np.array([[network.junctions[j].x, network.junctions[j].y] for j in self.rsus]).reshape(-1, 2)
+        self.map = DynamicMap(depth=max(2, int(params.map_length / params.position_send_interval) + 1))
+        self.next_beacon = 0.0
+        self._dirs = [self._approach_directions(network, network.junctions[j]) for j in range(len(network.junctions))]
+        self.requests: list[tuple[int, int, float]] = []  # (junction index, edge index, t)
+
+    @staticmethod
+    def _approach_directions(network: Network, junction) -> np.ndarray:
+        """Unit vectors from the light towards the upstream side of each approach."""
+        out = []
+        for eid in junction.incoming:
+            e = network.edge(eid)
+            back = min(e.length, 30.0)  # direction of the last stretch before the stop line
+            x, y = e.point_at(np.array([e.length - back]))
+            d = np.array([x[0] - junction.x, y[0] - junction.y])
+            out.append(d / (np.hypot(*d) or 1.0))
+        return np.array(out).reshape(-1, 2)
+
+    # -- protocol --------------------------------------------------------------
+    def tick(self, comm, t: float) -> None:
+        """Beacons when due, and expiry of the maps."""
+        if self.rsus.size and t + 1e-9 >= self.next_beacon:
+            comm.broadcast(messages(
+                self.rsus.size, kind=Kind.BEACON, src=self.rsus, size=self.p.payload_bytes, sent=t,
+                x=self.xy[:, 0], y=self.xy[:, 1], stamp=t,
+            ), t)
+            self.next_beacon += self.p.beacon_interval
+            if self.next_beacon <= t:
+                self.next_beacon = t + self.p.beacon_interval
+        self.map.expire(t, self.p.map_length)
+
+    def receive(self, msgs: np.ndarray, events: np.ndarray) -> None:
+        """Reports update the map; requests are queued for the signal heads; closes drop records."""
+        mine = msgs[(msgs["dst"] >= 0) & (msgs["dst"] < VEHICLE_BASE)]
+        rep = mine[mine["kind"] == Kind.REPORT]
+        if rep.size:
+            j = rep["dst"]
+            jx = np.array([self.network.junctions[k].x for k in range(len(self.network.junctions))])
+            jy = np.array([self.network.junctions[k].y for k in range(len(self.network.junctions))])
+            self.map.upsert(j, rep["src"], rep["stamp"], rep["x"] - jx[j], rep["y"] - jy[j],
+                            heard=rep["recv"], conn=rep["conn"])
+        req = mine[mine["kind"] == Kind.REQUEST]
+        for row in req:
+            self.requests.append((int(row["dst"]), int(row["value"]), float(row["recv"])))
+            # A request is also a sign of life of the vehicle.
+        down = events[(events["dst"] < VEHICLE_BASE) & (events["event"] != Event.ESTABLISHED)]
+        if down.size:
+            self.map.remove(down["dst"], down["src"])
+
+    def take_requests(self) -> list[tuple[int, int, float]]:
+        out, self.requests = self.requests, []
+        return out
+
+    def synchronised(self, junction: int, t: float) -> bool:
+        return bool(self.map.synchronised(np.array([junction]), t, self.p.map_timeout)[0])
+
+    def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
+        """The RSU map of ``junction`` as the controller's observation."""
+        s = self.map.rows_of(junction)
+        m = self.map
+        if s.stop == s.start:
+            return KnownVehicles.empty()
+        direction = np.column_stack([m.cos[s], m.sin[s]])
+        approach = np.argmax(direction @ self._dirs[junction].T, axis=1)
+        return KnownVehicles(
+            id=m.key[s] - VEHICLE_BASE, approach=approach, distance=m.r[s].copy(),
+            approaching=m.state[s] == APPROACHING, speed=self._speeds(s), age=t - m.lst[s],
+        )
+
+    def _speeds(self, s: slice) -> np.ndarray:
+        """m/s, from the last two distinct trajectory entries (nan with fewer)."""
+        m = self.map
+        n = m.traj_n[s]
+        last = (n - 1) % m.depth
+        prev = (n - 2) % m.depth
+        rows = np.arange(s.start, s.stop)
+        dt = m.traj_t[rows, last] - m.traj_t[rows, prev]
+        dx = np.hypot(m.traj_x[rows, last] - m.traj_x[rows, prev], m.traj_y[rows, last] - m.traj_y[rows, prev])
+        with np.errstate(invalid="ignore", divide="ignore"):
+            v = np.where((n >= 2) & (dt > 0), dx / dt, np.nan)
+        return v
+
+    def send_elected(self, comm, junction: int, vehicle: int, t: float) -> bool:
+        """Send "elected" to ``vehicle`` (trip row) over its connection; False if it has none."""
+        row = self.map.find(np.array([junction]), np.array([vehicle + VEHICLE_BASE]))[0]
+        if row < 0 or self.map.conn[row] < 0:
+            return False
+        comm.send(messages(
+            1, kind=Kind.ELECTED, src=junction, dst=vehicle + VEHICLE_BASE, conn=self.map.conn[row],
+            size=self.p.payload_bytes, sent=t, stamp=t,
+        ), t)
+        return True

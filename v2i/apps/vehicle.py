@@ -1,0 +1,155 @@
+"""The on-board unit application (SPEC 2, steps 2-4, 8 and 9), for all vehicles at once.
+
+Per equipped vehicle (arrays indexed by trip row):
+
+* keep a dynamic map of the RSUs heard (beacons), relative to the vehicle;
+* elect the closest RSU it is approaching and, when within
+  ``connect_distance``, open a TCP connection to it;
+* once connected, send a timestamped position report every
+  ``position_send_interval``;
+* answer an "elected" message with a request: green for its current edge;
+* once it has passed the junction (the RSU's distance grows) and is
+  ``disconnect_distance`` away, close the connection and start again with the
+  next RSU on its way.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..comm.base import VEHICLE_BASE, Event, Kind, messages
+from ..params import V2IParams
+from .dynamic_map import LEAVING, DynamicMap
+
+IDLE, OPENING, OPEN = 0, 1, 2
+
+
+class VehicleApp:
+    """OBUs of every equipped vehicle of a run.
+
+    Parameters
+    ----------
+    n_trips : int
+        Rows of the run's Trips (vehicle ``i`` is node ``VEHICLE_BASE + i``).
+    params : V2IParams
+    """
+
+    def __init__(self, n_trips: int, params: V2IParams) -> None:
+        self.p = params
+        self.map = DynamicMap(depth=max(2, int(params.map_length / params.beacon_interval) + 1))
+        self.state = np.zeros(n_trips, np.int8)
+        self.target = np.full(n_trips, -1, np.int64)
+        self.conn = np.full(n_trips, -1, np.int64)
+        self.next_report = np.zeros(n_trips)
+        # Latest known state of the vehicles present (set by :meth:`observe`).
+        self.ids = np.zeros(0, np.int64)
+        self.xy = np.zeros((0, 2))
+        self.edge = np.zeros(0, np.int64)
+        self.connections_opened = 0
+
+    # -- inputs ----------------------------------------------------------------
+    def observe(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, edge: np.ndarray) -> None:
+        """Positions (GPS) of the equipped vehicles present now; forget those gone."""
+        gone = np.setdiff1d(self.ids, ids, assume_unique=True)
+        if gone.size:
+            self.state[gone] = IDLE
+            self.target[gone] = -1
+            self.conn[gone] = -1
+            self.map.remove_owners(gone)
+        order = np.argsort(ids)
+        self.ids = np.asarray(ids, np.int64)[order]
+        self.xy = np.column_stack([x, y])[order]
+        self.edge = np.asarray(edge, np.int64)[order]
+
+    def _row(self, trip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(present mask, index into ``self.ids``) of trip rows."""
+        k = np.searchsorted(self.ids, trip)
+        k = np.minimum(k, max(self.ids.size - 1, 0))
+        ok = (self.ids[k] == trip) if self.ids.size else np.zeros(np.size(trip), bool)
+        return ok, k
+
+    def receive(self, msgs: np.ndarray, events: np.ndarray, comm, t: float) -> None:
+        """Handle what arrived for vehicles: beacons, "elected" messages, connection events."""
+        mine = msgs[msgs["dst"] >= VEHICLE_BASE]
+        beacons = mine[mine["kind"] == Kind.BEACON]
+        if beacons.size:
+            trip = beacons["dst"] - VEHICLE_BASE
+            ok, k = self._row(trip)
+            b, k = beacons[ok], k[ok]
+            self.map.upsert(
+                b["dst"] - VEHICLE_BASE, b["src"], b["recv"],
+                b["x"] - self.xy[k, 0], b["y"] - self.xy[k, 1],
+            )
+        elected = mine[mine["kind"] == Kind.ELECTED]
+        if elected.size:
+            trip = elected["dst"] - VEHICLE_BASE
+            ok, k = self._row(trip)
+            ok &= self.state[trip] == OPEN
+            ok &= self.conn[trip] == elected["conn"]
+            e, k = elected[ok], k[ok]
+            if e.size:
+                comm.send(messages(
+                    e.size, kind=Kind.REQUEST, src=e["dst"], conn=e["conn"], size=self.p.payload_bytes,
+                    sent=t, x=self.xy[k, 0], y=self.xy[k, 1], stamp=t, value=self.edge[k],
+                ), t)
+        ev = events[(events["src"] >= VEHICLE_BASE)]
+        if ev.size:
+            trip = ev["src"] - VEHICLE_BASE
+            cur = self.conn[trip] == ev["conn"]
+            est = cur & (ev["event"] == Event.ESTABLISHED)
+            self.state[trip[est]] = OPEN
+            self.next_report[trip[est]] = ev["t"][est]
+            down = cur & (ev["event"] != Event.ESTABLISHED)
+            self.state[trip[down]] = IDLE
+            self.conn[trip[down]] = -1
+            self.target[trip[down]] = -1
+
+    # -- periodic work ---------------------------------------------------------
+    def tick(self, comm, t: float) -> None:
+        """Expire the maps, disconnect after passing, connect, and send reports."""
+        p = self.p
+        self.map.expire(t, p.map_length)
+        ids = self.ids
+        if ids.size == 0:
+            return
+        # 9. Leave: the target is behind (leaving) and far enough, or no longer heard.
+        busy = ids[self.state[ids] != IDLE]
+        if busy.size:
+            rows = self.map.find(busy, self.target[busy])
+            known = rows >= 0
+            passed = known & (self.map.state[np.maximum(rows, 0)] == LEAVING) & (
+                self.map.r[np.maximum(rows, 0)] >= p.disconnect_distance
+            )
+            drop = busy[passed | ~known]
+            if drop.size:
+                comm.close(self.conn[drop], t)
+                self.state[drop] = IDLE
+                self.conn[drop] = -1
+                self.target[drop] = -1
+        # 2-3. Elect the closest approached RSU and connect to it.
+        idle = self.state[ids] == IDLE
+        m = self.map
+        cand = (m.state != LEAVING) & (m.r <= p.connect_distance) & np.isin(m.owner, ids[idle])
+        if cand.any():
+            o, k, r = m.owner[cand], m.key[cand], m.r[cand]
+            order = np.lexsort((k, r, o))
+            o, k = o[order], k[order]
+            first = np.r_[True, o[1:] != o[:-1]]
+            veh, rsu = o[first], k[first]
+            conns = comm.connect(veh + VEHICLE_BASE, rsu, t)
+            self.connections_opened += conns.size
+            self.state[veh] = OPENING
+            self.target[veh] = rsu
+            self.conn[veh] = conns
+        # 4. Reports from open connections that are due.
+        due = ids[(self.state[ids] == OPEN) & (self.next_report[ids] <= t + 1e-9)]
+        if due.size:
+            _, k = self._row(due)
+            comm.send(messages(
+                due.size, kind=Kind.REPORT, src=due + VEHICLE_BASE, conn=self.conn[due], size=p.payload_bytes,
+                sent=t, x=self.xy[k, 0], y=self.xy[k, 1], stamp=t, value=self.edge[k],
+            ), t)
+            self.next_report[due] += p.position_send_interval
+            # A vehicle that fell behind its schedule (e.g. a long step) catches up once, not in a burst.
+            late = self.next_report[due] <= t
+            self.next_report[due[late]] = t + p.position_send_interval

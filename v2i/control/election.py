@@ -1,0 +1,125 @@
+"""The election controller of SPEC 2 (the paper's Algorithm 1).
+
+Every ``election_interval`` the RSU, if its map is synchronised, finds the
+lead (closest approaching) vehicle of each approach, picks the *priority*
+lead ``p`` and the best *challenger* ``v``, and elects one with
+:func:`elect`. The elected vehicle is sent a message; its answer (a request
+for green on its edge) is applied by the signal head within
+``min_state_duration`` / ``max_state_duration``.
+
+Generalisation beyond two approaches (documented in docs/control.md):
+priority rotates over the *phases*, one phase every
+``cycle_duration / n_phases`` (every half cycle with two phases, as in the
+paper); ``p`` is the closest lead among the approaches of the priority phase
+and ``v`` the closest lead among the approaches of all other phases.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..params import V2IParams
+from ..scenario import Junction
+from .base import Decision, JunctionView, SignalTiming
+
+
+def elect(p, v, d_p: float, d_v: float, d_min: float, alpha: float):
+    """Algorithm 1: which lead vehicle gets to set the light.
+
+    Parameters
+    ----------
+    p, v
+        The lead on the priority approach and the challenger (None if absent).
+    d_p, d_v : float
+        m, their distances to the junction (ignored where the vehicle is None).
+    d_min : float
+        m, a challenger closer than this may be elected.
+    alpha : float
+        The priority lead counts as far beyond ``alpha * d_min``.
+
+    Returns
+    -------
+    The elected vehicle, or None when the election fails (``p`` is None and
+    the challenger is absent or not close enough).
+    """
+    if v is not None and d_v < d_min and (p is None or d_p > alpha * d_min):
+        return v
+    return p
+
+
+def leads(view: JunctionView) -> tuple[np.ndarray, np.ndarray]:
+    """Per approach of the junction: the lead vehicle's id (-1 if none) and distance (m, inf if none).
+
+    The lead is the closest *approaching* vehicle on (or heading for) that approach.
+    """
+    n = len(view.junction.incoming)
+    ids = np.full(n, -1, np.int64)
+    dist = np.full(n, np.inf)
+    kv = view.vehicles
+    ok = kv.approaching & (kv.approach >= 0)
+    if ok.any():
+        a, d, vid = kv.approach[ok], kv.distance[ok], kv.id[ok]
+        order = np.lexsort((vid, d, a))  # by approach, then distance (ties: lowest id)
+        a, d, vid = a[order], d[order], vid[order]
+        first = np.r_[True, a[1:] != a[:-1]]
+        ids[a[first]] = vid[first]
+        dist[a[first]] = d[first]
+    return ids, dist
+
+
+class Election:
+    """The paper's election controller for one junction.
+
+    Parameters
+    ----------
+    junction : Junction
+    params : V2IParams
+        Uses ``election_interval``, ``cycle_duration``, ``d_min``, ``alpha``,
+        ``min_state_duration``, ``max_state_duration``, ``yellow_duration``,
+        ``all_red_duration``.
+    """
+
+    sources = frozenset({"v2i", "perfect"})
+    default_source = "v2i"
+
+    def __init__(self, junction: Junction, params: V2IParams | None = None) -> None:
+        params = params or V2IParams()
+        self.junction = junction
+        self.params = params
+        self.interval = params.election_interval
+        n = len(junction.phases)
+        self.timing = SignalTiming(
+            min_state=params.min_state_duration,
+            max_state=(params.max_state_duration,) * n,
+            yellow=params.yellow_duration,
+            all_red=params.all_red_duration,
+        )
+        self._phase_of = np.array([junction.phase_of(e) for e in junction.incoming])
+        self._period = params.cycle_duration / n
+
+    def priority_phase(self, t: float) -> int:
+        """Phase whose approaches have priority at time ``t`` (s)."""
+        return int(math.floor(t / self._period + 1e-9)) % len(self.junction.phases)
+
+    def decide(self, view: JunctionView, t: float) -> Decision | None:
+        if not view.synchronised:
+            return None
+        ids, dist = leads(view)
+        prio = self._phase_of == self.priority_phase(t)
+        p, d_p = _closest(ids, dist, prio)
+        v, d_v = _closest(ids, dist, ~prio)
+        winner = elect(p, v, d_p, d_v, self.params.d_min, self.params.alpha)
+        if winner is None:
+            return None
+        approach = int(np.nonzero(ids == winner)[0][0])
+        return Decision(elect=int(winner), phase=int(self._phase_of[approach]))
+
+
+def _closest(ids: np.ndarray, dist: np.ndarray, mask: np.ndarray):
+    cand = mask & (ids >= 0)
+    if not cand.any():
+        return None, math.inf
+    k = np.flatnonzero(cand)[np.argmin(dist[cand])]
+    return int(ids[k]), float(dist[k])

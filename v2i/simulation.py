@@ -1,0 +1,433 @@
+"""The loop that composes a traffic backend, a comm backend and controllers.
+
+One traffic step of ``scenario.step_length`` seconds at a time:
+
+1. the signal heads are advanced to the step's start and their colours are
+   handed to the traffic backend (the traffic sees them for the whole step);
+2. the application ticks that fall within the step (every
+   :attr:`Simulation.tick` seconds, 0.5 s with Table II) run on the vehicle
+   positions at the step's start, as a GPS fix taken then: deliveries from
+   the comm backend are handled, RSUs beacon, vehicles connect, report and
+   answer, controllers decide, and requests reach the signal heads;
+3. the traffic advances by one step, and the comm backend gets the new
+   positions.
+
+Messages a model delivers within the same instant (the ideal channel) are
+handled within the same tick, so an election, the "elected" message, the
+vehicle's request and the switch happen in one tick; messages that take time
+are handled at the first tick after their arrival, with their true arrival
+time.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time as _time
+from collections.abc import Callable
+from pathlib import Path
+from typing import IO, Any
+
+import attrs
+import numpy as np
+
+from . import comm as comm_mod
+from . import control as control_mod
+from . import traffic as traffic_mod
+from .apps.intersection import IntersectionApp
+from .apps.vehicle import VehicleApp
+from .comm.base import VEHICLE_BASE, CommBackend
+from .control.base import JunctionView
+from .control.fixed import FixedCycle
+from .control.signal import SignalHead
+from .control.sources import PerfectSource
+from .errors import ConfigError, IncompatibleBackends, SimulationError, V2IError
+from .params import V2IParams
+from .result import Result, action_interval, mean_or_none
+from .rng import Streams
+from .scenario import Scenario
+from .traffic.base import TrafficBackend
+
+_EPS = 1e-9
+
+
+class Simulation:
+    """One run: a scenario on a traffic backend, a comm backend and a controller.
+
+    Parameters
+    ----------
+    scenario : Scenario
+    traffic : str or TrafficBackend
+        Registry name (``"ca"``, ``"sumo"``, ...) or an instance.
+    comm : str or CommBackend
+        Registry name (``"ideal"``, ``"statistical"``, ``"event"``) or an instance.
+    controller : str
+        Registry name of the controller of the equipped junctions
+        (``v2i.control.CONTROLLERS``); unequipped junctions run the fixed cycle.
+    source : str, optional
+        Information source of the controller (default: the controller's own).
+    params : V2IParams, optional
+        Table II defaults if omitted.
+    seed : int
+        Seeds every random stream of the run.
+    controller_options : dict, optional
+        Keyword parameters of the controller's constructor.
+    trace : path or text file, optional
+        Where to write JSON lines (one ``signal`` record per change of a light,
+        one ``election`` record per elected vehicle).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        traffic: str | TrafficBackend = "ca",
+        comm: str | CommBackend = "ideal",
+        controller: str = "election",
+        source: str | None = None,
+        params: V2IParams | None = None,
+        seed: int = 0,
+        controller_options: dict[str, Any] | None = None,
+        trace: str | Path | IO[str] | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.params = params if params is not None else V2IParams()
+        self.seed = seed
+        self.streams = Streams.from_seed(seed)
+        self.traffic = traffic_mod.make_backend(traffic) if isinstance(traffic, str) else traffic
+        self.comm = comm_mod.make_backend(comm) if isinstance(comm, str) else comm
+        self.controller_name = controller
+        factory = control_mod.controller_class(controller)
+        self.source = source if source is not None else getattr(factory, "default_source", "v2i")
+        allowed = getattr(factory, "sources", frozenset({self.source}))
+        if self.source not in allowed:
+            raise IncompatibleBackends(
+                f"controller {controller!r} cannot read source {self.source!r} (it reads: {', '.join(sorted(allowed))})"
+            )
+        self._check_capabilities(factory)
+        self._factory = factory
+        self._options = dict(controller_options or {})
+        self._trace_arg = trace
+        self._trace: IO[str] | None = None
+        self._own_trace = False
+        self._setup()
+
+    # -- construction ------------------------------------------------------------
+    def _check_capabilities(self, factory) -> None:
+        needs = set(getattr(factory, "needs_traffic", ()))
+        if self.source == "detectors":
+            needs.add("detectors")
+        have = set(getattr(self.traffic, "capabilities", ()))
+        missing = needs - have
+        if missing:
+            raise IncompatibleBackends(
+                f"controller {self.controller_name!r} with source {self.source!r} needs {sorted(missing)} "
+                f"that traffic backend {getattr(self.traffic, 'name', self.traffic)!r} does not offer"
+            )
+
+    def _make_controller(self, junction):
+        try:
+            return self._factory(junction, self.params, **self._options)
+        except TypeError as e:
+            raise ConfigError(f"controller {self.controller_name!r}: bad parameter(s) {sorted(self._options)}: {e}") from e
+
+    def _setup(self) -> None:
+        sc, p = self.scenario, self.params
+        real = sc.realise(self.streams.demand)
+        self.trips = real.trips
+        self.equipped_junctions = real.equipped_junctions
+        net = sc.network
+        self.equipped_idx = np.array(sorted(net.junction_index[j] for j in real.equipped_junctions), np.int64)
+        self.traffic.load(sc, self.trips, self.streams.traffic)
+        self.controllers = []
+        self.heads: list[SignalHead] = []
+        equipped = set(self.equipped_idx.tolist())
+        for k, j in enumerate(net.junctions):
+            ctl = self._make_controller(j) if k in equipped else FixedCycle(j, p)
+            self.controllers.append(ctl)
+            self.heads.append(SignalHead(j, ctl.timing))
+        self.next_decide = np.array([0.0 if math.isfinite(c.interval) else math.inf for c in self.controllers])
+        self.comm.attach(self.equipped_idx, np.array([[net.junctions[k].x, net.junctions[k].y] for k in self.equipped_idx]).reshape(-1, 2), p, self.streams.comm)
+        self.vehicle_app = VehicleApp(len(self.trips), p)
+        self.rsu_app = IntersectionApp(net, self.equipped_idx, p)
+        self.perfect = PerfectSource(net) if self.source == "perfect" else None
+        self.tick = min(p.beacon_interval, p.position_send_interval, p.election_interval)
+        self._tick_index = 0
+        self._shown: list[dict[str, str] | None] = [None] * len(net.junctions)
+        self._vs = self.traffic.vehicles()
+        self._observe()
+        self.elections = 0
+        self._closed = False
+        self._wall = 0.0
+
+    # -- running -----------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        """s, current simulated time."""
+        return float(self.traffic.time)
+
+    def _open_trace(self) -> None:
+        if self._trace is None and self._trace_arg is not None:
+            if isinstance(self._trace_arg, (str, Path)):
+                self._trace = open(self._trace_arg, "w", encoding="utf-8")
+                self._own_trace = True
+            else:
+                self._trace = self._trace_arg
+
+    def _record(self, rec: dict[str, Any]) -> None:
+        if self._trace is not None:
+            self._trace.write(json.dumps(rec) + "\n")
+
+    def _observe(self) -> None:
+        vs = self._vs
+        eq = vs.equipped
+        self.vehicle_app.observe(vs.id[eq], vs.x[eq], vs.y[eq], vs.edge[eq])
+        self.comm.update_positions(vs.id[eq].astype(np.int64) + VEHICLE_BASE, np.column_stack([vs.x[eq], vs.y[eq]]), self.time)
+
+    def _advance_heads(self, t: float) -> None:
+        for k, h in enumerate(self.heads):
+            for tc, colors in h.advance(t):
+                self._record({"kind": "signal", "t": round(tc, 9), "junction": h.junction.id, "state": colors})
+
+    def _show_signals(self, t: float) -> None:
+        for k, h in enumerate(self.heads):
+            colors = h.colors(t)
+            if colors != self._shown[k]:
+                if self._shown[k] is None:
+                    self._record({"kind": "signal", "t": t, "junction": h.junction.id, "state": colors})
+                self.traffic.set_signal(h.junction.id, colors)
+                self._shown[k] = colors
+
+    def step(self) -> None:
+        """Advance the run by one traffic step."""
+        if self._closed:
+            raise V2IError("the simulation is closed")
+        w0 = _time.perf_counter()
+        self._open_trace()
+        t0 = self.time
+        dt = self.scenario.step_length
+        self._advance_heads(t0)
+        self._show_signals(t0)
+        while self._tick_index * self.tick < t0 + dt - _EPS:
+            tau = self._tick_index * self.tick
+            if tau >= t0 - _EPS:
+                self._app_tick(tau)
+            self._tick_index += 1
+        try:
+            self.traffic.step(dt)
+        except V2IError:
+            raise
+        except Exception as e:  # a backend's own failure: name the time
+            raise SimulationError(f"traffic backend {getattr(self.traffic, 'name', '?')} failed at t={t0:g} s: {e}") from e
+        self._vs = self.traffic.vehicles()
+        self._observe()
+        self._wall += _time.perf_counter() - w0
+
+    def _pump(self, tau: float, rounds: int = 4) -> None:
+        """Handle what the channel delivered by ``tau``, and the answers it causes at once."""
+        for _ in range(rounds):
+            d = self.comm.advance(tau)
+            if d.messages.size == 0 and d.events.size == 0:
+                return
+            self.vehicle_app.receive(d.messages, d.events, self.comm, tau)
+            self.rsu_app.receive(d.messages, d.events)
+            self._apply_requests()
+
+    def _apply_requests(self) -> None:
+        net = self.scenario.network
+        for j, edge, t in self.rsu_app.take_requests():
+            if not isinstance(self.controllers[j], FixedCycle):
+                junction = net.junctions[j]
+                eid = net.edges[edge].id if 0 <= edge < len(net.edges) else None
+                if eid in junction.incoming:
+                    self.heads[j].request(junction.phase_of(eid), t)
+
+    def _app_tick(self, tau: float) -> None:
+        self._pump(tau)
+        self.rsu_app.tick(self.comm, tau)
+        self.vehicle_app.tick(self.comm, tau)
+        self._pump(tau)
+        self._advance_heads(tau)
+        due = np.flatnonzero(self.next_decide <= tau + _EPS)
+        for j in due:
+            self._decide(int(j), tau)
+            self.next_decide[j] += self.controllers[j].interval
+        if due.size:
+            self._pump(tau)
+            self._advance_heads(tau)
+
+    def _view(self, j: int, tau: float) -> JunctionView:
+        h = self.heads[j]
+        if self.source == "perfect":
+            known, sync = self.perfect.known_vehicles(j, self._vs), True
+        elif self.source == "v2i":
+            known, sync = self.rsu_app.known_vehicles(j, tau), self.rsu_app.synchronised(j, tau)
+        else:
+            from .control.base import KnownVehicles
+
+            known, sync = KnownVehicles.empty(), True
+        return JunctionView(
+            junction=h.junction, t=tau, phase=h.phase, phase_age=h.age(tau), in_clearance=h.in_clearance,
+            next_phase=h.target, vehicles=known, synchronised=sync, source=self.source,
+        )
+
+    def _decide(self, j: int, tau: float) -> None:
+        decision = self.controllers[j].decide(self._view(j, tau), tau)
+        if decision is None:
+            return
+        if decision.elect is not None:
+            self.elections += 1
+            self._record({"kind": "election", "t": tau, "junction": self.heads[j].junction.id,
+                          "vehicle": int(decision.elect), "phase": decision.phase})
+            if self.source == "v2i":
+                self.rsu_app.send_elected(self.comm, j, decision.elect, tau)
+            elif decision.phase is not None:  # ground truth: the request is immediate
+                self.heads[j].request(decision.phase, tau)
+        elif decision.phase is not None:
+            self.heads[j].request(decision.phase, tau)
+
+    def run(self, progress: Callable[[float, float], None] | None = None) -> Result:
+        """Run to ``scenario.duration`` and return the indicators.
+
+        Parameters
+        ----------
+        progress : callable, optional
+            Called as ``progress(t, duration)`` after each step.
+        """
+        try:
+            while self.time < self.scenario.duration - _EPS:
+                self.step()
+                if progress is not None:
+                    progress(self.time, self.scenario.duration)
+            return self.result()
+        finally:
+            self.close()
+
+    def close(self) -> None:
+        if self._closed:
+            return
+        self._closed = True
+        try:
+            self.traffic.close()
+        finally:
+            if self._trace is not None and self._own_trace:
+                self._trace.close()
+
+    # -- indicators --------------------------------------------------------------
+    def result(self) -> Result:
+        """Indicators at the current time (SPEC section 4)."""
+        c = self.traffic.counts()
+        log = self.traffic.trip_log()
+        T = max(self.time, _EPS)
+        done = ~np.isnan(log.arrived)
+        travel = log.arrived[done] - log.inserted[done]
+        eq = self.trips.equipped
+        ins = ~np.isnan(log.inserted)
+        st = self.comm.stats()
+        onsets = [h.onsets for h in self.heads]
+        eq_onsets = [self.heads[k].onsets for k in self.equipped_idx]
+        names = (
+            getattr(self.traffic, "name", type(self.traffic).__name__),
+            getattr(self.comm, "name", type(self.comm).__name__),
+        )
+        tcp_any = st.tcp_sent > 0
+        return Result(
+            scenario=self.scenario.name, traffic=names[0], comm=names[1], controller=self.controller_name,
+            source=self.source, seed=self.seed, duration=float(self.time),
+            penetration=float(self.scenario.penetration), equipped_junctions=int(self.equipped_idx.size),
+            junctions=len(self.heads),
+            inserted=c.inserted, ended=c.ended, running=c.running, waiting=c.waiting,
+            ended_ratio=(c.ended / c.inserted) if c.inserted else None,
+            mean_travel_time=mean_or_none(travel),
+            mean_travel_time_equipped=mean_or_none(log.arrived[done & eq] - log.inserted[done & eq]),
+            mean_travel_time_unequipped=mean_or_none(log.arrived[done & ~eq] - log.inserted[done & ~eq]),
+            mean_insertion_delay=mean_or_none(log.inserted[ins] - self.trips.depart[ins]),
+            mean_action_interval=action_interval(onsets),
+            mean_action_interval_equipped=action_interval(eq_onsets),
+            tcp_delay_mean=(st.tcp_delay_sum / st.tcp_delivered) if st.tcp_delivered else None,
+            rsu_throughput_bps=(8 * st.tcp_bytes_received_by_rsus / T) if tcp_any else None,
+            app_data_rate_bps=(8 * st.tcp_bytes_sent_by_vehicles / T) if tcp_any else None,
+            messages_sent=st.udp_sent + st.tcp_sent,
+            messages_delivered=st.udp_received + st.tcp_delivered,
+            tcp_delivery_ratio=(st.tcp_delivered / st.tcp_sent) if tcp_any else None,
+            connections_opened=st.connections_opened, connections_established=st.connections_established,
+            comm_extra=dict(st.extra), wall_time_s=self._wall,
+        )
+
+
+def build_scenario(cfg) -> Scenario:
+    """The Scenario a :class:`~v2i.config.RunConfig` names."""
+    from . import scenarios
+
+    kw: dict[str, Any] = {"penetration": cfg.penetration}
+    if cfg.duration is not None:
+        kw["duration"] = cfg.duration
+    if cfg.step_length is not None:
+        kw["step_length"] = cfg.step_length
+    if cfg.scenario == "single-junction":
+        if cfg.demand is not None:
+            kw["demand"] = cfg.demand
+        kw["equipped"] = bool(cfg.equipped_junctions) if not isinstance(cfg.equipped_junctions, tuple) else "C" in cfg.equipped_junctions
+        sc = scenarios.single_junction(**kw)
+        return sc
+    if cfg.scenario == "grid":
+        if not hasattr(scenarios, "manhattan_grid"):
+            raise ConfigError("scenario 'grid' is not available in this installation")
+        if isinstance(cfg.equipped_junctions, tuple):
+            kw["junctions"] = list(cfg.equipped_junctions)
+        else:
+            kw["equipped_junctions"] = cfg.equipped_junctions
+        return scenarios.manhattan_grid(**kw)
+    if cfg.scenario == "net":
+        if not hasattr(scenarios, "from_sumo_net"):
+            raise ConfigError("scenario 'net' is not available in this installation")
+        if cfg.demand is not None:
+            kw["demand"] = cfg.demand
+        kw["equipped_junctions"] = (
+            frozenset(cfg.equipped_junctions) if isinstance(cfg.equipped_junctions, tuple) else cfg.equipped_junctions
+        )
+        return scenarios.from_sumo_net(cfg.net_file, **kw)
+    raise ConfigError(f"unknown scenario {cfg.scenario!r}")
+
+
+def split_params(cfg) -> tuple[V2IParams, dict[str, Any]]:
+    """(V2IParams, controller options) from a RunConfig's ``params``."""
+    names = attrs.fields_dict(V2IParams)
+    v2i = {k: val for k, val in cfg.params if k in names}
+    rest = {k: val for k, val in cfg.params if k not in names}
+    return V2IParams.from_dict(v2i), rest
+
+
+def make_simulation(cfg, trace=None) -> Simulation:
+    """A ready :class:`Simulation` for a :class:`~v2i.config.RunConfig`."""
+    params, options = split_params(cfg)
+    factory = control_mod.controller_class(cfg.controller)
+    if options:
+        options = _controller_options(cfg.controller, factory, options)
+    traffic = traffic_mod.make_backend(cfg.traffic)
+    comm = comm_mod.make_backend(cfg.comm)
+    return Simulation(
+        build_scenario(cfg), traffic=traffic, comm=comm, controller=cfg.controller, source=cfg.source,
+        params=params, seed=cfg.seed, controller_options=options, trace=trace,
+    )
+
+
+def _controller_options(name: str, factory, options: dict[str, Any]) -> dict[str, Any]:
+    """Check and convert ``--param`` values meant for the controller."""
+    params_cls = getattr(factory, "Params", None)
+    if params_cls is None or not attrs.has(params_cls):
+        import difflib
+
+        bad = sorted(options)
+        close = difflib.get_close_matches(bad[0], list(attrs.fields_dict(V2IParams)), n=1)
+        hint = f"; did you mean {close[0]!r}?" if close else ""
+        raise ConfigError(f"unknown parameter {bad[0]!r} (not a V2IParams field, and controller {name!r} takes none){hint}")
+    from .params import coerce
+
+    return {k: coerce(params_cls, k, val) for k, val in options.items()}
+
+
+def run_config(cfg, trace=None, progress=None) -> Result:
+    """Run one :class:`~v2i.config.RunConfig` to its end and return its :class:`Result`."""
+    sim = make_simulation(cfg, trace=trace)
+    return sim.run(progress=progress)

@@ -1,0 +1,300 @@
+"""Command-line interface: ``v2i run``, ``v2i demo`` and the experiment commands.
+
+Contract (ARCHITECTURE.md): ``v2i run --json`` prints exactly one JSON object;
+a bad argument or parameter exits with status 2 and one line on stderr naming
+it, never a traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from .errors import V2IError
+
+#: RunConfig fields that have a flag of their own (error messages name the flag).
+_FLAGS = {
+    "scenario": "--scenario", "traffic": "--traffic", "comm": "--comm", "controller": "--controller",
+    "source": "--source", "demand": "--demand", "penetration": "--penetration",
+    "equipped_junctions": "--equipped-junctions", "duration": "--duration", "step_length": "--step-length",
+    "seed": "--seed", "net_file": "--net",
+}
+
+
+class CliError(Exception):
+    """A usage error: printed as one line, exit status 2."""
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage block
+        raise CliError(message)
+
+
+def _flag_message(msg: str) -> str:
+    """Name the flag rather than the field: ``penetration must ...`` -> ``--penetration must ...``."""
+    for field, flag in _FLAGS.items():
+        if msg.startswith(field + " "):
+            return flag + msg[len(field):]
+    return msg
+
+
+def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
+    """The scenario / backend / controller flags shared by ``run`` and ``sweep``."""
+    p.add_argument("--scenario", default="single-junction", help="single-junction (SPEC 5A), grid (SPEC 5B) or net (with --net)")
+    p.add_argument("--net", dest="net_file", metavar="FILE.net.xml", help="import a SUMO network (implies --scenario net)")
+    p.add_argument("--traffic", default="ca", help="traffic backend: ca (built-in automaton), sumo, ...")
+    p.add_argument("--comm", default="ideal", help="comm backend: ideal, statistical, event")
+    p.add_argument("--controller", default="election", help="controller of the equipped junctions: election, fixed, ...")
+    p.add_argument("--source", default=None, help="information source of the controller: v2i, perfect, detectors")
+    p.add_argument("--demand", type=float, default=None, metavar="VEH_PER_H_PER_LANE", help="demand (single junction)")
+    p.add_argument("--penetration", type=float, default=None, metavar="P", help="share of equipped vehicles, [0, 1]")
+    p.add_argument("--equipped-junctions", default=None, metavar="R|ID,ID",
+                   help="share of junctions with an RSU in [0, 1], or a comma-separated list of junction ids")
+    p.add_argument("--duration", type=float, default=None, metavar="S", help="simulated seconds")
+    p.add_argument("--step-length", type=float, default=None, metavar="S", help="traffic step (s)")
+    if seed:
+        p.add_argument("--seed", type=int, default=0, metavar="N")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="override a V2IParams field or a controller parameter (repeatable)")
+
+
+def parse_params(items: Sequence[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        name, sep, value = item.partition("=")
+        if not sep or not name.strip() or not value.strip():
+            raise CliError(f"--param expects NAME=VALUE, got {item!r}")
+        out[name.strip()] = value.strip()
+    return out
+
+
+def parse_equipped(text: str | None) -> float | tuple[str, ...] | None:
+    if text is None:
+        return None
+    try:
+        return float(text)
+    except ValueError:
+        ids = tuple(s.strip() for s in text.split(",") if s.strip())
+        if not ids:
+            raise CliError(f"--equipped-junctions expects a ratio or junction ids, got {text!r}") from None
+        return ids
+
+
+def config_from_args(args: argparse.Namespace, **overrides: Any):
+    """A RunConfig from the shared flags (errors name the flag)."""
+    from .config import RunConfig
+
+    kw: dict[str, Any] = dict(
+        scenario="net" if args.net_file else args.scenario, traffic=args.traffic, comm=args.comm,
+        controller=args.controller, source=args.source, demand=args.demand, duration=args.duration,
+        step_length=args.step_length, params=parse_params(args.param), net_file=args.net_file,
+    )
+    if getattr(args, "seed", None) is not None:
+        kw["seed"] = args.seed
+    if args.penetration is not None:
+        kw["penetration"] = args.penetration
+    eq = parse_equipped(args.equipped_junctions)
+    if eq is not None:
+        kw["equipped_junctions"] = eq
+    kw.update(overrides)
+    return RunConfig(**kw)
+
+
+def check_config(cfg) -> None:
+    """Resolve every name and value of a RunConfig before anything runs."""
+    from . import comm, control, traffic
+    from .errors import unknown_name
+    from .simulation import build_scenario, split_params
+
+    if cfg.traffic not in traffic.BACKENDS:
+        raise unknown_name("traffic backend", cfg.traffic, traffic.BACKENDS)
+    if cfg.comm not in comm.BACKENDS:
+        raise unknown_name("comm backend", cfg.comm, comm.BACKENDS)
+    control.controller_class(cfg.controller)
+    split_params(cfg)
+    build_scenario(cfg)
+
+
+# -- run ----------------------------------------------------------------------------
+_SUMMARY = (
+    ("inserted", "vehicles inserted", "{:d}"), ("ended", "vehicles ended", "{:d}"),
+    ("running", "vehicles running", "{:d}"), ("waiting", "vehicles waiting to enter", "{:d}"),
+    ("ended_ratio", "ended / inserted", "{:.3f}"), ("mean_travel_time", "mean travel time (s)", "{:.1f}"),
+    ("mean_travel_time_equipped", "  equipped vehicles (s)", "{:.1f}"),
+    ("mean_travel_time_unequipped", "  unequipped vehicles (s)", "{:.1f}"),
+    ("mean_insertion_delay", "mean insertion delay (s)", "{:.1f}"),
+    ("mean_action_interval", "mean action interval (s)", "{:.1f}"),
+    ("tcp_delay_mean", "mean TCP delay (ms)", "{:.3f}"), ("rsu_throughput_bps", "RSU throughput (kbit/s)", "{:.2f}"),
+    ("app_data_rate_bps", "application data sent (kbit/s)", "{:.2f}"),
+    ("messages_sent", "messages sent", "{:d}"), ("messages_delivered", "messages delivered", "{:d}"),
+    ("connections_opened", "TCP connections opened", "{:d}"), ("wall_time_s", "wall time (s)", "{:.2f}"),
+)
+
+
+def _fmt(key: str, fmt: str, value: Any) -> str:
+    if value is None:
+        return "n/a"
+    if key == "tcp_delay_mean":
+        value = value * 1e3
+    elif key.endswith("_bps"):
+        value = value / 1e3
+    return fmt.format(value)
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from .simulation import run_config
+
+    cfg = config_from_args(args)
+    check_config(cfg)
+    t0 = time.perf_counter()
+    result = run_config(cfg, trace=args.trace)
+    d = result.to_dict()
+    d["wall_time_s"] = time.perf_counter() - t0
+    if args.json:
+        print(json.dumps(d, default=_json_default))
+        return 0
+    print(f"{cfg.scenario} | traffic {d['traffic']} | comm {d['comm']} | controller {d['controller']} "
+          f"({d['source']}) | seed {d['seed']} | {d['duration']:g} s | penetration {d['penetration']:g} | "
+          f"equipped junctions {d['equipped_junctions']}/{d['junctions']}")
+    for key, label, fmt in _SUMMARY:
+        print(f"  {label:<32} {_fmt(key, fmt, d.get(key))}")
+    return 0
+
+
+def _json_default(o: Any) -> Any:
+    if isinstance(o, float) and not math.isfinite(o):
+        return None
+    if hasattr(o, "item"):
+        return o.item()
+    return str(o)
+
+
+# -- demo ---------------------------------------------------------------------------
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Election vs fixed cycle on the single junction at penetration 0, 0.5 and 1."""
+    from .config import RunConfig
+    from .simulation import run_config
+
+    runs = [(pen, ctl) for pen in (0.0, 0.5, 1.0) for ctl in ("fixed", "election")]
+    rows = []
+    bar = _Bar(len(runs), enabled=sys.stderr.isatty())
+    t0 = time.perf_counter()
+    for k, (pen, ctl) in enumerate(runs):
+        cfg = RunConfig(scenario="single-junction", traffic=args.traffic, comm=args.comm, controller=ctl,
+                        demand=args.demand, penetration=pen, duration=args.duration, seed=args.seed)
+        bar.update(k, f"{ctl} at penetration {pen:g}")
+        rows.append((pen, ctl, run_config(cfg).to_dict()))
+    bar.done()
+    print(f"v2i demo: one junction (SPEC 5A), {args.demand:g} veh/h/lane on each approach, "
+          f"{args.duration:g} s, traffic {args.traffic}, comm {args.comm}, seed {args.seed}")
+    print()
+    head = ("penetration", "controller", "travel time (s)", "equipped (s)", "ended ratio", "action interval (s)")
+    print("| " + " | ".join(head) + " |")
+    print("|" + "|".join("-" * (len(h) + 2) for h in head) + "|")
+    for pen, ctl, d in rows:
+        cells = (f"{pen:g}", ctl, _num(d["mean_travel_time"]), _num(d["mean_travel_time_equipped"]),
+                 _num(d["ended_ratio"], "{:.3f}"), _num(d["mean_action_interval"]))
+        print("| " + " | ".join(c.rjust(len(h)) for c, h in zip(cells, head)) + " |")
+    print()
+    base = {pen: d for pen, ctl, d in rows if ctl == "fixed"}
+    for pen, ctl, d in rows:
+        if ctl == "election" and pen > 0 and d["mean_travel_time_equipped"] and base[pen]["mean_travel_time_equipped"]:
+            gain = 1 - d["mean_travel_time_equipped"] / base[pen]["mean_travel_time_equipped"]
+            print(f"At penetration {pen:g} the election cuts equipped vehicles' mean travel time by {100 * gain:.1f} % "
+                  f"against the fixed cycle.")
+    print(f"({len(runs)} runs in {time.perf_counter() - t0:.1f} s)")
+    return 0
+
+
+def _num(x: Any, fmt: str = "{:.1f}") -> str:
+    return "n/a" if x is None else fmt.format(x)
+
+
+class _Bar:
+    """A one-line progress bar on stderr when it is a terminal; silent otherwise."""
+
+    def __init__(self, total: int, enabled: bool) -> None:
+        self.total, self.enabled, self.t0 = total, enabled, time.perf_counter()
+
+    def update(self, done: int, label: str) -> None:
+        if not self.enabled:
+            return
+        width = 24
+        fill = int(width * done / self.total)
+        eta = ""
+        if done:
+            rem = (time.perf_counter() - self.t0) / done * (self.total - done)
+            eta = f" ETA {rem:.0f} s"
+        sys.stderr.write(f"\r[{'#' * fill}{'.' * (width - fill)}] {done}/{self.total}{eta} {label:<40}")
+        sys.stderr.flush()
+
+    def done(self) -> None:
+        if self.enabled:
+            sys.stderr.write("\r" + " " * 90 + "\r")
+            sys.stderr.flush()
+
+
+# -- entry point --------------------------------------------------------------------
+def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
+    parser = _Parser(prog="v2i", description="Traffic-light control driven by V2I communication.")
+    parser.add_argument("--version", action="version", version=f"v2i {__version__}")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
+    sub.required = True
+
+    run = sub.add_parser("run", help="run one scenario and print its indicators")
+    add_run_options(run)
+    run.add_argument("--trace", metavar="PATH.jsonl", help="write signal changes (and elections) as JSON lines")
+    run.add_argument("--json", action="store_true", help="print one JSON object")
+    run.set_defaults(func=cmd_run)
+
+    demo = sub.add_parser("demo", help="election vs fixed cycle on one junction, a quick comparison")
+    demo.add_argument("--demand", type=float, default=500.0, metavar="VEH_PER_H_PER_LANE")
+    demo.add_argument("--duration", type=float, default=600.0, metavar="S")
+    demo.add_argument("--traffic", default="ca")
+    demo.add_argument("--comm", default="ideal")
+    demo.add_argument("--seed", type=int, default=0)
+    demo.set_defaults(func=cmd_demo)
+
+    for module in ("cli_validate", "cli_experiments"):
+        try:
+            mod = __import__(f"v2i.{module}", fromlist=["register"])
+        except ImportError:
+            continue
+        mod.register(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        return int(args.func(args) or 0)
+    except CliError as e:
+        print(f"error: {_flag_message(str(e))}", file=sys.stderr)
+        return 2
+    except V2IError as e:
+        # ConfigError, UnknownBackend, IncompatibleBackends...: a bad input (2);
+        # SimulationError: the run failed (1). One line either way.
+        msg = " ".join(str(e).split())
+        print(f"error: {_flag_message(msg)}", file=sys.stderr)
+        return 2 if _is_input_error(e) else 1
+    except KeyboardInterrupt:
+        print("error: interrupted", file=sys.stderr)
+        return 130
+
+
+def _is_input_error(e: Exception) -> bool:
+    from .errors import BackendUnavailable, ConfigError, IncompatibleBackends, UnknownBackend
+
+    return isinstance(e, (ConfigError, UnknownBackend, IncompatibleBackends, BackendUnavailable))
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,619 @@
+"""The built-in traffic model: a Nagel-Schreckenberg cellular automaton.
+
+Model
+-----
+Every lane of every edge is a row of cells of about ``cell_length`` metres
+(the edge's length divided into a whole number of cells, so the last cell
+ends exactly at the stop line). A vehicle is its front cell plus the
+``vehicle_length`` (7.5 m, the classic jam spacing: car plus gap) behind it,
+so with the default 0.5 m cells a vehicle covers 15 cells. Speeds are whole
+cells per *tick*; the tick is the automaton's update interval (default: the
+scenario's ``step_length``, 1 s). Each tick every vehicle applies, in parallel,
+the Nagel-Schreckenberg rules (Nagel & Schreckenberg, J. Phys. I France 2,
+1992):
+
+1. accelerate: ``v <- min(v + a, v_max)`` with ``a = accel * tick**2 / cell``
+   cells/tick (2.5 m/s^2 -> 5 cells/tick) and ``v_max`` the largest whole
+   number of cells per tick not above the edge's speed limit;
+2. brake: ``v <- min(v, gap)``, ``gap`` the free cells ahead (up to the rear
+   of the leader, or up to the stop line, see below);
+3. dawdle: with probability ``dawdle_prob`` (default 0.1),
+   ``v <- max(v - a, 0)`` (one acceleration step, as in the original rule
+   where both are one cell);
+4. move ``v`` cells.
+
+The discretisation keeps the model physical at the chosen resolution: the
+free-flow speed is below the speed limit by less than one cell per tick
+(< 0.5 m/s at 0.5 m, 1 s: 13.5 m/s on a 13.89 m/s street), a start from rest
+loses ``v_max / (2 a)`` seconds against an instant start (2.7 s), and the
+dawdling lowers the mean free-flow speed by ``dawdle_prob * a`` cells/tick
+(0.25 m/s).
+
+Junctions
+---------
+The lead vehicle of a lane (the one closest to the lane's end) looks past the
+end of its edge: on its destination edge it leaves the network when its front
+passes the end (lights do not apply: it does not cross the junction, as in
+SUMO); otherwise its next edge is the next one of its route, and it may enter
+that edge's lane with the most room, up to the rear of the last vehicle
+there, if the light at the end of its own edge lets it pass. Lights are set by
+:meth:`CellularAutomaton.set_signal`:
+
+* red (``"r"``): the stop line (the edge's end) blocks;
+* yellow (``"y"``): a vehicle that can stop before the line with the
+  comfortable deceleration ``decel`` (``v**2 / (2 decel) <= distance``, the
+  speed and distance at the start of the tick) treats it as red; one that
+  cannot goes on as on green;
+* green (``"G"``): the vehicle goes on if there is room.
+
+Until the first ``set_signal`` of a junction, its first phase shows green and
+the others red. Edges that end at a node which is not a signalised junction
+have no light. A vehicle crossing an edge boundary is slowed to the next
+edge's ``v_max``; it crosses at most one boundary per tick (edges must be at
+least one vehicle long, which also keeps a vehicle on at most two edges). At
+most one vehicle enters a given lane per tick: when several lead vehicles
+would enter the same lane in one tick (a merge), one of them, drawn at random,
+goes and the others stop at their line. Conflicts inside a non-signalised
+junction (crossing streams) are not modelled; there is no teleporting of
+stuck vehicles.
+
+Lanes: an edge with ``lanes > 1`` is that many parallel rows of cells without
+lane changes; a vehicle entering the edge (or inserted on it) takes the lane
+with the most room at its start (the lowest-numbered on a tie). Positions are
+reported on the edge's centre line.
+
+Demand and routing
+------------------
+A trip is due at its departure time. At the end of each tick (and at load,
+for time 0) every origin edge inserts the first due vehicle of its queue, at
+speed 0 with its rear at the edge's start (front ``vehicle_length`` in), if
+that many metres are free; due vehicles that could not enter wait
+(``TrafficCounts.waiting``). At insertion the vehicle is routed on the fastest
+path to its destination given the current edge travel times
+(:class:`~v2i.traffic.routing.EdgeRouter`, one Dijkstra per distinct origin
+of the tick). The travel time of an edge is its free part crossed at the
+free-flow speed plus the part its vehicles take up (``n * vehicle_length`` per
+lane, at most the edge's length) crossed at their mean speed, that speed never
+taken below ``jam_speed``: an empty edge costs its free-flow time, a full
+edge of stopped vehicles ``length / jam_speed``, and a few vehicles waiting at
+a red light only what their queue adds.
+
+The trip log keeps the insertion time (travel time = arrival - insertion; the
+insertion delay = insertion - scheduled departure is its own figure) and the
+arrival time (end of the tick in which the front passed the destination's end).
+
+State is columnar: one row per vehicle in numpy arrays kept sorted by lane and
+position, so every vehicle's leader is the next row; a tick is a fixed number
+of whole-array operations plus a few on the lanes' lead vehicles.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+
+import attrs
+import numpy as np
+
+from .. import validate as v
+from ..errors import ConfigError, SimulationError
+from ..scenario import Scenario, Trips
+from .base import COLORS, GREEN, RED, YELLOW, TrafficCounts, TripLog, VehicleStates
+from .routing import EdgeRouter
+
+_SIG = {GREEN: 0, YELLOW: 1, RED: 2}
+_BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells
+_EPS = 1e-9
+
+
+def _tick_validator(inst, attr, value) -> None:
+    if value is not None:
+        v.positive(inst, attr, value)
+
+
+@attrs.define(kw_only=True, slots=False, eq=False)
+class CellularAutomaton:
+    """Nagel-Schreckenberg cellular automaton traffic backend (see the module doc).
+
+    Parameters
+    ----------
+    cell_length : float
+        m, nominal cell length (each edge uses the nearest length that divides
+        it into whole cells). Default 0.5 m.
+    vehicle_length : float
+        m, space a vehicle takes in a jam, car and gap (7.5 m); at least one cell.
+    accel : float
+        m/s^2, acceleration per tick (also the dawdling decrement). Default 2.5.
+    decel : float
+        m/s^2, comfortable deceleration of the yellow rule. Default 4.5 (SUMO's
+        passenger-car default).
+    dawdle_prob : float
+        Probability, per vehicle and tick, of the random slow-down. Default 0.1.
+    tick : float or None
+        s, update interval of the automaton; ``None`` takes the scenario's
+        ``step_length``. ``step(dt)`` needs ``dt`` to be a whole number of ticks.
+    jam_speed : float
+        m/s, lowest mean speed used for the travel time of an occupied edge
+        when routing (stopped traffic). Default 1.0.
+    """
+
+    cell_length: float = attrs.field(default=0.5, validator=v.positive)  # m
+    vehicle_length: float = attrs.field(default=7.5, validator=v.positive)  # m
+    accel: float = attrs.field(default=2.5, validator=v.positive)  # m/s^2
+    decel: float = attrs.field(default=4.5, validator=v.positive)  # m/s^2
+    dawdle_prob: float = attrs.field(default=0.1, validator=v.probability)
+    tick: float | None = attrs.field(default=None, validator=_tick_validator)  # s
+    jam_speed: float = attrs.field(default=1.0, validator=v.positive)  # m/s
+
+    name = "ca"
+    capabilities = frozenset({"routing", "multi_lane"})
+
+    def __attrs_post_init__(self) -> None:
+        if self.cell_length > self.vehicle_length:
+            raise ConfigError(
+                f"cell_length ({self.cell_length} m) must not exceed vehicle_length "
+                f"({self.vehicle_length} m): a vehicle covers at least one cell"
+            )
+        self._loaded = False
+        self._closed = False
+
+    # ------------------------------------------------------------------ load
+    def load(self, scenario: Scenario, trips: Trips, rng: np.random.Generator) -> None:
+        """Build the cell rows, check every trip can be routed, insert the trips due at 0."""
+        if self._closed:
+            raise SimulationError("ca: load() after close()")
+        net = scenario.network
+        self._net = net
+        self._rng = rng
+        tick = float(self.tick if self.tick is not None else scenario.step_length)
+        self._dt = tick
+        n_e = len(net.edges)
+        length = np.array([e.length for e in net.edges], dtype=float)
+        limit = np.array([e.speed_limit for e in net.edges], dtype=float)
+        nlanes = np.array([e.lanes for e in net.edges], dtype=np.int64)
+        cells = np.maximum(1, np.rint(length / self.cell_length)).astype(np.int64)
+        cell_e = length / cells  # m, the edge's own cell length
+        veh = max(1, int(round(self.vehicle_length / self.cell_length)))
+        short = [net.edges[i].id for i in np.flatnonzero(cells < veh)]
+        if short:
+            raise ConfigError(
+                f"edge(s) {short[:5]} shorter than vehicle_length ({self.vehicle_length} m): "
+                "the automaton needs every edge to hold one vehicle"
+            )
+        vmax_e = np.floor(limit * tick / cell_e + _EPS).astype(np.int64)
+        slow = [net.edges[i].id for i in np.flatnonzero(vmax_e < 1)]
+        if slow:
+            raise ConfigError(
+                f"edge(s) {slow[:5]}: speed limit below one cell per tick "
+                f"(cell_length {self.cell_length} m, tick {tick} s); use a shorter cell or a longer tick"
+            )
+        self._veh = veh
+        self._a = max(1, int(round(self.accel * tick * tick / self.cell_length)))
+        self._length = length
+        self._cell_e = cell_e
+        self._vfree = vmax_e * cell_e / tick  # m/s, free-flow speed of each edge
+        self._tt_free = length / self._vfree
+        self._nlanes = nlanes
+        # lanes: contiguous per edge
+        self._lane_first = np.concatenate([[0], np.cumsum(nlanes)[:-1]]).astype(np.int64)
+        lane_edge = np.repeat(np.arange(n_e), nlanes)
+        self._lane_edge = lane_edge.astype(np.int32)
+        self._Lc = cells[lane_edge].astype(np.int32)
+        self._vmax = vmax_e[lane_edge].astype(np.int32)
+        self._cell_l = cell_e[lane_edge]
+        self._lane_off = np.concatenate([[0], np.cumsum(self._Lc.astype(np.int64))[:-1]])
+        self._multi = bool((nlanes > 1).any())
+        self._maxl = int(nlanes.max()) if n_e else 1
+        n_l = int(nlanes.sum())
+        self._n_lanes = n_l
+        self._prot = np.zeros(n_l, dtype=np.int32)
+        # signals
+        self._sig = np.zeros(n_l, dtype=np.int8)
+        for j in net.junctions:
+            green = j.phases[0].green
+            for eid in j.incoming:
+                self._set_edge_colour(net.edge_index[eid], _SIG[GREEN if eid in green else RED])
+        self._geometry(net)
+        self._router = EdgeRouter(n_e, net.movements)
+        self._check_trips(trips, n_e)
+        self._trips = trips
+        self._depart = np.asarray(trips.depart, dtype=float)
+        n_t = len(trips)
+        self._log_in = np.full(n_t, np.nan)
+        self._log_arr = np.full(n_t, np.nan)
+        # insertion queues: trips grouped by origin, in departure order
+        origin = np.asarray(trips.origin, dtype=np.int64)
+        order = np.argsort(origin, kind="stable")
+        self._q_rows = order.astype(np.int64)
+        self._q_edge, start, count = np.unique(origin[order], return_index=True, return_counts=True)
+        self._q_ptr = start.astype(np.int64)
+        self._q_end = (start + count).astype(np.int64)
+        self._q_dep = self._depart[order]
+        # route pool
+        self._pool = np.zeros(1024, dtype=np.int32)
+        self._pool_n = 0
+        # vehicles (sorted by lane, then position)
+        z32 = np.zeros(0, np.int32)
+        self._vid = np.zeros(0, np.int64)
+        self._lane = z32
+        self._pos = z32
+        self._v = z32
+        self._cur = z32
+        self._rlen = z32
+        self._prev = z32
+        self._rbeg = np.zeros(0, np.int64)
+        self._steps = 0
+        self._inserted = 0
+        self._ended = 0
+        self._loaded = True
+        # the trips due at t = 0
+        first = np.full(n_l, -1, dtype=np.int32)
+        self._assemble(self._insert(0.0, first), sort=True)
+
+    def _check_trips(self, trips: Trips, n_e: int) -> None:
+        net = self._net
+        dep = np.asarray(trips.depart, dtype=float)
+        o = np.asarray(trips.origin)
+        d = np.asarray(trips.destination)
+        n = dep.size
+        if not (o.size == d.size == n == np.asarray(trips.equipped).size):
+            raise ConfigError("trips: depart, origin, destination and equipped must have the same length")
+        if n == 0:
+            return
+        if not np.all(np.isfinite(dep)) or dep.min() < 0:
+            raise ConfigError("trips: departure times must be finite and >= 0")
+        if np.any(np.diff(dep) < 0):
+            raise ConfigError("trips: must be sorted by departure time")
+        for name, arr in (("origin", o), ("destination", d)):
+            bad = (arr < 0) | (arr >= n_e)
+            if bad.any():
+                k = int(np.flatnonzero(bad)[0])
+                raise ConfigError(f"trip {k}: {name} edge index {int(arr[k])} is not an edge of the network")
+        ok = self._router.reachable(self._tt_free, o, d)
+        if not ok.all():
+            bad = np.flatnonzero(~ok)
+            pairs = sorted({(net.edges[o[k]].id, net.edges[d[k]].id) for k in bad})
+            listed = "; ".join(f"{a!r} -> {b!r}" for a, b in pairs[:5])
+            more = f" and {len(pairs) - 5} more" if len(pairs) > 5 else ""
+            raise ConfigError(
+                f"{bad.size} trip(s) (first: trip {int(bad[0])}) have a destination unreachable from "
+                f"their origin through the network's movements: {listed}{more}"
+            )
+
+    def _geometry(self, net) -> None:
+        """Segment tables for a vectorised ``Edge.point_at``."""
+        self._straight = all(len(e.shape) == 2 for e in net.edges)
+        if self._straight:
+            pts = np.array([e.shape for e in net.edges], dtype=float).reshape(-1, 2, 2)
+            self._x0, self._y0 = pts[:, 0, 0], pts[:, 0, 1]
+            self._ux = (pts[:, 1, 0] - pts[:, 0, 0]) / self._length
+            self._uy = (pts[:, 1, 1] - pts[:, 0, 1]) / self._length
+            return
+        # Polylines scaled to the edge's length, as Edge.point_at does; segment
+        # k of edge i spans [s0, s0 + len] edge metres, keyed i * span + s0.
+        self._span = 2.0 * float(self._length.max()) + 1.0
+        xs, ys, s0, seglen, seg_edge = [], [], [], [], []
+        for i, e in enumerate(net.edges):
+            p = np.asarray(e.shape, dtype=float)
+            seg = np.hypot(*np.diff(p, axis=0).T)
+            c = np.concatenate([[0.0], np.cumsum(seg)]) * (e.length / max(seg.sum(), 1e-12))
+            xs.append(np.stack([p[:-1, 0], p[1:, 0]], axis=1))
+            ys.append(np.stack([p[:-1, 1], p[1:, 1]], axis=1))
+            s0.append(c[:-1])
+            seglen.append(np.diff(c))
+            seg_edge.append(np.full(len(seg), i))
+        self._seg_x = np.concatenate(xs)
+        self._seg_y = np.concatenate(ys)
+        self._seg_s0 = np.concatenate(s0)
+        self._seg_len = np.concatenate(seglen)
+        self._seg_key = np.concatenate(seg_edge) * self._span + self._seg_s0
+
+    def _xy(self, edge: np.ndarray, pos_m: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        if self._straight:
+            return self._x0[edge] + self._ux[edge] * pos_m, self._y0[edge] + self._uy[edge] * pos_m
+        k = np.searchsorted(self._seg_key, edge * self._span + pos_m, side="right") - 1
+        f = np.clip((pos_m - self._seg_s0[k]) / np.maximum(self._seg_len[k], 1e-12), 0.0, 1.0)
+        x = self._seg_x[k, 0] + f * (self._seg_x[k, 1] - self._seg_x[k, 0])
+        y = self._seg_y[k, 0] + f * (self._seg_y[k, 1] - self._seg_y[k, 0])
+        return x, y
+
+    # ------------------------------------------------------------ interface
+    @property
+    def time(self) -> float:
+        """s, current simulated time."""
+        return self._steps * self._dt if self._loaded else 0.0
+
+    def step(self, dt: float) -> None:
+        """Advance by ``dt`` seconds, a whole number of ticks (``ConfigError`` otherwise)."""
+        self._require()
+        v.check("dt", dt, v.positive)
+        k = int(round(dt / self._dt))
+        if k < 1 or abs(k * self._dt - dt) > 1e-9 * max(1.0, dt):
+            raise ConfigError(
+                f"dt must be a whole number of the automaton's ticks ({self._dt} s), got {dt!r}"
+            )
+        for _ in range(k):
+            self._tick_once()
+
+    def vehicles(self) -> VehicleStates:
+        """Vehicles in the network, in lane order (not id order)."""
+        self._require()
+        e = self._lane_edge[self._lane]
+        ce = self._cell_e[e]
+        pos_m = (self._pos + 1) * ce
+        x, y = self._xy(e, pos_m)
+        return VehicleStates(
+            id=self._vid.copy(), x=x, y=y, speed=self._v * ce / self._dt, edge=e.astype(np.int32),
+            pos=pos_m, equipped=np.asarray(self._trips.equipped, dtype=bool)[self._vid],
+            depart_time=self._log_in[self._vid],
+        )
+
+    def set_signal(self, junction: str, state: Mapping[str, str]) -> None:
+        """Show ``state`` (incoming edge id -> ``"G"``/``"y"``/``"r"``) at ``junction``."""
+        self._require()
+        j = self._net.junction(junction)
+        for eid, colour in state.items():
+            if eid not in j.incoming:
+                raise ConfigError(
+                    f"junction {junction!r}: {eid!r} is not one of its incoming edges ({', '.join(j.incoming)})"
+                )
+            if colour not in _SIG:
+                raise ConfigError(
+                    f"junction {junction!r}, edge {eid!r}: colour must be one of {', '.join(COLORS)}, got {colour!r}"
+                )
+        for eid, colour in state.items():
+            self._set_edge_colour(self._net.edge_index[eid], _SIG[colour])
+
+    def counts(self) -> TrafficCounts:
+        self._require()
+        due = int(np.searchsorted(self._depart, self.time + _EPS, side="right"))
+        return TrafficCounts(
+            inserted=self._inserted, ended=self._ended, running=int(self._vid.size),
+            waiting=due - self._inserted,
+        )
+
+    def trip_log(self) -> TripLog:
+        self._require()
+        return TripLog(inserted=self._log_in.copy(), arrived=self._log_arr.copy())
+
+    def close(self) -> None:
+        """Drop the state; safe to call twice."""
+        if self._closed:
+            return
+        self._closed = True
+        self._loaded = False
+        for k in ("_vid", "_lane", "_pos", "_v", "_cur", "_rlen", "_prev", "_rbeg", "_pool"):
+            self.__dict__.pop(k, None)
+
+    # ------------------------------------------------------------- internals
+    def _require(self) -> None:
+        if self._closed:
+            raise SimulationError("ca: the backend is closed")
+        if not self._loaded:
+            raise SimulationError("ca: call load() first")
+
+    def _set_edge_colour(self, edge: int, code: int) -> None:
+        f = int(self._lane_first[edge])
+        self._sig[f : f + int(self._nlanes[edge])] = code
+
+    def _edge_room(self, space: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Free cells at the start of each edge's roomiest lane, and that lane."""
+        if not self._multi:
+            return space, np.arange(space.size, dtype=np.int32)
+        m = self._maxl
+        within = np.arange(space.size) - np.repeat(self._lane_first, self._nlanes)
+        comb = space.astype(np.int64) * m + (m - 1 - within)
+        best = np.maximum.reduceat(comb, self._lane_first)
+        room = best // m
+        lane = self._lane_first + (m - 1 - best % m)
+        return room.astype(np.int32), lane.astype(np.int32)
+
+    def _tick_once(self) -> None:
+        n = self._vid.size
+        t_new = (self._steps + 1) * self._dt
+        L = self._veh
+        first_new = np.full(self._n_lanes, -1, dtype=np.int32)
+        if n == 0:
+            self._prot[:] = 0
+            self._steps += 1
+            self._assemble(self._insert(t_new, first_new), sort=True)
+            return
+        lane, pos, v = self._lane, self._pos, self._v
+        same = lane[1:] == lane[:-1]
+        gap = np.empty(n, dtype=np.int32)
+        np.subtract(pos[1:], pos[:-1], out=gap[:-1])
+        gap[:-1] -= L
+        lead = np.empty(n, dtype=bool)
+        np.logical_not(same, out=lead[:-1])
+        lead[-1] = True
+        lid = np.flatnonzero(lead)
+        first = np.empty(n, dtype=bool)
+        first[0] = True
+        first[1:] = lead[:-1]
+        fid = np.flatnonzero(first)
+
+        # room at the start of every lane (before the move)
+        prot = self._prot
+        space = self._Lc - prot
+        space[lane[fid]] = pos[fid] - (L - 1)
+        room, best = self._edge_room(space)
+
+        # the lead vehicles look past their edge's end
+        ll = lane[lid]
+        d_end = self._Lc[ll] - 1 - pos[lid]
+        cur = self._cur[lid]
+        rlen = self._rlen[lid]
+        at_dest = cur + 1 >= rlen
+        nxt = self._pool[self._rbeg[lid] + np.minimum(cur + 1, rlen - 1)]
+        sig = self._sig[ll]
+        blocked = (sig == 2) | (prot[ll] > 0)
+        yellow = sig == 1
+        if yellow.any():
+            vm_s = v[lid] * self._cell_l[ll] / self._dt
+            can_stop = vm_s * vm_s / (2.0 * self.decel) <= d_end * self._cell_l[ll] + _EPS
+            blocked |= yellow & can_stop
+        gl = np.where(blocked, d_end - prot[ll], d_end + room[nxt])
+        gl[at_dest & (prot[ll] == 0)] = _BIG  # leaves at its destination's end
+        gap[lid] = gl
+
+        # Nagel-Schreckenberg: accelerate, brake, dawdle
+        a = self._a
+        vn = v + a
+        np.minimum(vn, self._vmax[lane], out=vn)
+        np.minimum(vn, gap, out=vn)
+        if self.dawdle_prob > 0:
+            slow = self._rng.random(n, dtype=np.float32) < self.dawdle_prob
+            np.subtract(vn, a, out=vn, where=slow)
+            np.maximum(vn, 0, out=vn)
+
+        # lead vehicles leaving their edge
+        vl = vn[lid]
+        over = vl > d_end
+        arrive = lid[over & at_dest]
+        cross = over & ~at_dest
+        win = np.zeros(0, dtype=np.int64)
+        if cross.any():
+            ci = lid[cross]
+            de = d_end[cross]
+            tl = best[nxt[cross]]
+            vc = np.maximum(de, np.minimum(vl[cross], self._vmax[tl]))
+            go = vc > de
+            if go.any():
+                gi, gl_, gd = np.flatnonzero(go), tl[go], de[go]
+                if gi.size > 1 and np.unique(gl_).size < gi.size:
+                    # merge: one random entrant per target lane
+                    pri = self._rng.random(gi.size)
+                    o = np.lexsort((pri, gl_))
+                    keep = np.ones(gi.size, dtype=bool)
+                    keep[o[1:]] = gl_[o[1:]] != gl_[o[:-1]]
+                    vc[gi[~keep]] = gd[~keep]
+                    gi = gi[keep]
+            else:
+                gi = np.zeros(0, dtype=np.int64)
+            vn[ci] = vc
+            win = ci[gi]
+            win_lane = tl[gi]
+        pos_new = pos + vn
+        lane_new = lane
+        if win.size:
+            lane_new = lane.copy()
+            pos_new[win] -= self._Lc[lane[win]]
+            self._prev[win] = lane[win]
+            lane_new[win] = win_lane
+            self._cur[win] += 1
+        self._v = vn
+        self._pos = pos_new
+        self._lane = lane_new
+        # first vehicle of each lane after the move: an entrant, else the old
+        # first if it is still there (only a lane's single vehicle can leave it)
+        stay = np.ones(fid.size, dtype=bool)
+        if arrive.size or win.size:
+            gone = np.zeros(n, dtype=bool)
+            gone[arrive] = True
+            gone[win] = True
+            stay = ~gone[fid]
+        first_new[lane[fid[stay]]] = pos_new[fid[stay]]
+        if win.size:
+            first_new[win_lane] = pos_new[win]
+        keep_mask = None
+        if arrive.size:
+            self._log_arr[self._vid[arrive]] = t_new
+            self._ended += int(arrive.size)
+            keep_mask = np.ones(n, dtype=bool)
+            keep_mask[arrive] = False
+        self._steps += 1
+        # rear overhang of vehicles that just entered a lane, on the lane they left
+        self._prot = np.zeros(self._n_lanes, dtype=np.int32)
+        hang = pos_new < L - 1
+        if keep_mask is not None:
+            hang &= keep_mask
+        if hang.any():
+            hi = np.flatnonzero(hang)
+            hi = hi[self._prev[hi] >= 0]
+            np.maximum.at(self._prot, self._prev[hi], (L - 1 - pos_new[hi]).astype(np.int32))
+        if keep_mask is not None:
+            self._compact(keep_mask)
+        self._assemble(self._insert(t_new, first_new), sort=bool(win.size))
+
+    def _compact(self, keep: np.ndarray) -> None:
+        for k in ("_vid", "_lane", "_pos", "_v", "_cur", "_rlen", "_prev", "_rbeg"):
+            setattr(self, k, getattr(self, k)[keep])
+
+    def _insert(self, t: float, first_new: np.ndarray):
+        """New vehicles due by ``t`` whose origin has room (``None`` if none)."""
+        ptr = self._q_ptr
+        if ptr.size == 0:
+            return None
+        due = ptr < self._q_end
+        if not due.any():
+            return None
+        due[due] = self._q_dep[ptr[due]] <= t + _EPS
+        if not due.any():
+            return None
+        L = self._veh
+        space = np.where(first_new >= 0, first_new - (L - 1), self._Lc - self._prot)
+        room, best = self._edge_room(space)
+        qi = np.flatnonzero(due)
+        qi = qi[room[self._q_edge[qi]] >= L]
+        if qi.size == 0:
+            return None
+        rows = self._q_rows[ptr[qi]]
+        self._q_ptr[qi] += 1
+        orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
+        dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
+        flat, lens = self._router.routes(self._travel_times(), orig, dest)
+        beg = self._pool_n + np.concatenate([[0], np.cumsum(lens)[:-1]])
+        need = self._pool_n + flat.size
+        if need > self._pool.size:
+            grown = np.zeros(max(need, 2 * self._pool.size), dtype=np.int32)
+            grown[: self._pool_n] = self._pool[: self._pool_n]
+            self._pool = grown
+        self._pool[self._pool_n : need] = flat
+        self._pool_n = need
+        self._log_in[rows] = t
+        self._inserted += int(rows.size)
+        k = rows.size
+        return {
+            "_vid": rows.astype(np.int64),
+            "_lane": best[orig].astype(np.int32),
+            "_pos": np.full(k, L - 1, dtype=np.int32),
+            "_v": np.zeros(k, dtype=np.int32),
+            "_cur": np.zeros(k, dtype=np.int32),
+            "_rlen": lens.astype(np.int32),
+            "_prev": np.full(k, -1, dtype=np.int32),
+            "_rbeg": beg.astype(np.int64),
+        }
+
+    def _assemble(self, new, sort: bool) -> None:
+        """Append inserted vehicles and restore the (lane, position) order."""
+        names = ("_vid", "_lane", "_pos", "_v", "_cur", "_rlen", "_prev", "_rbeg")
+        if new is not None:
+            for k in names:
+                setattr(self, k, np.concatenate([getattr(self, k), new[k]]))
+            sort = True
+        if not sort or self._vid.size < 2:
+            return
+        key = self._lane_off[self._lane] + self._pos
+        if np.all(key[1:] > key[:-1]):
+            return
+        order = np.argsort(key, kind="stable")
+        for k in names:
+            setattr(self, k, getattr(self, k)[order])
+
+    def _travel_times(self) -> np.ndarray:
+        """s, current travel time of each edge for routing (see the module doc)."""
+        tt = self._tt_free.copy()
+        if self._vid.size == 0:
+            return tt
+        e = self._lane_edge[self._lane]
+        n_e = tt.size
+        cnt = np.bincount(e, minlength=n_e)
+        spd = np.bincount(e, weights=self._v * self._cell_l[self._lane] / self._dt, minlength=n_e)
+        occ = np.flatnonzero(cnt)
+        vbar = np.maximum(spd[occ] / cnt[occ], self.jam_speed)
+        q = np.minimum(self._length[occ], cnt[occ] * self.vehicle_length / self._nlanes[occ])
+        slow = (self._length[occ] - q) / self._vfree[occ] + q / np.minimum(vbar, self._vfree[occ])
+        tt[occ] = slow
+        return tt
+
+
+__all__ = ["CellularAutomaton"]

@@ -1,0 +1,175 @@
+"""Analytic 802.11 MAC models: Bianchi's saturation fixed point and a finite-load variant.
+
+Bianchi (2000)
+--------------
+G. Bianchi, "Performance analysis of the IEEE 802.11 distributed coordination
+function", IEEE JSAC 18(3), 2000. ``n`` saturated stations, contention window
+``W = CWmin + 1`` doubled on each failure up to ``2**m W``; each station
+transmits in a generic slot with probability (eq. 7)::
+
+    tau = 2 (1 - 2p) / ((1 - 2p)(W + 1) + p W (1 - (2p)**m))
+
+and a transmission collides with probability (eq. 9) ``p = 1 - (1 - tau)**(n-1)``.
+The pair is solved by bisection on ``p``. With ``P_tr = 1 - (1 - tau)**n``
+and ``P_s = n tau (1 - tau)**(n-1) / P_tr`` the saturation throughput is
+(eq. 13)::
+
+    S = P_s P_tr E[P] / ((1 - P_tr) sigma + P_tr P_s T_s + P_tr (1 - P_s) T_c)
+
+For 802.11p basic access with EDCA, the DIFS of the paper becomes the AIFS of
+the access category: ``T_s = T_data + SIFS + T_ack + AIFS`` and
+``T_c = T_data + AIFS`` (propagation delay neglected).
+
+Finite load (the statistical model's MAC)
+-----------------------------------------
+Stations are not saturated in the V2I applications, so the statistical model
+uses the common finite-load extension of Bianchi's chain (e.g. Malone, Duffy
+and Leith, "Modeling the 802.11 distributed coordination function in
+nonsaturated heterogeneous conditions", IEEE/ACM ToN 15(1), 2007, in its
+simplest form): station ``i`` has a frame to send with probability
+``rho_i = min(1, lambda_i E[S_i])`` (offered frame rate times mean service
+time) and then behaves like a saturated station, so ``tau_i = rho_i
+tau_Bianchi(p_i)``; ``p_i = 1 - prod_{j in CS(i)} (1 - tau_j)`` over the
+stations ``j`` within carrier-sense range of ``i``; the mean slot seen by
+``i`` is ``(1 - b_i) sigma + b_i T_busy`` with ``b_i`` the probability that
+some neighbour transmits. :func:`finite_load_fixed_point` iterates these
+equations (damped) over all stations at once.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .. import validate as v
+from ..errors import ConfigError
+from . import phy
+
+
+def bianchi_tau(p, w: int, m: int) -> np.ndarray:
+    """Transmission probability per slot of a saturated station (Bianchi 2000, eq. 7).
+
+    Written as ``1 / sum_i p**i (W_i + 1) / 2 * (1 - p)`` (the renewal form of
+    eq. 7, with ``W_i = 2**min(i, m) W``), which is regular at ``p = 1/2``.
+    """
+    p = np.asarray(p, float)
+    # sum_{i<m} p^i (2^i W + 1)/2 + p^m/(1-p) (2^m W + 1)/2, times (1 - p).
+    i = np.arange(m)
+    pm = p[..., None] ** i
+    head = np.sum(pm * (2.0**i * w + 1.0) / 2.0, axis=-1)
+    tail = p**m / np.maximum(1.0 - p, 1e-300) * (2.0**m * w + 1.0) / 2.0
+    mean_slots = head + tail  # mean slots per transmission attempt cycle, per unit of (1-p)
+    return 1.0 / ((1.0 - p) * mean_slots)
+
+
+def bianchi_fixed_point(n: int, w: int, m: int) -> tuple[float, float]:
+    """``(tau, p)`` of ``n`` saturated stations (Bianchi 2000, eq. 7 and 9), by bisection."""
+    if isinstance(n, bool) or not isinstance(n, (int, np.integer)) or n < 1:
+        raise ConfigError(f"stations must be an integer >= 1, got {n!r}")
+    if n == 1:
+        return float(bianchi_tau(0.0, w, m)), 0.0
+    lo, hi = 0.0, 1.0 - 1e-12
+    for _ in range(200):
+        mid = 0.5 * (lo + hi)
+        tau = float(bianchi_tau(mid, w, m))
+        if 1.0 - (1.0 - tau) ** (n - 1) > mid:
+            lo = mid
+        else:
+            hi = mid
+    p = 0.5 * (lo + hi)
+    return float(bianchi_tau(p, w, m)), p
+
+
+def backoff_stages(ac: str) -> tuple[int, int]:
+    """``(W, m)`` of an access category: ``W = CWmin + 1`` and ``CWmax + 1 = 2**m W``."""
+    _, cwmin, cwmax = phy.EDCA[phy.check_ac(ac)]
+    w = cwmin + 1
+    m = int(round(math.log2((cwmax + 1) / w)))
+    return w, m
+
+
+def bianchi_saturation(
+    n: int, payload_bytes: int, *, rate_bps: float = 27e6, basic_rate_bps: float = 6e6, ac: str = "AC_BE",
+    transport: str = "udp",
+) -> dict:
+    """Bianchi's saturation throughput of ``n`` 802.11p stations sending unicast with ACKs.
+
+    Returns
+    -------
+    dict
+        ``throughput_bps`` (application bits delivered per second, all
+        stations), ``collision_probability`` (``p``), ``tau``, and the slot
+        durations used (s).
+    """
+    v.check("payload_bytes", payload_bytes, v.positive_int)
+    w, m = backoff_stages(ac)
+    tau, p = bianchi_fixed_point(n, w, m)
+    t_data = float(phy.data_airtime_s(payload_bytes, transport, rate_bps))
+    t_ack = phy.ack_airtime_s(basic_rate_bps)
+    aifs = phy.aifs_s(ac)
+    ts = t_data + phy.SIFS_S + t_ack + aifs
+    tc = t_data + aifs
+    ptr = 1.0 - (1.0 - tau) ** n
+    ps = n * tau * (1.0 - tau) ** (n - 1) / ptr
+    slot = (1.0 - ptr) * phy.SLOT_S + ptr * ps * ts + ptr * (1.0 - ps) * tc
+    thr = ps * ptr * 8.0 * payload_bytes / slot
+    return {"throughput_bps": thr, "collision_probability": p, "tau": tau, "ts_s": ts, "tc_s": tc,
+            "slot_s": phy.SLOT_S}
+
+
+def mean_backoff_slots(p, w: int, m: int, attempts: int) -> np.ndarray:
+    """Mean backoff slots spent on one frame with per-attempt failure ``p``, up to ``attempts`` tries."""
+    p = np.asarray(p, float)
+    k = np.arange(attempts)
+    wk = np.minimum(2.0**k * w, 2.0**m * w)
+    return np.sum(p[..., None] ** k * (wk - 1.0) / 2.0, axis=-1)
+
+
+def finite_load_fixed_point(
+    rate_hz: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray, *, w: int, m: int, t_busy_s: float,
+    attempts: int, iterations: int = 30,
+) -> dict:
+    """Finite-load Bianchi fixed point over a carrier-sense graph (see module docstring).
+
+    Parameters
+    ----------
+    rate_hz : (n,) array
+        Frames offered per second by each station.
+    pair_i, pair_j : int arrays
+        Directed carrier-sense pairs: ``j`` is within carrier-sense range of ``i``.
+    w, m : int
+        Contention window and backoff stages (:func:`backoff_stages`).
+    t_busy_s : float
+        s, mean duration of a busy slot (a frame exchange plus AIFS).
+    attempts : int
+        Transmission attempts per frame (the retry limit).
+
+    Returns
+    -------
+    dict of (n,) arrays
+        ``tau``, ``collision_probability``, ``busy_probability`` (some
+        neighbour transmits in a slot), ``mean_slot_s``, ``rho`` and
+        ``service_time_s`` (mean access delay from head of queue to the end
+        of the successful attempt).
+    """
+    n = rate_hz.size
+    p = np.zeros(n)
+    tau = np.zeros(n)
+    b = np.zeros(n)
+    slot = np.full(n, phy.SLOT_S)
+    service = np.zeros(n)
+    rho = np.zeros(n)
+    for _ in range(iterations):
+        log1m = np.log1p(-np.minimum(tau, 1 - 1e-12))
+        s = np.bincount(pair_i, weights=log1m[pair_j], minlength=n) if pair_i.size else np.zeros(n)
+        p_new = 1.0 - np.exp(s)
+        p = 0.5 * p + 0.5 * p_new  # damping keeps the iteration from oscillating at high load
+        b = p  # a neighbour transmits in the slot: the same event as a collision for i
+        slot = (1.0 - b) * phy.SLOT_S + b * t_busy_s
+        tries = np.sum(p[:, None] ** np.arange(attempts), axis=1)
+        service = mean_backoff_slots(p, w, m, attempts) * slot + tries * t_busy_s
+        rho = np.minimum(1.0, rate_hz * service)
+        tau = rho * bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
+    return {"tau": tau, "collision_probability": p, "busy_probability": b, "mean_slot_s": slot, "rho": rho,
+            "service_time_s": service}

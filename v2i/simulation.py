@@ -308,6 +308,8 @@ class Simulation:
             return
         self._closed = True
         try:
+            # Keep the per-trip times: they are what a user inspects after a run.
+            self.trip_log = self.traffic.trip_log()
             self.traffic.close()
         finally:
             if self._trace is not None and self._own_trace:

@@ -1,0 +1,62 @@
+import numpy as np
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from v2i.control.base import SignalTiming, program_timing
+from v2i.control.signal import SignalHead
+from v2i.scenarios import single_junction
+
+
+def _junction():
+    return single_junction().network.junctions[0]
+
+
+def test_open_loop_program_is_42_green_3_yellow():
+    j = _junction()
+    h = SignalHead(j, program_timing(j))
+    changes = h.advance(180.0)
+    assert [t for t, _ in changes] == [42, 45, 87, 90, 132, 135, 177, 180]
+    assert changes[0][1] == {"W2C": "y", "S2C": "r"} and changes[1][1] == {"W2C": "r", "S2C": "G"}
+    assert np.allclose(np.diff(h.onsets), 45.0)
+
+
+def test_request_waits_for_min_state_and_goes_through_yellow():
+    h = SignalHead(_junction(), SignalTiming(min_state=8, max_state=(45, 45), yellow=3))
+    h.request(1, 1.0)
+    assert h.advance(4.9) == []
+    (t, c), = h.advance(5.0)  # yellow at 8 - 3 s so that the state lasts 8 s
+    assert t == 5.0 and c == {"W2C": "y", "S2C": "r"}
+    (t, c), = h.advance(8.0)
+    assert t == 8.0 and c["S2C"] == "G"
+
+
+def test_request_for_current_phase_holds_until_max():
+    h = SignalHead(_junction(), SignalTiming(min_state=8, max_state=(45, 45), yellow=3))
+    h.request(0, 1.0)
+    assert [t for t, _ in h.advance(45.0)] == [42.0, 45.0]
+
+
+@settings(max_examples=60, deadline=None)
+@given(
+    min_state=st.floats(4.0, 20.0), extra=st.floats(0.0, 60.0), yellow=st.floats(0.0, 3.5),
+    all_red=st.floats(0.0, 0.5), seed=st.integers(0, 10_000),
+)
+def test_p1_and_state_durations_under_random_requests(min_state, extra, yellow, all_red, seed):
+    """P1: never two phases green/yellow together; min and max state durations respected."""
+    j = _junction()
+    tm = SignalTiming(min_state=min_state, max_state=(min_state + extra,) * 2, yellow=yellow, all_red=all_red)
+    h = SignalHead(j, tm)
+    rng = np.random.default_rng(seed)
+    t = 0.0
+    for _ in range(400):
+        t += 0.5
+        if rng.random() < 0.3:
+            h.request(int(rng.integers(0, 2)), t)
+        for tc, colors in h.advance(t):
+            lit = [e for e, c in colors.items() if c in "Gy"]
+            assert len(lit) <= 1
+        lit = [e for e, c in h.colors(t).items() if c in "Gy"]
+        assert len(lit) <= 1
+    gaps = np.diff(h.onsets)
+    assert np.all(gaps >= min_state - 1e-6)
+    assert np.all(gaps <= min_state + extra + 1e-6)

@@ -1,0 +1,119 @@
+"""The closed loop: conservation, determinism, P1, P2, P4, on every traffic model."""
+
+import io
+import json
+
+import numpy as np
+import pytest
+
+from v2i.config import RunConfig
+from v2i.errors import ConfigError, IncompatibleBackends
+from v2i.params import V2IParams
+from v2i.result import CONTRACT_KEYS
+from v2i.scenarios import single_junction
+from v2i.simulation import Simulation, run_config
+from v2i.testing.fakes import FreeFlowTraffic
+
+
+def _traffic(name):
+    return FreeFlowTraffic() if name == "fake" else name
+
+
+TRAFFIC = ["fake", "ca"]
+
+
+def _comparable(r):
+    d = r.to_dict()
+    d.pop("wall_time_s")
+    return d
+
+
+@pytest.mark.parametrize("traffic", TRAFFIC)
+def test_conservation_at_every_step(traffic):
+    sim = Simulation(single_junction(900, 0.5, duration=200), traffic=_traffic(traffic), seed=3)
+    while sim.time < 200:
+        sim.step()
+        c = sim.traffic.counts()
+        assert c.inserted == c.ended + c.running
+        assert c.running == len(sim.traffic.vehicles())
+    sim.close()
+
+
+@pytest.mark.parametrize("traffic", TRAFFIC)
+def test_same_seed_same_result_other_seed_other_result(traffic):
+    def run(seed):
+        return _comparable(Simulation(single_junction(700, 0.5, duration=200), traffic=_traffic(traffic),
+                                      seed=seed).run())
+
+    a, b, c = run(5), run(5), run(6)
+    assert a == b
+    assert a != c
+
+
+@pytest.mark.parametrize("traffic", TRAFFIC)
+def test_p4_penetration_zero_election_equals_fixed_cycle(traffic):
+    def run(controller):
+        buf = io.StringIO()
+        r = Simulation(single_junction(800, 0.0, duration=300), traffic=_traffic(traffic), controller=controller,
+                       seed=11, trace=buf).run()
+        signals = [json.loads(line) for line in buf.getvalue().splitlines()]
+        return r, [s for s in signals if s["kind"] == "signal"]
+
+    (e, es), (f, fs) = run("election"), run("fixed")
+    for key in ("inserted", "ended", "running", "waiting", "mean_travel_time", "mean_action_interval"):
+        assert getattr(e, key) == getattr(f, key), key
+    assert es == fs
+    assert f.mean_action_interval == 45.0
+
+
+@pytest.mark.parametrize("traffic", TRAFFIC)
+def test_p1_in_the_loop_and_state_durations(traffic):
+    params = V2IParams(min_state_duration=8, max_state_duration=45)
+    buf = io.StringIO()
+    sim = Simulation(single_junction(1000, 1.0, duration=400), traffic=_traffic(traffic), params=params,
+                     seed=2, trace=buf)
+    sim.run()
+    recs = [json.loads(line) for line in buf.getvalue().splitlines()]
+    signals = [r for r in recs if r["kind"] == "signal"]
+    assert signals and any(r["kind"] == "election" for r in recs)
+    for r in signals:
+        assert sum(c in "Gy" for c in r["state"].values()) <= 1
+    gaps = np.diff(sim.heads[0].onsets)
+    assert gaps.size > 2
+    assert gaps.min() >= 8 - 1e-9 and gaps.max() <= 45 + 1e-9
+
+
+@pytest.mark.parametrize("traffic", TRAFFIC)
+def test_p2_unequipped_vehicles_pass_like_anyone(traffic):
+    r = Simulation(single_junction(600, 0.5, duration=400), traffic=_traffic(traffic), seed=1).run()
+    assert r.mean_travel_time_unequipped is not None and r.mean_travel_time_equipped is not None
+    assert r.ended > 0
+    sim = Simulation(single_junction(600, 0.5, duration=400), traffic=_traffic(traffic), seed=1)
+    sim.run()
+    log = sim.trip_log
+    unequipped_ended = np.sum(~np.isnan(log.arrived) & ~sim.trips.equipped)
+    assert unequipped_ended > 0.3 * r.ended
+
+
+def test_unequipped_junction_runs_open_loop():
+    sim = Simulation(single_junction(900, 1.0, duration=300, equipped=False), traffic=FreeFlowTraffic(), seed=0)
+    r = sim.run()
+    assert r.equipped_junctions == 0 and r.mean_action_interval == 45.0
+    assert r.connections_opened == 0 and r.tcp_delay_mean is None
+
+
+def test_run_config_gives_contract_keys():
+    r = run_config(RunConfig(duration=60, seed=1)).to_dict()
+    for key in CONTRACT_KEYS:
+        assert key in r
+    assert r["scenario"] == "single-junction" and r["traffic"] == "ca" and r["controller"] == "election"
+
+
+def test_incompatible_source_is_refused_naming_both():
+    with pytest.raises(IncompatibleBackends, match="fixed.*v2i"):
+        Simulation(single_junction(), traffic=FreeFlowTraffic(), controller="fixed", source="v2i")
+
+
+def test_unknown_controller_parameter():
+    with pytest.raises(ConfigError, match="unknown parameter 'gap'"):
+        run_config(RunConfig(duration=10, params={"gap": "2"}))

@@ -45,7 +45,7 @@ def test_airtime_is_whole_symbols_and_monotone(payload, rate):
     assert symbols == pytest.approx(round(symbols))
     symbols = round(symbols)
     assert phy.data_airtime_s(payload + 1, "udp", rate) >= t if payload < 1472 else True
-    bits = 16 + 8 * (payload + 62) + 6
+    bits = 16 + 8 * (payload + 64) + 6
     assert symbols * phy.N_DBPS[rate] >= bits > (symbols - 1) * phy.N_DBPS[rate]
 
 

@@ -18,7 +18,13 @@ def _ca(**kwargs) -> TrafficBackend:
     return CellularAutomaton(**kwargs)
 
 
-BACKENDS: dict[str, Callable[..., TrafficBackend]] = {"ca": _ca}
+def _sumo(**kwargs) -> TrafficBackend:
+    from .sumo import SumoBackend
+
+    return SumoBackend(**kwargs)
+
+
+BACKENDS: dict[str, Callable[..., TrafficBackend]] = {"ca": _ca, "sumo": _sumo}
 
 
 def make_backend(name: str, **kwargs) -> TrafficBackend:

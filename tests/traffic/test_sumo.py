@@ -1,0 +1,255 @@
+"""SumoBackend: SUMO runs for real (libsumo from the PyPI wheels), small scenarios."""
+
+from __future__ import annotations
+
+import attrs
+import numpy as np
+import pytest
+
+from v2i.errors import BackendUnavailable, ConfigError, SimulationError
+from v2i.scenario import TripList
+from v2i.scenarios import manhattan_grid, single_junction
+from v2i.traffic import BACKENDS, make_backend
+from v2i.traffic.base import TrafficBackend
+from v2i.traffic.sumo import EQUIPPED_TYPE, UNEQUIPPED_TYPE, SumoBackend, SumoVehicleType
+from v2i.traffic.sumo_build import build, cache_root, network_hash
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _cache(tmp_path_factory):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("V2I_CACHE_DIR", str(tmp_path_factory.mktemp("sumo-cache")))
+        yield
+
+
+def _load(scenario, seed=0, **kw):
+    trips = scenario.realise(np.random.default_rng(seed)).trips
+    b = SumoBackend(**kw)
+    b.load(scenario, trips, np.random.default_rng(seed + 1))
+    return b, trips
+
+
+def _all(b, junction, color):
+    j = b.scenario.network.junction(junction)
+    b.set_signal(junction, {e: color for e in j.incoming})
+
+
+def test_registered_and_protocol():
+    assert "sumo" in BACKENDS
+    b = make_backend("sumo")
+    assert isinstance(b, TrafficBackend)
+    assert b.name == "sumo"
+
+
+def test_cache_is_content_addressed(tmp_path, monkeypatch):
+    monkeypatch.setenv("V2I_CACHE_DIR", str(tmp_path))
+    assert cache_root() == tmp_path
+    net = single_junction().network
+    a = build(net)
+    mtime = a.net_file.stat().st_mtime_ns
+    b = build(single_junction(demand=100).network)  # demand is not part of the network
+    assert b.directory == a.directory and b.net_file.stat().st_mtime_ns == mtime
+    c = build(single_junction(speed_limit=10.0).network)
+    assert c.directory != a.directory
+    assert a.directory.name == network_hash(net)
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted({a.directory.name, c.directory.name})
+
+
+def test_built_program_is_the_open_loop_cycle():
+    import sumolib
+
+    sc = manhattan_grid()
+    built = build(sc.network)
+    net = sumolib.net.readNet(str(built.net_file), withPrograms=True)
+    for j in sc.network.junctions:
+        prog = net.getTLS(j.id).getPrograms()["0"]
+        phases = prog.getPhases()
+        assert [p.duration for p in phases] == [42, 3, 42, 3]
+        links = built.meta["links"][j.id]
+        for k, e in enumerate(j.incoming):
+            mine = [i for i, (le, _) in enumerate(links) if le == e]
+            assert mine
+            g, y = phases[2 * k].state, phases[2 * k + 1].state
+            assert all(g[i] == "G" and y[i] == "y" for i in mine)
+            assert all(g[i] == "r" for i in range(len(g)) if i not in mine)
+
+
+def test_edge_level_connections_match_the_network():
+    import sumolib
+
+    sc = manhattan_grid()
+    net = sumolib.net.readNet(str(build(sc.network).net_file))
+    got = {(c.getFrom().getID(), c.getTo().getID()) for e in net.getEdges() for c in e.getOutgoing().values() for c in c}
+    want = {(sc.network.edges[a].id, sc.network.edges[b].id) for a, b in sc.network.movements}
+    assert got == want
+
+
+def test_states_follow_the_trips_and_the_geometry():
+    sc = single_junction(demand=900, penetration=0.5, duration=120)
+    b, trips = _load(sc)
+    try:
+        net = sc.network
+        seen = set()
+        for _ in range(60):
+            b.step(1.0)
+            vs = b.vehicles()
+            c = b.counts()
+            assert c.inserted == c.ended + c.running == int(np.sum(~np.isnan(b.trip_log().inserted)))
+            assert len(vs) == c.running
+            if not len(vs):
+                continue
+            assert np.all(np.diff(vs.id) > 0)
+            assert np.array_equal(vs.equipped, trips.equipped[vs.id])
+            assert np.all(vs.depart_time >= trips.depart[vs.id] - 1e-9)
+            assert np.all((vs.speed >= 0) & (vs.speed <= 13.89 + 1e-6))
+            assert np.all(vs.edge >= 0)
+            for k in range(len(vs)):
+                e = net.edges[vs.edge[k]]
+                assert -1e-6 <= vs.pos[k] <= e.length + 1e-6
+                x, y = e.point_at(vs.pos[k])
+                err = np.hypot(x - vs.x[k], y - vs.y[k])
+                # on the open road SUMO's lane lies on the edge's line; inside a
+                # junction's area (a few metres around the node) it may curve
+                inside = vs.pos[k] < 8.0 or vs.pos[k] > e.length - 8.0
+                assert err < (6.0 if inside else 0.05)
+            seen.update(vs.id.tolist())
+        assert b.time == 60.0
+        assert len(seen) > 10
+    finally:
+        b.close()
+
+
+def test_equipped_vehicles_have_the_equipped_type():
+    import libsumo
+
+    sc = single_junction(demand=1200, penetration=0.5, duration=60)
+    b, trips = _load(sc, seed=3)
+    try:
+        b.step(20.0)
+        vs = b.vehicles()
+        types = [libsumo.vehicle.getTypeID(str(i)) for i in vs.id]
+        assert types == [EQUIPPED_TYPE if e else UNEQUIPPED_TYPE for e in trips.equipped[vs.id]]
+        assert set(types) == {EQUIPPED_TYPE, UNEQUIPPED_TYPE}
+        assert libsumo.vehicletype.getParameter(EQUIPPED_TYPE, "v2i.equipped") == "1"
+    finally:
+        b.close()
+
+
+def test_red_holds_vehicles_and_green_releases_them():
+    sc = single_junction(demand=600, duration=200)
+    b, _ = _load(sc)
+    try:
+        _all(b, "C", "r")
+        assert set(b.signal_state("C")) == {"r"}
+        b.step(120.0)
+        vs = b.vehicles()
+        out = {sc.network.edge_index["C2E"], sc.network.edge_index["C2N"]}
+        assert not np.isin(vs.edge, list(out)).any()
+        assert b.counts().ended == 0
+        # queue standing at the stop line
+        assert np.sum(vs.speed < 0.1) >= 10
+        b.set_signal("C", {"W2C": "G"})
+        assert "G" in b.signal_state("C")
+        b.step(60.0)
+        vs = b.vehicles()
+        assert b.counts().ended > 0 or np.isin(vs.edge, [sc.network.edge_index["C2E"]]).any()
+        # the red approach stays held
+        assert not np.isin(vs.edge, [sc.network.edge_index["C2N"]]).any()
+    finally:
+        b.close()
+
+
+def test_step_is_whole_sumo_steps():
+    b, _ = _load(single_junction(demand=100, duration=60))
+    try:
+        b.step(3.0)
+        assert b.time == 3.0
+        for bad in (0.5, 0.0, -1.0):
+            with pytest.raises(ConfigError, match="multiple of the SUMO step length"):
+                b.step(bad)
+    finally:
+        b.close()
+
+
+def test_sub_second_step_length():
+    sc = single_junction(demand=600, duration=30, step_length=0.5)
+    b, _ = _load(sc)
+    try:
+        b.step(0.5)
+        assert b.time == 0.5
+        b.step(10.0)
+        assert b.time == pytest.approx(10.5)
+        assert b.counts().inserted > 0
+    finally:
+        b.close()
+
+
+def test_bad_signal_requests():
+    b, _ = _load(single_junction(demand=100, duration=60))
+    try:
+        with pytest.raises(ConfigError, match="unknown junction 'X'.*C"):
+            b.set_signal("X", {})
+        with pytest.raises(ConfigError, match="'C2E' is not one of its approaches"):
+            b.set_signal("C", {"C2E": "G"})
+        with pytest.raises(ConfigError, match="colour"):
+            b.set_signal("C", {"W2C": "x"})
+    finally:
+        b.close()
+
+
+def test_one_libsumo_simulation_per_process():
+    a, _ = _load(single_junction(demand=100, duration=60))
+    try:
+        with pytest.raises(SimulationError, match="one simulation per process"):
+            _load(single_junction(demand=100, duration=60))
+    finally:
+        a.close()
+    b, _ = _load(single_junction(demand=100, duration=60))  # free again after close
+    b.close()
+    b.close()  # twice is fine
+
+
+def test_sumo_error_mid_run_names_time_and_closes():
+    sc = single_junction(demand=0, duration=60)
+    # C2N cannot be reached from W2C (the scenario's connections go straight on).
+    sc = attrs.evolve(sc, demand=TripList([(0.0, "W2C", "C2E"), (10.0, "W2C", "C2N")]))
+    b, _ = _load(sc)
+    with pytest.raises(SimulationError, match=r"t=10 s.*no valid route") as err:
+        b.step(30.0)
+    assert "Vehicle '1'" in str(err.value)
+    with pytest.raises(SimulationError, match="not running"):
+        b.vehicles()
+    c, _ = _load(single_junction(demand=100, duration=60))  # SUMO was closed, a new run may start
+    c.close()
+
+
+def test_gui_needs_a_display(monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    b = SumoBackend(gui=True)
+    sc = single_junction(demand=100, duration=60)
+    with pytest.raises(BackendUnavailable, match="display"):
+        b.load(sc, sc.realise(np.random.default_rng(0)).trips, np.random.default_rng(0))
+
+
+def test_same_seed_same_run():
+    def run(seed):
+        b, _ = _load(single_junction(demand=900, duration=100), seed=seed)
+        try:
+            _all(b, "C", "G")
+            b.step(80.0)
+            vs = b.vehicles()
+            return vs.id.copy(), vs.pos.copy(), b.trip_log().arrived.copy()
+        finally:
+            b.close()
+
+    a, c = run(4), run(4)
+    for u, w in zip(a, c):
+        assert np.array_equal(u, w, equal_nan=True)
+
+
+def test_vehicle_type_is_validated():
+    with pytest.raises(ConfigError, match="sigma"):
+        SumoVehicleType(sigma=1.5)
+    with pytest.raises(ConfigError, match="accel"):
+        SumoVehicleType(accel=0)

@@ -1,0 +1,422 @@
+"""SUMO as a traffic backend, in process through libsumo.
+
+The backend-neutral :class:`~v2i.scenario.Scenario` is compiled by netconvert
+(:mod:`v2i.traffic.sumo_build`, cached by content hash); the run's trips become
+SUMO ``<trip>`` elements (origin and destination edges only, no route), which
+SUMO routes at insertion on the fastest path given the traffic then: every
+vehicle has a rerouting device (``--device.rerouting.probability 1``) whose
+edge weights follow the measured speeds, and with ``--device.rerouting.period
+0`` it routes once, at insertion (https://sumo.dlr.de/docs/Demand/Automatic_Routing.html).
+Vehicles enter at speed 0 at the start of their origin edge
+(``departPos="base" departSpeed="0"``) and leave at the end of their
+destination (SUMO's default ``arrivalPos``).
+
+Lights are driven only from the Simulation: :meth:`SumoBackend.set_signal`
+writes the junction's state string with ``trafficlight.setRedYellowGreenState``
+(each incoming edge mapped to its link indices), which puts the TLS in SUMO's
+"online" mode until the next call. The net also carries the open-loop program
+(same phases), which is what a bare SUMO run of the built net executes.
+
+Vehicle states are read in bulk: each vehicle is subscribed once, at
+insertion, to position, speed, lane and lane position, and
+``vehicle.getAllSubscriptionResults()`` returns them all in one call per step.
+
+Modelling choices (documented here, honoured by every run):
+
+* Car following: SUMO's Krauss model with SUMO's defaults for passenger cars
+  (``accel`` 2.6 m/s², ``decel`` 4.5 m/s², ``sigma`` 0.5, ``tau`` 1 s, length
+  5 m, min gap 2.5 m), except ``speed_dev`` = 0: every driver's desired speed
+  is the speed limit, as in the automaton, so both backends answer the same
+  question. All are constructor parameters.
+* No teleporting (``--time-to-teleport -1``): a jammed vehicle waits, it does
+  not jump ahead; conservation ``inserted = ended + running`` holds either way.
+* Clock: ``time`` is SUMO's ``simulation.getTime()``, the start of the next
+  step. SUMO labels an insertion or arrival with the step it happened in, so
+  the trip log holds SUMO's own ``depart``/``arrival`` values (as in its
+  tripinfo output).
+* libsumo holds one simulation per process; a second concurrent backend in
+  the same process is refused (sweeps run SUMO runs in separate processes).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import tempfile
+from collections.abc import Mapping
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+import attrs
+import numpy as np
+
+from .. import validate as v
+from ..errors import BackendUnavailable, ConfigError, SimulationError
+from ..scenario import Scenario, Trips
+from . import sumo_build
+from .base import COLORS, TrafficCounts, TripLog, VehicleStates
+
+#: The backend currently holding libsumo's (single) simulation in this process.
+_ACTIVE: SumoBackend | None = None
+
+EQUIPPED_TYPE = "v2i_equipped"
+UNEQUIPPED_TYPE = "v2i_unequipped"
+
+
+def _import_libsumo():
+    try:
+        import libsumo
+    except ImportError as e:
+        raise BackendUnavailable(
+            "the SUMO backend needs libsumo and the SUMO wheels: pip install eclipse-sumo libsumo sumolib"
+        ) from e
+    return libsumo
+
+
+def _import_traci():
+    try:
+        import traci
+    except ImportError as e:
+        raise BackendUnavailable("SumoBackend(gui=True) needs traci: pip install traci eclipse-sumo") from e
+    return traci
+
+
+@attrs.frozen(kw_only=True)
+class SumoVehicleType:
+    """Car-following parameters of every vehicle (SUMO's Krauss model).
+
+    Attributes
+    ----------
+    accel, decel : float
+        m/s², maximum acceleration and comfortable deceleration.
+    sigma : float
+        Driver imperfection in [0, 1] (Krauss dawdling).
+    tau : float
+        s, desired time headway.
+    length, min_gap : float
+        m, vehicle length and standstill gap.
+    speed_dev : float
+        Standard deviation of the drivers' speed factor (0: everyone drives
+        at the limit).
+    """
+
+    accel: float = attrs.field(default=2.6, validator=v.positive)  # m/s²
+    decel: float = attrs.field(default=4.5, validator=v.positive)  # m/s²
+    sigma: float = attrs.field(default=0.5, validator=v.probability)
+    tau: float = attrs.field(default=1.0, validator=v.positive)  # s
+    length: float = attrs.field(default=5.0, validator=v.positive)  # m
+    min_gap: float = attrs.field(default=2.5, validator=v.non_negative)  # m
+    speed_dev: float = attrs.field(default=0.0, validator=v.non_negative)
+
+    def xml(self, type_id: str, equipped: bool) -> str:
+        color = "0,200,0" if equipped else "200,200,0"
+        return (
+            f'  <vType id="{type_id}" vClass="passenger" carFollowModel="Krauss" accel="{self.accel}" '
+            f'decel="{self.decel}" sigma="{self.sigma}" tau="{self.tau}" length="{self.length}" '
+            f'minGap="{self.min_gap}" speedFactor="1" speedDev="{self.speed_dev}" color="{color}">\n'
+            f'    <param key="v2i.equipped" value="{"1" if equipped else "0"}"/>\n'
+            f'  </vType>'
+        )
+
+
+def trips_xml(scenario: Scenario, trips: Trips, vtype: SumoVehicleType) -> str:
+    """SUMO routes file of ``trips``: one ``<trip>`` per row, id = row number.
+
+    Equipped vehicles have vType :data:`EQUIPPED_TYPE` (param ``v2i.equipped``
+    = 1), the others :data:`UNEQUIPPED_TYPE`.
+    """
+    ids = [e.id for e in scenario.network.edges]
+    quoted = [quoteattr(e) for e in ids]
+    lines = ['<routes>', vtype.xml(EQUIPPED_TYPE, True), vtype.xml(UNEQUIPPED_TYPE, False)]
+    types = np.where(trips.equipped, EQUIPPED_TYPE, UNEQUIPPED_TYPE)
+    for k in range(len(trips)):
+        lines.append(
+            f'  <trip id="{k}" type="{types[k]}" depart="{trips.depart[k]:.3f}" from={quoted[trips.origin[k]]} '
+            f'to={quoted[trips.destination[k]]} departLane="best" departPos="base" departSpeed="0"/>'
+        )
+    lines.append('</routes>')
+    return "\n".join(lines) + "\n"
+
+
+def sumo_options(*, net_file: str | Path, route_file: str | Path, step_length: float, seed: int,
+                 time_to_teleport: float = -1.0, extra: tuple[str, ...] = ()) -> list[str]:
+    """The command-line options of a SUMO run of ``net_file`` and ``route_file``.
+
+    Shared by the backend and the bare-libsumo benchmark, so both run the same
+    simulation.
+    """
+    return [
+        "-n", str(net_file), "-r", str(route_file),
+        "--step-length", repr(float(step_length)),
+        "--seed", str(int(seed)),
+        "--begin", "0",
+        "--time-to-teleport", repr(float(time_to_teleport)),
+        "--device.rerouting.probability", "1",
+        "--device.rerouting.period", "0",
+        "--no-step-log", "true",
+        "--duration-log.disable", "true",
+        "--no-warnings", "true",
+        "--xml-validation", "never",
+        *extra,
+    ]
+
+
+class SumoBackend:
+    """The microscopic simulator SUMO, in process (libsumo) or with its GUI (TraCI).
+
+    Parameters
+    ----------
+    gui : bool
+        Run ``sumo-gui`` through TraCI for visual inspection (needs a display).
+    vehicle_type : SumoVehicleType, optional
+        Car-following parameters (SUMO's defaults, ``speed_dev`` 0).
+    time_to_teleport : float
+        s, SUMO's ``--time-to-teleport``; -1 (default) disables teleporting.
+    sumo_args : tuple of str
+        Extra SUMO options, appended last.
+    """
+
+    name = "sumo"
+    capabilities = frozenset({"routing", "lane_change", "gui"})
+
+    def __init__(self, *, gui: bool = False, vehicle_type: SumoVehicleType | None = None,
+                 time_to_teleport: float = -1.0, sumo_args: tuple[str, ...] = ()) -> None:
+        self.gui = bool(gui)
+        self.vehicle_type = vehicle_type if vehicle_type is not None else SumoVehicleType()
+        self.time_to_teleport = float(time_to_teleport)
+        self.sumo_args = tuple(sumo_args)
+        # Fail at construction, not mid-setup, when the wheels are missing.
+        _import_traci() if self.gui else _import_libsumo()
+        self._sumo = None  # libsumo or traci module while running
+        self._tmp: Path | None = None
+        self._time = 0.0
+        self._cache: VehicleStates | None = None
+
+    # -- lifecycle -------------------------------------------------------------
+    def load(self, scenario: Scenario, trips: Trips, rng: np.random.Generator) -> None:
+        """Build (or reuse) the SUMO network, write the trips, start SUMO at t = 0."""
+        global _ACTIVE
+        if self._sumo is not None:
+            raise SimulationError("this SumoBackend is already running; close() it before loading again")
+        if _ACTIVE is not None and not self.gui:
+            raise SimulationError(
+                "libsumo runs one simulation per process and another SumoBackend is running; "
+                "close it first, or run SUMO runs in separate processes"
+            )
+        if self.gui and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY") or os.name == "nt"):
+            raise BackendUnavailable("SumoBackend(gui=True) needs a display (DISPLAY is not set); use gui=False")
+        mod = _import_traci() if self.gui else _import_libsumo()
+        self.scenario, self.trips = scenario, trips
+        net = scenario.network
+        built = sumo_build.build(net, what=f"scenario {scenario.name!r}")
+        self.built = built
+        self.step_length = float(scenario.step_length)
+        self._tmp = Path(tempfile.mkdtemp(prefix="v2i-sumo-"))
+        route_file = self._tmp / "trips.rou.xml"
+        route_file.write_text(trips_xml(scenario, trips, self.vehicle_type))
+        seed = int(rng.integers(0, 2**31 - 1))
+        opts = sumo_options(net_file=built.net_file, route_file=route_file, step_length=self.step_length,
+                            seed=seed, time_to_teleport=self.time_to_teleport, extra=self.sumo_args)
+        exe = str(sumo_build.binary("sumo-gui" if self.gui else "sumo"))
+        if self.gui:
+            opts += ["--start", "true", "--quit-on-end", "true"]
+        try:
+            mod.start([exe, *opts])
+        except Exception as e:
+            self._cleanup()
+            raise ConfigError(f"SUMO refused scenario {scenario.name!r}: {_message(e)}") from e
+        self._sumo = mod
+        if not self.gui:
+            _ACTIVE = self
+        tc = mod.constants
+        self._vars = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION)
+        # Lanes -> (edge index, a, b); the dict stays for the lookup of each reading.
+        lanes = built.meta["lanes"]
+        self._lane_edge = {k: int(val[0]) for k, val in lanes.items()}
+        self._lane_ab = {k: (float(val[1]), float(val[2])) for k, val in lanes.items()}
+        # Internal lanes: the vehicle is projected on the first segment of the
+        # edge it is heading into (start point, unit direction), within [0, a].
+        first = np.array([[*e.shape[0], *e.shape[1]] for e in net.edges], dtype=float).reshape(-1, 4)
+        d = first[:, 2:] - first[:, :2]
+        self._edge_p0 = first[:, :2]
+        self._edge_u = d / np.maximum(np.hypot(d[:, 0], d[:, 1]), 1e-12)[:, None]
+        scale = np.array([e.length / max(1e-12, sum(np.hypot(*np.subtract(q, p)) for p, q in zip(e.shape[:-1], e.shape[1:])))
+                          for e in net.edges])
+        self._edge_scale = scale
+        self._internal_a = {k: float(val[3]) for k, val in lanes.items() if len(val) > 3}
+        # Junction -> (incoming edge -> link indices, green char per link, current state).
+        self._links: dict[str, tuple[dict[str, np.ndarray], np.ndarray, list[str]]] = {}
+        for j in net.junctions:
+            links = built.meta["links"][j.id]
+            by_edge = {e: np.array([i for i, (le, _) in enumerate(links) if le == e], np.int64) for e in j.incoming}
+            green = np.array([g for _, g in links], dtype="<U1")
+            self._links[j.id] = (by_edge, green, [mod.trafficlight.getRedYellowGreenState(j.id)])
+        n = len(trips)
+        self._inserted = np.full(n, np.nan)
+        self._arrived = np.full(n, np.nan)
+        self._n_inserted = 0
+        self._n_arrived = 0
+        self._time = float(mod.simulation.getTime())
+        self._cache = None
+
+    def close(self) -> None:
+        """Close SUMO and remove the run's temporary files; safe to call twice."""
+        global _ACTIVE
+        if self._sumo is not None:
+            try:
+                self._sumo.close()
+            except Exception:
+                pass  # already closed by SUMO after a fatal error
+            self._sumo = None
+        if _ACTIVE is self:
+            _ACTIVE = None
+        self._cleanup()
+
+    def _cleanup(self) -> None:
+        if self._tmp is not None:
+            shutil.rmtree(self._tmp, ignore_errors=True)
+            self._tmp = None
+
+    def __del__(self) -> None:  # pragma: no cover - best effort at interpreter exit
+        try:
+            self.close()
+        except Exception:
+            pass
+
+    def _running(self):
+        if self._sumo is None:
+            raise SimulationError("SumoBackend is not running (load() it first, or it was closed)")
+        return self._sumo
+
+    # -- protocol --------------------------------------------------------------
+    @property
+    def time(self) -> float:
+        return self._time
+
+    def step(self, dt: float) -> None:
+        """Advance ``dt`` seconds, a whole number of SUMO steps of ``step_length``.
+
+        Raises
+        ------
+        ConfigError
+            ``dt`` is not a positive multiple of the scenario's step length.
+        SimulationError
+            SUMO failed; the message names the simulated time and SUMO's own
+            message, and SUMO is closed.
+        """
+        s = self._running()
+        k = round(dt / self.step_length)
+        if k < 1 or abs(k * self.step_length - dt) > 1e-9 * max(1.0, dt):
+            raise ConfigError(
+                f"dt must be a positive multiple of the SUMO step length ({self.step_length:g} s), got {dt!r}"
+            )
+        sub = self._vars
+        for _ in range(k):
+            t = self._time
+            try:
+                s.simulationStep()
+                departed = s.simulation.getDepartedIDList()
+                arrived = s.simulation.getArrivedIDList()
+                for vid in departed:
+                    s.vehicle.subscribe(vid, sub)
+            except Exception as e:
+                self.close()
+                raise SimulationError(f"SUMO failed at t={t:g} s: {_message(e)}") from e
+            # SUMO labels both with the step it ran (t): its tripinfo depart/arrival.
+            if departed:
+                rows = np.fromiter(map(int, departed), np.int64, len(departed))
+                self._inserted[rows] = t
+                self._n_inserted += rows.size
+            if arrived:
+                rows = np.fromiter(map(int, arrived), np.int64, len(arrived))
+                self._arrived[rows] = t
+                self._n_arrived += rows.size
+            self._time = float(s.simulation.getTime())
+        self._cache = None
+
+    def vehicles(self) -> VehicleStates:
+        """Vehicles in the network now, from one bulk read of the subscriptions."""
+        if self._cache is not None:
+            return self._cache
+        s = self._running()
+        res = s.vehicle.getAllSubscriptionResults()
+        n = len(res)
+        if n == 0:
+            self._cache = VehicleStates.empty()
+            return self._cache
+        P, S, L, LP = self._vars
+        vals = list(res.values())
+        ids = np.fromiter(map(int, res.keys()), np.int64, n)
+        xy = np.array([r[P] for r in vals], dtype=float).reshape(n, 2)
+        speed = np.fromiter((r[S] for r in vals), float, n)
+        lanes = [r[L] for r in vals]
+        lane_pos = np.fromiter((r[LP] for r in vals), float, n)
+        edge = np.fromiter((self._lane_edge.get(ln, -1) for ln in lanes), np.int32, n)
+        ab = np.array([self._lane_ab.get(ln, (0.0, 1.0)) for ln in lanes], dtype=float).reshape(n, 2)
+        pos = ab[:, 0] + ab[:, 1] * lane_pos
+        inner = np.fromiter((self._internal_a.get(ln, -1.0) for ln in lanes), float, n)
+        on_int = (inner >= 0) & (edge >= 0)
+        if on_int.any():
+            e = edge[on_int]
+            rel = xy[on_int] - self._edge_p0[e]
+            along = np.einsum("ij,ij->i", rel, self._edge_u[e]) * self._edge_scale[e]
+            pos[on_int] = np.clip(along, 0.0, inner[on_int])
+        order = np.argsort(ids, kind="stable")
+        self._cache = VehicleStates(
+            id=ids[order], x=xy[order, 0], y=xy[order, 1], speed=speed[order], edge=edge[order],
+            pos=pos[order], equipped=self.trips.equipped[ids[order]],
+            depart_time=self._inserted[ids[order]],
+        )
+        return self._cache
+
+    def set_signal(self, junction: str, state: Mapping[str, str]) -> None:
+        """Show ``state`` (incoming edge -> ``G``/``y``/``r``) at ``junction``.
+
+        A green link gets the character of its phase in the built program
+        (``G``, or ``g`` for a permissive turn); approaches not named keep
+        their current colour.
+        """
+        s = self._running()
+        try:
+            by_edge, green, current = self._links[junction]
+        except KeyError:
+            valid = ", ".join(sorted(self._links))
+            raise ConfigError(f"unknown junction {junction!r} (junctions: {valid})") from None
+        chars = list(current[0])
+        for edge, color in state.items():
+            idx = by_edge.get(edge)
+            if idx is None:
+                raise ConfigError(
+                    f"junction {junction!r}: {edge!r} is not one of its approaches ({', '.join(by_edge)})"
+                )
+            if color not in COLORS:
+                raise ConfigError(f"junction {junction!r}: colour must be one of {COLORS}, got {color!r}")
+            for i in idx:
+                chars[i] = green[i] if color == "G" else color
+        new = "".join(chars)
+        if new != current[0]:
+            try:
+                s.trafficlight.setRedYellowGreenState(junction, new)
+            except Exception as e:
+                self.close()
+                raise SimulationError(f"SUMO failed at t={self._time:g} s setting {junction!r}: {_message(e)}") from e
+            current[0] = new
+
+    def signal_state(self, junction: str) -> str:
+        """SUMO's current state string of ``junction`` (one character per link)."""
+        return self._running().trafficlight.getRedYellowGreenState(junction)
+
+    def counts(self) -> TrafficCounts:
+        running = self._n_inserted - self._n_arrived
+        due = int(np.searchsorted(self.trips.depart, self._time, side="right")) if len(self.trips) else 0
+        return TrafficCounts(inserted=self._n_inserted, ended=self._n_arrived, running=running,
+                             waiting=max(0, due - self._n_inserted))
+
+    def trip_log(self) -> TripLog:
+        return TripLog(inserted=self._inserted.copy(), arrived=self._arrived.copy())
+
+
+def _message(e: BaseException) -> str:
+    msg = " ".join(str(e).split())
+    return msg or type(e).__name__

@@ -255,7 +255,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=cmd_run)
 
     demo = sub.add_parser("demo", help="election vs fixed cycle on one junction, a quick comparison")
-    demo.add_argument("--demand", type=float, default=500.0, metavar="VEH_PER_H_PER_LANE")
+    demo.add_argument("--demand", type=float, default=400.0, metavar="VEH_PER_H_PER_LANE")
     demo.add_argument("--duration", type=float, default=600.0, metavar="S")
     demo.add_argument("--traffic", default="ca")
     demo.add_argument("--comm", default="ideal")

@@ -97,17 +97,23 @@ class DynamicMap:
         if owner.size == 0:
             return
         n = owner.size
-        key = np.broadcast_to(np.asarray(key, np.int64), n)
-        t = np.broadcast_to(np.asarray(t, float), n)
-        x = np.broadcast_to(np.asarray(x, float), n)
-        y = np.broadcast_to(np.asarray(y, float), n)
-        heard = t if heard is None else np.broadcast_to(np.asarray(heard, float), n)
-        conn = np.full(n, -1, np.int64) if conn is None else np.broadcast_to(np.asarray(conn, np.int64), n)
-        # Apply in time order; a key repeated in the batch goes in successive
-        # passes so its trajectory keeps every entry.
-        order = np.lexsort((t, self._combine(owner, key)))
-        ck = self._combine(owner, key)[order]
-        rank = np.arange(n) - np.searchsorted(ck, ck, side="left")
+
+        def col(a, dtype):
+            a = np.asarray(a, dtype)
+            return a if a.shape == (n,) else np.full(n, a, dtype)
+
+        key, t, x, y = col(key, np.int64), col(t, float), col(x, float), col(y, float)
+        heard = t if heard is None else col(heard, float)
+        conn = np.full(n, -1, np.int64) if conn is None else col(conn, np.int64)
+        ck = self._combine(owner, key)
+        if n == 1 or np.unique(ck).size == n:
+            self._upsert_unique(owner, key, t, x, y, heard, conn)
+            return
+        # A key repeated in the batch goes in successive passes, in time
+        # order, so its trajectory keeps every entry.
+        order = np.lexsort((t, ck))
+        cks = ck[order]
+        rank = np.arange(n) - np.searchsorted(cks, cks, side="left")
         for p in range(int(rank.max()) + 1):
             sel = order[rank == p]
             self._upsert_unique(owner[sel], key[sel], t[sel], x[sel], y[sel], heard[sel], conn[sel])

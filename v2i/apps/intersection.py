@@ -20,6 +20,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..comm.base import VEHICLE_BASE, Event, Kind, messages
+
+# Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
+_BEACON, _REPORT, _ELECTED, _REQUEST = int(Kind.BEACON), int(Kind.REPORT), int(Kind.ELECTED), int(Kind.REQUEST)
+_ESTABLISHED = int(Event.ESTABLISHED)
 from ..control.base import KnownVehicles
 from ..params import V2IParams
 from ..scenario import Network
@@ -45,6 +49,8 @@ class IntersectionApp:
         self.xy = np.array([[network.junctions[j].x, network.junctions[j].y] for j in self.rsus]).reshape(-1, 2)
         self.map = DynamicMap(depth=max(2, int(params.map_length / params.position_send_interval) + 1))
         self.next_beacon = 0.0
+        self._jx = np.array([j.x for j in network.junctions])
+        self._jy = np.array([j.y for j in network.junctions])
         self._dirs = [self._approach_directions(network, network.junctions[j]) for j in range(len(network.junctions))]
         self.requests: list[tuple[int, int, float]] = []  # (junction index, edge index, t)
 
@@ -65,7 +71,7 @@ class IntersectionApp:
         """Beacons when due, and expiry of the maps."""
         if self.rsus.size and t + 1e-9 >= self.next_beacon:
             comm.broadcast(messages(
-                self.rsus.size, kind=Kind.BEACON, src=self.rsus, size=self.p.payload_bytes, sent=t,
+                self.rsus.size, kind=_BEACON, src=self.rsus, size=self.p.payload_bytes, sent=t,
                 x=self.xy[:, 0], y=self.xy[:, 1], stamp=t,
             ), t)
             self.next_beacon += self.p.beacon_interval
@@ -75,19 +81,18 @@ class IntersectionApp:
 
     def receive(self, msgs: np.ndarray, events: np.ndarray) -> None:
         """Reports update the map; requests are queued for the signal heads; closes drop records."""
+        if msgs.size == 0 and events.size == 0:
+            return
         mine = msgs[(msgs["dst"] >= 0) & (msgs["dst"] < VEHICLE_BASE)]
-        rep = mine[mine["kind"] == Kind.REPORT]
+        rep = mine[mine["kind"] == _REPORT]
         if rep.size:
             j = rep["dst"]
-            jx = np.array([self.network.junctions[k].x for k in range(len(self.network.junctions))])
-            jy = np.array([self.network.junctions[k].y for k in range(len(self.network.junctions))])
-            self.map.upsert(j, rep["src"], rep["stamp"], rep["x"] - jx[j], rep["y"] - jy[j],
+            self.map.upsert(j, rep["src"], rep["stamp"], rep["x"] - self._jx[j], rep["y"] - self._jy[j],
                             heard=rep["recv"], conn=rep["conn"])
-        req = mine[mine["kind"] == Kind.REQUEST]
+        req = mine[mine["kind"] == _REQUEST]
         for row in req:
             self.requests.append((int(row["dst"]), int(row["value"]), float(row["recv"])))
-            # A request is also a sign of life of the vehicle.
-        down = events[(events["dst"] < VEHICLE_BASE) & (events["event"] != Event.ESTABLISHED)]
+        down = events[(events["dst"] < VEHICLE_BASE) & (events["event"] != _ESTABLISHED)]
         if down.size:
             self.map.remove(down["dst"], down["src"])
 
@@ -130,7 +135,7 @@ class IntersectionApp:
         if row < 0 or self.map.conn[row] < 0:
             return False
         comm.send(messages(
-            1, kind=Kind.ELECTED, src=junction, dst=vehicle + VEHICLE_BASE, conn=self.map.conn[row],
+            1, kind=_ELECTED, src=junction, dst=vehicle + VEHICLE_BASE, conn=self.map.conn[row],
             size=self.p.payload_bytes, sent=t, stamp=t,
         ), t)
         return True

@@ -18,6 +18,10 @@ from __future__ import annotations
 import numpy as np
 
 from ..comm.base import VEHICLE_BASE, Event, Kind, messages
+
+# Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
+_BEACON, _REPORT, _ELECTED, _REQUEST = int(Kind.BEACON), int(Kind.REPORT), int(Kind.ELECTED), int(Kind.REQUEST)
+_ESTABLISHED = int(Event.ESTABLISHED)
 from ..params import V2IParams
 from .dynamic_map import LEAVING, DynamicMap
 
@@ -70,8 +74,10 @@ class VehicleApp:
 
     def receive(self, msgs: np.ndarray, events: np.ndarray, comm, t: float) -> None:
         """Handle what arrived for vehicles: beacons, "elected" messages, connection events."""
+        if msgs.size == 0 and events.size == 0:
+            return
         mine = msgs[msgs["dst"] >= VEHICLE_BASE]
-        beacons = mine[mine["kind"] == Kind.BEACON]
+        beacons = mine[mine["kind"] == _BEACON]
         if beacons.size:
             trip = beacons["dst"] - VEHICLE_BASE
             ok, k = self._row(trip)
@@ -80,7 +86,7 @@ class VehicleApp:
                 b["dst"] - VEHICLE_BASE, b["src"], b["recv"],
                 b["x"] - self.xy[k, 0], b["y"] - self.xy[k, 1],
             )
-        elected = mine[mine["kind"] == Kind.ELECTED]
+        elected = mine[mine["kind"] == _ELECTED]
         if elected.size:
             trip = elected["dst"] - VEHICLE_BASE
             ok, k = self._row(trip)
@@ -89,17 +95,17 @@ class VehicleApp:
             e, k = elected[ok], k[ok]
             if e.size:
                 comm.send(messages(
-                    e.size, kind=Kind.REQUEST, src=e["dst"], conn=e["conn"], size=self.p.payload_bytes,
+                    e.size, kind=_REQUEST, src=e["dst"], conn=e["conn"], size=self.p.payload_bytes,
                     sent=t, x=self.xy[k, 0], y=self.xy[k, 1], stamp=t, value=self.edge[k],
                 ), t)
         ev = events[(events["src"] >= VEHICLE_BASE)]
         if ev.size:
             trip = ev["src"] - VEHICLE_BASE
             cur = self.conn[trip] == ev["conn"]
-            est = cur & (ev["event"] == Event.ESTABLISHED)
+            est = cur & (ev["event"] == _ESTABLISHED)
             self.state[trip[est]] = OPEN
             self.next_report[trip[est]] = ev["t"][est]
-            down = cur & (ev["event"] != Event.ESTABLISHED)
+            down = cur & (ev["event"] != _ESTABLISHED)
             self.state[trip[down]] = IDLE
             self.conn[trip[down]] = -1
             self.target[trip[down]] = -1
@@ -146,7 +152,7 @@ class VehicleApp:
         if due.size:
             _, k = self._row(due)
             comm.send(messages(
-                due.size, kind=Kind.REPORT, src=due + VEHICLE_BASE, conn=self.conn[due], size=p.payload_bytes,
+                due.size, kind=_REPORT, src=due + VEHICLE_BASE, conn=self.conn[due], size=p.payload_bytes,
                 sent=t, x=self.xy[k, 0], y=self.xy[k, 1], stamp=t, value=self.edge[k],
             ), t)
             self.next_report[due] += p.position_send_interval

@@ -18,6 +18,9 @@ from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
 
 
+_EMPTY = Delivered.empty()
+
+
 class IdealComm:
     """Lossless, zero-delay delivery within an optional range.
 
@@ -131,6 +134,8 @@ class IdealComm:
         self._emit(conns, np.full(conns.size, Event.CLOSED), t)
 
     def advance(self, until) -> Delivered:
+        if not self._out and not self._events:
+            return _EMPTY
         msgs = np.concatenate(self._out) if self._out else np.zeros(0, MESSAGE_DTYPE)
         events = np.concatenate(self._events) if self._events else np.zeros(0, EVENT_DTYPE)
         self._out, self._events = [], []

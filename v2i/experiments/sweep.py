@@ -1,0 +1,332 @@
+"""Run an :class:`~v2i.experiments.spec.Experiment` into a :class:`~v2i.experiments.store.Store`.
+
+:func:`run_sweep` checks every run first (nothing starts if one is wrong),
+skips the runs the store already holds as done, submits the rest to an
+executor, and writes each outcome from this (the parent) process as soon as
+it arrives, one transaction per run. Killing the sweep at any moment loses
+at most the runs in flight; the next call with the same experiment and store
+runs exactly those that are missing.
+
+A run that raises is recorded as ``failed`` with its error and the sweep goes
+on. A worker process that dies mid-run (killed, out of memory) is not the
+run's fault: its task is resubmitted on a fresh pool, up to
+``max_attempts`` times in all, then recorded as failed.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import functools
+import importlib.metadata
+import platform
+import subprocess
+import time
+import traceback
+from collections.abc import Callable, Mapping
+from pathlib import Path
+from typing import Any
+
+import attrs
+
+from .. import __version__
+from ..config import RunConfig
+from .executors import RunExecutor, make_executor
+from .progress import Progress
+from .spec import Experiment
+from .store import Store
+
+Runner = Callable[[RunConfig], Any]
+
+
+@attrs.frozen
+class Task:
+    """What a worker receives: the run and, optionally, the function that runs it."""
+
+    config: RunConfig
+    runner: Runner | None = None
+
+
+def _default_runner() -> Runner:
+    from ..simulation import run_config
+
+    return run_config
+
+
+def execute(task: Task | RunConfig) -> dict[str, Any]:
+    """Run one configuration in this process and return its outcome (never raises for a run error).
+
+    The outcome is a plain dict (picklable, JSON-ready): ``status`` (``done``
+    or ``failed``), ``result`` (``Result.to_dict()``), ``error`` (type,
+    message and the innermost frames), ``wall_time_s``, ``params`` (the full
+    V2IParams set the run used) and ``provenance``.
+    """
+    if isinstance(task, RunConfig):
+        task = Task(task)
+    cfg = task.config
+    start = time.perf_counter()
+    outcome: dict[str, Any] = {"status": "failed", "result": None, "error": None, "params": None}
+    try:
+        outcome["params"] = cfg.v2i_params().to_dict()
+        runner = task.runner or _default_runner()
+        result = runner(cfg)
+        outcome["result"] = result.to_dict() if hasattr(result, "to_dict") else dict(result)
+        outcome["status"] = "done"
+    except Exception as e:  # noqa: BLE001 - a failing run is data, the sweep goes on
+        tb = traceback.extract_tb(e.__traceback__)[-3:]
+        where = " <- ".join(f"{Path(f.filename).name}:{f.lineno}" for f in reversed(tb))
+        outcome["error"] = f"{type(e).__name__}: {e}" + (f" [{where}]" if where else "")
+    outcome["wall_time_s"] = time.perf_counter() - start
+    outcome["provenance"] = provenance()
+    return outcome
+
+
+# -- provenance -------------------------------------------------------------------
+
+
+def _version(dist: str) -> str | None:
+    try:
+        return importlib.metadata.version(dist)
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+@functools.lru_cache(maxsize=1)
+def git_commit() -> str | None:
+    """Commit of the v2i source tree (``+dirty`` when modified), or None outside a git checkout."""
+    root = Path(__file__).resolve().parents[2]
+    if not (root / ".git").exists():
+        return None
+    try:
+        sha = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
+                             timeout=10, check=True).stdout.strip()
+        dirty = subprocess.run(["git", "-C", str(root), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=10).stdout.strip()
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return sha + ("+dirty" if dirty else "")
+
+
+@functools.lru_cache(maxsize=1)
+def provenance() -> dict[str, Any]:
+    """Versions and platform of the process that runs (computed once per process)."""
+    import numpy
+
+    return {
+        "v2i": __version__,
+        "git_commit": git_commit(),
+        "sumo": _version("eclipse-sumo") or _version("libsumo"),
+        "numpy": numpy.__version__,
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "machine": platform.machine(),
+        "hostname": platform.node(),
+    }
+
+
+# -- the sweep --------------------------------------------------------------------
+
+
+@attrs.frozen(kw_only=True)
+class SweepReport:
+    """What a sweep did.
+
+    Attributes
+    ----------
+    total : int
+        Runs of the experiment.
+    skipped : int
+        Already done in the store before this sweep.
+    done, failed : int
+        Runs finished by this sweep, by status.
+    failures : tuple of (RunConfig, str)
+        Each failed run and its error.
+    wall_time_s : float
+        s, wall time of this sweep.
+    executor : dict
+        Description of the executor (kind, workers...).
+    """
+
+    total: int
+    skipped: int
+    done: int
+    failed: int
+    failures: tuple[tuple[RunConfig, str], ...]
+    wall_time_s: float
+    executor: Mapping[str, Any]
+
+    @property
+    def ok(self) -> bool:
+        return self.failed == 0
+
+    def summary(self, limit: int = 10) -> str:
+        """Multi-line summary of the failures (empty when none)."""
+        if not self.failures:
+            return ""
+        lines = [f"{self.failed} of {self.total} runs failed:"]
+        for cfg, error in self.failures[:limit]:
+            lines.append(f"  {describe_run(cfg)}: {error}")
+        if len(self.failures) > limit:
+            lines.append(f"  ... and {len(self.failures) - limit} more (v2i results STORE --csv lists them)")
+        return "\n".join(lines)
+
+
+def describe_run(cfg: RunConfig, names: tuple[str, ...] | None = None) -> str:
+    d = cfg.to_dict()
+    params = d.pop("params")
+    d.update(params)
+    keys = names or ("scenario", "traffic", "comm", "controller", "demand", "penetration", "equipped_junctions",
+                     *params)
+    parts = [f"{k}={d[k]}" for k in keys if d.get(k) is not None]
+    return ", ".join(parts + [f"seed={cfg.seed}"])
+
+
+def run_sweep(
+    experiment: Experiment,
+    store: Store | str | Path,
+    *,
+    executor: RunExecutor | cf.Executor | str | None = None,
+    workers: int | None = None,
+    dask: str | None = None,
+    runner: Runner | None = None,
+    progress: Progress | bool | None = None,
+    retry_failed: bool = True,
+    max_attempts: int = 3,
+) -> SweepReport:
+    """Run every missing run of ``experiment`` and record it in ``store``.
+
+    Parameters
+    ----------
+    experiment : Experiment
+    store : Store or path
+        Opened (and checked) before anything runs.
+    executor : "pool" (default), "sequential", a RunExecutor or a concurrent.futures.Executor
+    workers : int or None
+        Processes of the local pool / the Dask LocalCluster (None: the cores).
+    dask : str or None
+        ``"local"`` or a scheduler address: run on Dask instead.
+    runner : callable or None
+        ``RunConfig -> Result`` (or dict); None: :func:`v2i.simulation.run_config`.
+        Must be picklable (a module-level function) for process executors.
+    progress : Progress, bool or None
+        A progress reporter; True/None: automatic (bar on a terminal, lines
+        otherwise), False: silent.
+    retry_failed : bool
+        Run again the runs the store holds as failed (default). Done runs are
+        always skipped.
+    max_attempts : int
+        Attempts per run when its worker process dies under it.
+
+    Returns
+    -------
+    SweepReport
+
+    Raises
+    ------
+    ConfigError, UnknownBackend
+        A bad parameter or an incompatible store; raised before any run starts.
+    """
+    runs = experiment.check()
+    own_store = not isinstance(store, Store)
+    db = Store(store) if own_store else store
+    try:
+        statuses = db.statuses()
+        skip = {k for k, st in statuses.items() if st == "done" or (st == "failed" and not retry_failed)}
+        todo = [c for c in runs if (c.key(), c.seed) not in skip]
+        ex, own_ex = make_executor(executor, workers=workers, dask=dask)
+        try:
+            return _drive(experiment, db, runs, todo, ex, runner, progress, max_attempts)
+        finally:
+            if own_ex:
+                ex.close()
+    finally:
+        if own_store:
+            db.close()
+
+
+def _drive(experiment, db, runs, todo, ex, runner, progress, max_attempts) -> SweepReport:
+    start = time.perf_counter()
+    bar = progress if isinstance(progress, Progress) else Progress(len(runs), enabled=progress is not False)
+    bar.start(total=len(runs), skipped=len(runs) - len(todo))
+    pending = list(reversed(todo))  # pop() from the end keeps submission in experiment order
+    attempts: dict[tuple[str, int], int] = {}
+    in_flight: dict[cf.Future, RunConfig] = {}
+    done = failed = 0
+    failures: list[tuple[RunConfig, str]] = []
+
+    def submit_more() -> None:
+        while pending and len(in_flight) < ex.capacity:
+            cfg = pending.pop()
+            k = (cfg.key(), cfg.seed)
+            attempts[k] = attempts.get(k, 0) + 1
+            in_flight[ex.submit(execute, Task(cfg, runner))] = cfg
+
+    def finish(cfg: RunConfig, outcome: Mapping[str, Any], n_attempts: int) -> None:
+        nonlocal done, failed
+        db.record(
+            cfg, status=outcome["status"], result=outcome.get("result"), error=outcome.get("error"),
+            wall_time_s=outcome.get("wall_time_s"), provenance=outcome.get("provenance"),
+            params=outcome.get("params"), experiment=experiment.name, attempts=n_attempts,
+        )
+        if outcome["status"] == "done":
+            done += 1
+        else:
+            failed += 1
+            failures.append((cfg, outcome.get("error") or "unknown error"))
+            bar.note(f"failed: {describe_run(cfg)}: {outcome.get('error')}")
+
+    try:
+        submit_more()
+        bar.update(done=done, failed=failed, running=len(in_flight))
+        while in_flight:
+            finished, _ = cf.wait(list(in_flight), return_when=cf.FIRST_COMPLETED)
+            broken = False
+            for fut in finished:
+                cfg = in_flight.pop(fut)
+                k = (cfg.key(), cfg.seed)
+                try:
+                    outcome = fut.result()
+                except BaseException as e:  # noqa: BLE001
+                    if ex.is_worker_loss(e):
+                        broken = True
+                        if attempts[k] < max_attempts:
+                            pending.append(cfg)  # resubmitted first, on the fresh pool
+                            continue
+                        error = f"worker process died {attempts[k]} times running this configuration ({e})"
+                    else:
+                        error = f"{type(e).__name__}: {e}"
+                    outcome = {"status": "failed", "error": error, "result": None}
+                finish(cfg, outcome, attempts[k])
+            if broken:
+                # Every task in flight on a broken pool fails with it; they are
+                # requeued (not counted as the run's failure) and rerun fresh.
+                for fut, cfg in list(in_flight.items()):
+                    in_flight.pop(fut)
+                    if not fut.done() or _is_loss(ex, fut):
+                        pending.append(cfg)
+                    elif fut.exception() is not None:
+                        e = fut.exception()
+                        finish(cfg, {"status": "failed", "error": f"{type(e).__name__}: {e}"},
+                               attempts[(cfg.key(), cfg.seed)])
+                    else:
+                        finish(cfg, fut.result(), attempts[(cfg.key(), cfg.seed)])
+                bar.note("a worker process died; restarting the pool and resubmitting the runs in flight")
+                ex.restart()
+            submit_more()
+            bar.update(done=done, failed=failed, running=len(in_flight))
+    finally:
+        for fut in in_flight:
+            fut.cancel()
+        bar.close()
+    return SweepReport(
+        total=len(runs), skipped=len(runs) - len(todo), done=done, failed=failed, failures=tuple(failures),
+        wall_time_s=time.perf_counter() - start, executor=ex.describe(),
+    )
+
+
+def _is_loss(ex: RunExecutor, fut: cf.Future) -> bool:
+    exc = fut.exception()
+    return exc is not None and ex.is_worker_loss(exc)
+
+
+__all__ = ["SweepReport", "Task", "describe_run", "execute", "git_commit", "provenance", "run_sweep"]
+

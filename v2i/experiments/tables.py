@@ -1,0 +1,483 @@
+"""The paper's tables: one indicator, rows x columns of a grid, paired against a baseline.
+
+Layout (SPEC 5B): rows are the equipped-junction ratio, columns the
+penetration rate. Each cell gives the indicator's mean +- standard deviation
+over the seeds and the *paired* relative change against the baseline column
+(penetration 0) of the same seed, as the mean +- standard deviation of the
+per-seed changes in %. Pairing by seed uses the common random numbers of
+:mod:`v2i.rng`: a run and its baseline face the same vehicles, so the paired
+change is far sharper than the difference of two means.
+
+Every cell also carries the 95 % confidence interval of the mean and of the
+mean change (Student t), and the p-value of a paired test of the absolute
+differences against zero: Wilcoxon signed-rank (default; no normality
+assumed, fine for 20 seeds) or the paired t-test (``test="t"``), both from
+:mod:`scipy.stats`.
+
+The baseline of a row is the run with the column value ``baseline`` (0) and
+the same row value when the experiment has one; otherwise the one baseline
+configuration of the experiment (e.g. SPEC 5B's fixed-cycle run, whose
+equipped-junction ratio does not matter) serves every row.
+
+Output: :meth:`PairedTable.to_markdown`, :meth:`PairedTable.to_latex` and
+:meth:`PairedTable.csv_rows` (one row per cell with every number).
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+import warnings
+from collections.abc import Iterable, Mapping, Sequence
+from typing import Any
+
+import attrs
+import numpy as np
+
+from ..errors import ConfigError
+
+#: Labels (with units) of the indicators the tables and figures show.
+LABELS = {
+    "ended": "Ended vehicles",
+    "running": "Running vehicles",
+    "inserted": "Inserted vehicles",
+    "waiting": "Vehicles waiting to enter",
+    "ended_ratio": "Ended / inserted",
+    "mean_travel_time": "Mean travel time (s)",
+    "mean_travel_time_equipped": "Mean travel time of equipped vehicles (s)",
+    "mean_action_interval": "Mean action interval (s)",
+    "tcp_delay_mean": "Mean TCP end-to-end delay (s)",
+    "rsu_throughput_bps": "RSU throughput (bit/s)",
+    "app_data_rate_bps": "Application data sent (bit/s)",
+    "messages_sent": "Messages sent",
+    "messages_delivered": "Messages delivered",
+}
+
+#: Axis labels.
+AXIS_LABELS = {
+    "penetration": "penetration",
+    "equipped_junctions": "equipped junctions",
+    "demand": "demand (veh/h/lane)",
+}
+
+_PERCENT_AXES = ("penetration", "equipped_junctions")
+
+
+@attrs.frozen(kw_only=True)
+class Cell:
+    """Statistics of one (row, column) of a paired table.
+
+    Attributes
+    ----------
+    n : int
+        Seeds with a value (indicators that do not apply are left out).
+    mean, std, ci_low, ci_high : float
+        Over those seeds (std with ddof=1; CI: 95 %, Student t). nan when undefined.
+    change_n : int
+        Seeds paired with a baseline whose value is non-zero.
+    change_mean, change_std, change_ci_low, change_ci_high : float
+        %, of the per-seed relative change ``100 (x - x_base) / x_base``.
+    p_value : float
+        Paired test of ``x - x_base`` against 0 (nan with fewer than 2 pairs).
+    is_baseline : bool
+        The cell is (made of) the baseline runs themselves.
+    """
+
+    n: int
+    mean: float
+    std: float
+    ci_low: float
+    ci_high: float
+    change_n: int = 0
+    change_mean: float = math.nan
+    change_std: float = math.nan
+    change_ci_low: float = math.nan
+    change_ci_high: float = math.nan
+    p_value: float = math.nan
+    is_baseline: bool = False
+
+
+def describe(values: Sequence[float]) -> tuple[int, float, float, float, float]:
+    """(n, mean, std, ci_low, ci_high) of ``values`` (95 % Student-t interval)."""
+    from scipy import stats
+
+    x = np.asarray([v for v in values if v is not None and not math.isnan(v)], float)
+    n = int(x.size)
+    if n == 0:
+        return 0, math.nan, math.nan, math.nan, math.nan
+    mean = float(x.mean())
+    if n == 1:
+        return 1, mean, math.nan, math.nan, math.nan
+    std = float(x.std(ddof=1))
+    if std == 0.0:
+        return n, mean, 0.0, mean, mean
+    half = float(stats.t.ppf(0.975, n - 1)) * std / math.sqrt(n)
+    return n, mean, std, mean - half, mean + half
+
+
+def paired_test(x: Sequence[float], base: Sequence[float], test: str = "wilcoxon") -> float:
+    """p-value of a paired test that ``x - base`` is centred on 0.
+
+    Parameters
+    ----------
+    test : {"wilcoxon", "t"}
+        Wilcoxon signed-rank (:func:`scipy.stats.wilcoxon`) or paired t
+        (:func:`scipy.stats.ttest_rel`).
+    """
+    from scipy import stats
+
+    x, base = np.asarray(x, float), np.asarray(base, float)
+    d = x - base
+    if d.size < 2:
+        return math.nan
+    if np.all(d == 0):
+        return 1.0  # identical pairs: no evidence of any difference
+    if test == "wilcoxon":
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # scipy warns on ties/zeros; the p-value stays valid
+            return float(stats.wilcoxon(x, base).pvalue)
+    if test == "t":
+        if np.all(d == d[0]):
+            return 0.0  # a constant non-zero shift: t is infinite
+        return float(stats.ttest_rel(x, base).pvalue)
+    raise ConfigError(f"test must be 'wilcoxon' or 't', got {test!r}")
+
+
+@attrs.frozen(kw_only=True)
+class PairedTable:
+    """One indicator over rows x columns, with the paired change against the baseline column."""
+
+    indicator: str
+    rows: str
+    cols: str
+    row_values: tuple[Any, ...]
+    col_values: tuple[Any, ...]
+    cells: Mapping[tuple[Any, Any], Cell]
+    baseline: Any
+    test: str
+    n_seeds: int
+
+    @property
+    def label(self) -> str:
+        return LABELS.get(self.indicator, self.indicator)
+
+    def cell(self, row: Any, col: Any) -> Cell | None:
+        return self.cells.get((row, col))
+
+    # -- text forms --------------------------------------------------------------
+    def caption(self) -> str:
+        test = "Wilcoxon signed-rank" if self.test == "wilcoxon" else "paired t-test"
+        return (f"{self.label}: mean ± std over {self.n_seeds} seeds; in brackets the change against "
+                f"{_axis(self.cols)} {_value(self.cols, self.baseline)} of the same seed, mean ± std of the "
+                f"per-seed change (%). 95 % CI of that change and {test} p-value below.")
+
+    def to_markdown(self) -> str:
+        head = f"{_axis(self.rows)} \\ {_axis(self.cols)}"
+        cols = [_value(self.cols, c) for c in self.col_values]
+        lines = [f"**{self.label}**", "", "| " + " | ".join([head, *cols]) + " |",
+                 "|" + "|".join(["---"] + ["---:"] * len(cols)) + "|"]
+        for r in self.row_values:
+            cells = [self._main_text(self.cell(r, c)) for c in self.col_values]
+            lines.append("| " + " | ".join([_value(self.rows, r), *cells]) + " |")
+        lines += ["", f"95 % CI of the change (%) and p-value ({_test_name(self.test)})", "",
+                  "| " + " | ".join([head, *cols]) + " |", "|" + "|".join(["---"] + ["---:"] * len(cols)) + "|"]
+        for r in self.row_values:
+            cells = [self._ci_text(self.cell(r, c)) for c in self.col_values]
+            lines.append("| " + " | ".join([_value(self.rows, r), *cells]) + " |")
+        lines += ["", f"_{self.caption()}_"]
+        return "\n".join(lines)
+
+    def to_latex(self) -> str:
+        spec = "l" + "r" * len(self.col_values)
+        cols = [_value(self.cols, c).replace("%", r"\%") for c in self.col_values]
+        out = [r"\begin{table}[htbp]", r"\centering", rf"\caption{{{_tex(self.caption())}}}",
+               rf"\label{{tab:{self.indicator}}}", rf"\begin{{tabular}}{{{spec}}}", r"\hline",
+               " & ".join([_tex(f"{_axis(self.rows)} \\ {_axis(self.cols)}"), *cols]) + r" \\", r"\hline"]
+        for r in self.row_values:
+            main, ci = [], []
+            for c in self.col_values:
+                cell = self.cell(r, c)
+                main.append(self._main_latex(cell))
+                ci.append(self._ci_latex(cell))
+            out.append(" & ".join([_value(self.rows, r).replace("%", r"\%"), *main]) + r" \\")
+            out.append(" & ".join(["", *ci]) + r" \\")
+        out += [r"\hline", r"\end{tabular}", r"\end{table}"]
+        return "\n".join(out)
+
+    def csv_rows(self) -> list[dict[str, Any]]:
+        """One dict per cell with every statistic (long format)."""
+        out = []
+        for r in self.row_values:
+            for c in self.col_values:
+                cell = self.cell(r, c)
+                if cell is None:
+                    continue
+                d = {"indicator": self.indicator, self.rows: r, self.cols: c}
+                d.update(attrs.asdict(cell))
+                d["test"] = self.test
+                out.append(d)
+        return out
+
+    # -- cell texts ---------------------------------------------------------------
+    def _main_text(self, cell: Cell | None) -> str:
+        if cell is None or cell.n == 0:
+            return "n/a"
+        text = f"{_num(cell.mean)} ± {_num(cell.std)}"
+        if not cell.is_baseline and cell.change_n:
+            text += f" ({_signed(cell.change_mean)} ± {_num(cell.change_std)} %)"
+        return text
+
+    def _ci_text(self, cell: Cell | None) -> str:
+        if cell is None or cell.is_baseline or not cell.change_n:
+            return "—"
+        return f"[{_signed(cell.change_ci_low)}, {_signed(cell.change_ci_high)}] p={_p(cell.p_value)}"
+
+    def _main_latex(self, cell: Cell | None) -> str:
+        if cell is None or cell.n == 0:
+            return "n/a"
+        text = rf"${_num(cell.mean)} \pm {_num(cell.std)}$"
+        if not cell.is_baseline and cell.change_n:
+            text += rf" (${_signed(cell.change_mean)} \pm {_num(cell.change_std)}$\,\%)"
+        return text
+
+    def _ci_latex(self, cell: Cell | None) -> str:
+        if cell is None or cell.is_baseline or not cell.change_n:
+            return ""
+        return (rf"\footnotesize $[{_signed(cell.change_ci_low)}, {_signed(cell.change_ci_high)}]$\,\%, "
+                rf"$p={_p(cell.p_value)}$")
+
+
+def paired_table(
+    records: Iterable[Mapping[str, Any]],
+    indicator: str,
+    *,
+    rows: str = "equipped_junctions",
+    cols: str = "penetration",
+    baseline: Any = 0.0,
+    test: str = "wilcoxon",
+) -> PairedTable:
+    """Build the paper-layout table of ``indicator`` from flat run records (``Store.records``).
+
+    Only ``done`` records are used.
+
+    Raises
+    ------
+    ConfigError
+        No done run has the indicator, the axes are missing, or the baseline
+        is ambiguous (several baseline runs for the same row and seed).
+    """
+    if test not in ("wilcoxon", "t"):
+        raise ConfigError(f"test must be 'wilcoxon' or 't', got {test!r}")
+    recs = [r for r in records if r.get("status", "done") == "done"]
+    if not recs:
+        raise ConfigError("no finished run to tabulate")
+    for axis in (rows, cols, indicator):
+        if all(axis not in r for r in recs):
+            raise ConfigError(f"the runs have no {axis!r} column")
+    values: dict[tuple[Any, Any], dict[int, float | None]] = {}
+    for r in recs:
+        key = (_key(r.get(rows)), _key(r.get(cols)))
+        per_seed = values.setdefault(key, {})
+        if r["seed"] in per_seed:
+            raise ConfigError(
+                f"several runs for {rows}={key[0]}, {cols}={key[1]}, seed {r['seed']}: the table needs one "
+                "configuration per cell (filter the records by the other parameters first)"
+            )
+        per_seed[r["seed"]] = _float(r.get(indicator))
+    base_key = _key(baseline)
+    row_values = tuple(sorted({k[0] for k in values if k[1] != base_key} or {k[0] for k in values}, key=_order))
+    col_values = tuple(sorted({k[1] for k in values}, key=_order))
+    base_rows = [k[0] for k in values if k[1] == base_key]
+    cells: dict[tuple[Any, Any], Cell] = {}
+    for rv in row_values:
+        if (rv, base_key) in values:
+            base = values[(rv, base_key)]
+        elif len(base_rows) == 1:
+            base = values[(base_rows[0], base_key)]  # one baseline configuration serves every row
+        elif not base_rows:
+            base = None
+        else:
+            raise ConfigError(
+                f"ambiguous baseline for {rows}={rv}: baseline runs ({cols}={baseline}) exist for "
+                f"{rows} in {sorted(base_rows, key=_order)} but not for {rv}"
+            )
+        for cv in col_values:
+            is_base = cv == base_key
+            cur = values.get((rv, cv))
+            if cur is None and is_base and base is not None:
+                cur = base
+            if cur is None:
+                continue
+            n, mean, std, lo, hi = describe(list(cur.values()))
+            cell_kw: dict[str, Any] = dict(n=n, mean=mean, std=std, ci_low=lo, ci_high=hi, is_baseline=is_base)
+            if base is not None and not is_base:
+                seeds = [s for s in cur if cur[s] is not None and base.get(s) is not None]
+                x = np.array([cur[s] for s in seeds], float)
+                b = np.array([base[s] for s in seeds], float)
+                nz = b != 0
+                change = 100.0 * (x[nz] - b[nz]) / b[nz]
+                cn, cm, cs, clo, chi = describe(list(change))
+                cell_kw.update(change_n=cn, change_mean=cm, change_std=cs, change_ci_low=clo, change_ci_high=chi,
+                               p_value=paired_test(x, b, test))
+            cells[(rv, cv)] = Cell(**cell_kw)
+    n_seeds = len({r["seed"] for r in recs})
+    return PairedTable(indicator=indicator, rows=rows, cols=cols, row_values=row_values, col_values=col_values,
+                       cells=cells, baseline=base_key, test=test, n_seeds=n_seeds)
+
+
+# -- files -------------------------------------------------------------------------
+
+
+def tables_markdown(tables: Sequence[PairedTable], title: str | None = None) -> str:
+    parts = [f"# {title}", ""] if title else []
+    for t in tables:
+        parts += [t.to_markdown(), ""]
+    return "\n".join(parts)
+
+
+def tables_latex(tables: Sequence[PairedTable]) -> str:
+    return "\n\n".join(t.to_latex() for t in tables) + "\n"
+
+
+def tables_csv(tables: Sequence[PairedTable]) -> str:
+    rows = [r for t in tables for r in t.csv_rows()]
+    cols: list[str] = []
+    for r in rows:
+        cols += [k for k in r if k not in cols]
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=cols, lineterminator="\n")
+    w.writeheader()
+    for r in rows:
+        w.writerow({k: _csv(v) for k, v in r.items()})
+    return buf.getvalue()
+
+
+# -- run summary (v2i results --table) -------------------------------------------------
+
+SUMMARY_INDICATORS = ("ended", "running", "mean_travel_time", "mean_action_interval", "tcp_delay_mean")
+
+
+def summary_table(
+    records: Sequence[Mapping[str, Any]],
+    indicators: Sequence[str] = SUMMARY_INDICATORS,
+    *,
+    params: Sequence[str] = (),
+) -> str:
+    """Markdown: one line per configuration, runs done / failed, mean ± std of some indicators.
+
+    Parameters
+    ----------
+    records : flat run records (``Store.records()``)
+    indicators : indicator columns to summarise
+    params : names of the parameter overrides (``Store.param_names()``); with
+        the RunConfig fields, those that vary between configurations are shown.
+    """
+    if not records:
+        return "(no runs)"
+    from .store import CONFIG_COLUMNS
+
+    candidates = [c for c in CONFIG_COLUMNS if c != "seed"] + list(params)
+    varying = [c for c in candidates if len({_key(r.get(c)) for r in records}) > 1]
+    groups: dict[str, list[Mapping[str, Any]]] = {}
+    for r in records:
+        groups.setdefault(r["config_key"], []).append(r)
+    head = [*(_axis(c) for c in varying), "done", "failed", *indicators]
+    lines = ["| " + " | ".join(head) + " |", "|" + "|".join("---" for _ in head) + "|"]
+    ordered = sorted(groups.values(), key=lambda g: tuple(_order(_key(g[0].get(c))) for c in varying))
+    for g in ordered:
+        done = [r for r in g if r["status"] == "done"]
+        cells = [_value(c, _key(g[0].get(c))) for c in varying]
+        cells += [str(len(done)), str(len(g) - len(done))]
+        for ind in indicators:
+            n, mean, std, _, _ = describe([_float(r.get(ind)) for r in done])
+            cells.append("n/a" if n == 0 else (f"{_num(mean)} ± {_num(std)}" if n > 1 else _num(mean)))
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+# -- formatting ----------------------------------------------------------------------
+
+
+def _key(x: Any) -> Any:
+    if isinstance(x, list):
+        return tuple(x)
+    if isinstance(x, (int, float)) and not isinstance(x, bool):
+        return float(x)
+    return x
+
+
+def _order(x: Any) -> tuple:
+    if x is None:
+        return (0, 0.0, "")
+    if isinstance(x, float):
+        return (1, x, "")
+    return (2, 0.0, str(x))
+
+
+def _float(x: Any) -> float | None:
+    if x is None or isinstance(x, bool):
+        return None
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return None
+    return None if math.isnan(f) else f
+
+
+def _axis(name: str) -> str:
+    return AXIS_LABELS.get(name, name.replace("_", " "))
+
+
+def _value(axis: str, x: Any) -> str:
+    if isinstance(x, float) and axis in _PERCENT_AXES and 0.0 <= x <= 1.0:
+        return f"{100 * x:g} %"
+    if isinstance(x, float):
+        return f"{x:g}"
+    if isinstance(x, tuple):
+        return "+".join(map(str, x))
+    return "default" if x is None else str(x)
+
+
+def _num(x: float) -> str:
+    if x is None or (isinstance(x, float) and math.isnan(x)):
+        return "n/a"
+    a = abs(x)
+    if a >= 100:
+        return f"{x:.1f}"
+    if a >= 10:
+        return f"{x:.2f}"
+    if a >= 0.01 or a == 0:
+        return f"{x:.3f}"
+    return f"{x:.3g}"
+
+
+def _signed(x: float) -> str:
+    if x is None or math.isnan(x):
+        return "n/a"
+    return ("+" if x > 0 else "") + _num(x)
+
+
+def _p(p: float) -> str:
+    if math.isnan(p):
+        return "n/a"
+    return "<0.001" if p < 0.001 else f"{p:.3f}"
+
+
+def _test_name(test: str) -> str:
+    return "Wilcoxon signed-rank" if test == "wilcoxon" else "paired t"
+
+
+def _tex(s: str) -> str:
+    for a, b in (("\\", r"\textbackslash{}"), ("%", r"\%"), ("_", r"\_"), ("&", r"\&"), ("±", r"$\pm$"),
+                 ("#", r"\#")):
+        s = s.replace(a, b)
+    return s
+
+
+def _csv(v: Any) -> Any:
+    if isinstance(v, float) and math.isnan(v):
+        return ""
+    if isinstance(v, tuple):
+        return "+".join(map(str, v))
+    return v

@@ -103,6 +103,8 @@ from .routing import EdgeRouter
 _SIG = {GREEN: 0, YELLOW: 1, RED: 2}
 _BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells
 _EPS = 1e-9
+#: Per-vehicle state arrays, all in the same row order (by lane, then position).
+_STATE = ("_vid", "_lane", "_key", "_v", "_rp", "_rend", "_prev")
 
 
 def _tick_validator(inst, attr, value) -> None:
@@ -201,6 +203,8 @@ class CellularAutomaton:
         self._vmax = vmax_e[lane_edge].astype(np.int32)
         self._cell_l = cell_e[lane_edge]
         self._lane_off = np.concatenate([[0], np.cumsum(self._Lc.astype(np.int64))[:-1]])
+        if int(self._Lc.sum()) < (1 << 30):
+            self._lane_off = self._lane_off.astype(np.int32)
         self._multi = bool((nlanes > 1).any())
         self._maxl = int(nlanes.max()) if n_e else 1
         n_l = int(nlanes.sum())
@@ -232,22 +236,24 @@ class CellularAutomaton:
         self._pool = np.zeros(1024, dtype=np.int32)
         self._pool_n = 0
         # vehicles (sorted by lane, then position)
+        # key: global cell index of the front (lane offset + cell in lane);
+        # rp: pool index of the current edge of the route, rend: one past its end
+        self._kdt = np.int32 if int(self._Lc.sum()) < (1 << 30) else np.int64
         z32 = np.zeros(0, np.int32)
         self._vid = np.zeros(0, np.int64)
         self._lane = z32
-        self._pos = z32
-        self._v = z32
-        self._cur = z32
-        self._rlen = z32
+        self._key = np.zeros(0, self._kdt)
+        self._v = np.zeros(0, self._kdt)
+        self._rp = np.zeros(0, np.int64)
+        self._rend = np.zeros(0, np.int64)
         self._prev = z32
-        self._rbeg = np.zeros(0, np.int64)
         self._steps = 0
         self._inserted = 0
         self._ended = 0
         self._loaded = True
         # the trips due at t = 0
         first = np.full(n_l, -1, dtype=np.int32)
-        self._assemble(self._insert(0.0, first), sort=True)
+        self._assemble(None, self._insert(0.0, first), sort=False)
 
     def _check_trips(self, trips: Trips, n_e: int) -> None:
         net = self._net
@@ -339,7 +345,7 @@ class CellularAutomaton:
         self._require()
         e = self._lane_edge[self._lane]
         ce = self._cell_e[e]
-        pos_m = (self._pos + 1) * ce
+        pos_m = (self._key - self._lane_off[self._lane] + 1) * ce
         x, y = self._xy(e, pos_m)
         return VehicleStates(
             id=self._vid.copy(), x=x, y=y, speed=self._v * ce / self._dt, edge=e.astype(np.int32),
@@ -381,7 +387,7 @@ class CellularAutomaton:
             return
         self._closed = True
         self._loaded = False
-        for k in ("_vid", "_lane", "_pos", "_v", "_cur", "_rlen", "_prev", "_rbeg", "_pool"):
+        for k in (*_STATE, "_pool"):
             self.__dict__.pop(k, None)
 
     # ------------------------------------------------------------- internals
@@ -412,47 +418,49 @@ class CellularAutomaton:
         t_new = (self._steps + 1) * self._dt
         L = self._veh
         first_new = np.full(self._n_lanes, -1, dtype=np.int32)
+        self._steps += 1
         if n == 0:
             self._prot[:] = 0
-            self._steps += 1
-            self._assemble(self._insert(t_new, first_new), sort=True)
+            self._assemble(None, self._insert(t_new, first_new), sort=False)
             return
-        lane, pos, v = self._lane, self._pos, self._v
+        lane, key, v = self._lane, self._key, self._v
+        # rows are sorted by (lane, position): a vehicle's leader is the next row
         same = lane[1:] == lane[:-1]
-        gap = np.empty(n, dtype=np.int32)
-        np.subtract(pos[1:], pos[:-1], out=gap[:-1])
+        gap = np.empty(n, dtype=key.dtype)
+        np.subtract(key[1:], key[:-1], out=gap[:-1])
         gap[:-1] -= L
         lead = np.empty(n, dtype=bool)
         np.logical_not(same, out=lead[:-1])
         lead[-1] = True
-        lid = np.flatnonzero(lead)
-        first = np.empty(n, dtype=bool)
-        first[0] = True
-        first[1:] = lead[:-1]
-        fid = np.flatnonzero(first)
+        lid = np.flatnonzero(lead)  # lead (most downstream) vehicle of each occupied lane
+        fid = np.empty_like(lid)  # first (most upstream) vehicle of the same lanes
+        fid[0] = 0
+        fid[1:] = lid[:-1] + 1
+        ll = lane[lid]
 
         # room at the start of every lane (before the move)
         prot = self._prot
+        off = self._lane_off[ll]
         space = self._Lc - prot
-        space[lane[fid]] = pos[fid] - (L - 1)
+        space[ll] = key[fid] - off - (L - 1)
         room, best = self._edge_room(space)
 
         # the lead vehicles look past their edge's end
-        ll = lane[lid]
-        d_end = self._Lc[ll] - 1 - pos[lid]
-        cur = self._cur[lid]
-        rlen = self._rlen[lid]
-        at_dest = cur + 1 >= rlen
-        nxt = self._pool[self._rbeg[lid] + np.minimum(cur + 1, rlen - 1)]
+        d_end = self._Lc[ll] - 1 - (key[lid] - off)
+        rp = self._rp[lid]
+        rend = self._rend[lid]
+        at_dest = rp + 1 >= rend
+        nxt = self._pool[np.minimum(rp + 1, rend - 1)]
         sig = self._sig[ll]
-        blocked = (sig == 2) | (prot[ll] > 0)
+        pl = prot[ll]
+        blocked = (sig == 2) | (pl > 0)
         yellow = sig == 1
         if yellow.any():
             vm_s = v[lid] * self._cell_l[ll] / self._dt
             can_stop = vm_s * vm_s / (2.0 * self.decel) <= d_end * self._cell_l[ll] + _EPS
             blocked |= yellow & can_stop
-        gl = np.where(blocked, d_end - prot[ll], d_end + room[nxt])
-        gl[at_dest & (prot[ll] == 0)] = _BIG  # leaves at its destination's end
+        gl = np.where(blocked, d_end - pl, d_end + room[nxt])
+        gl[at_dest & (pl == 0)] = _BIG  # leaves at its destination's end
         gap[lid] = gl
 
         # Nagel-Schreckenberg: accelerate, brake, dawdle
@@ -468,75 +476,68 @@ class CellularAutomaton:
         # lead vehicles leaving their edge
         vl = vn[lid]
         over = vl > d_end
-        arrive = lid[over & at_dest]
+        arr_k = np.flatnonzero(over & at_dest)  # index into lid
         cross = over & ~at_dest
-        win = np.zeros(0, dtype=np.int64)
+        win_k = np.zeros(0, dtype=np.int64)
+        win_lane = np.zeros(0, dtype=np.int32)
         if cross.any():
-            ci = lid[cross]
-            de = d_end[cross]
-            tl = best[nxt[cross]]
-            vc = np.maximum(de, np.minimum(vl[cross], self._vmax[tl]))
-            go = vc > de
-            if go.any():
-                gi, gl_, gd = np.flatnonzero(go), tl[go], de[go]
-                if gi.size > 1 and np.unique(gl_).size < gi.size:
-                    # merge: one random entrant per target lane
+            ck = np.flatnonzero(cross)
+            de = d_end[ck]
+            tl = best[nxt[ck]]
+            # enter the next edge at no more than its speed limit
+            vc = np.maximum(de, np.minimum(vl[ck], self._vmax[tl]))
+            gi = np.flatnonzero(vc > de)
+            if gi.size > 1:
+                tg = tl[gi]
+                srt = np.sort(tg)
+                if np.any(srt[1:] == srt[:-1]):
+                    # merge: one entrant per target lane, drawn at random
                     pri = self._rng.random(gi.size)
-                    o = np.lexsort((pri, gl_))
+                    o = np.lexsort((pri, tg))
                     keep = np.ones(gi.size, dtype=bool)
-                    keep[o[1:]] = gl_[o[1:]] != gl_[o[:-1]]
-                    vc[gi[~keep]] = gd[~keep]
+                    keep[o[1:]] = tg[o[1:]] != tg[o[:-1]]
+                    vc[gi[~keep]] = de[gi[~keep]]
                     gi = gi[keep]
-            else:
-                gi = np.zeros(0, dtype=np.int64)
-            vn[ci] = vc
-            win = ci[gi]
+            vn[lid[ck]] = vc
+            win_k = ck[gi]
             win_lane = tl[gi]
-        pos_new = pos + vn
-        lane_new = lane
+        key_new = key + vn
+        win = lid[win_k]
         if win.size:
-            lane_new = lane.copy()
-            pos_new[win] -= self._Lc[lane[win]]
-            self._prev[win] = lane[win]
-            lane_new[win] = win_lane
-            self._cur[win] += 1
-        self._v = vn
-        self._pos = pos_new
-        self._lane = lane_new
+            wl = ll[win_k]
+            key_new[win] += self._lane_off[win_lane] - (self._lane_off[wl] + self._Lc[wl])
+            self._prev[win] = wl
+            self._rp[win] += 1
+            lane = lane.copy()
+            lane[win] = win_lane
         # first vehicle of each lane after the move: an entrant, else the old
         # first if it is still there (only a lane's single vehicle can leave it)
-        stay = np.ones(fid.size, dtype=bool)
-        if arrive.size or win.size:
-            gone = np.zeros(n, dtype=bool)
-            gone[arrive] = True
-            gone[win] = True
-            stay = ~gone[fid]
-        first_new[lane[fid[stay]]] = pos_new[fid[stay]]
-        if win.size:
-            first_new[win_lane] = pos_new[win]
-        keep_mask = None
-        if arrive.size:
+        left = np.zeros(lid.size, dtype=bool)
+        left[arr_k] = True
+        left[win_k] = True
+        stay = ~(left & (fid == lid))
+        cand = np.concatenate([fid[stay], win])
+        cand_lane = np.concatenate([ll[stay], win_lane])
+        cand_pos = (key_new[cand] - self._lane_off[cand_lane]).astype(np.int32)
+        first_new[cand_lane] = cand_pos
+        # rear overhang of vehicles that just entered a lane, on the lane they
+        # left (such a vehicle is the first of its new lane)
+        self._prot = np.zeros(self._n_lanes, dtype=np.int32)
+        hang = (cand_pos < L - 1) & (self._prev[cand] >= 0)
+        if hang.any():
+            np.maximum.at(self._prot, self._prev[cand[hang]], (L - 1) - cand_pos[hang])
+        self._v = vn
+        self._key = key_new
+        self._lane = lane
+        keep_idx = None
+        if arr_k.size:
+            arrive = lid[arr_k]
             self._log_arr[self._vid[arrive]] = t_new
             self._ended += int(arrive.size)
-            keep_mask = np.ones(n, dtype=bool)
-            keep_mask[arrive] = False
-        self._steps += 1
-        # rear overhang of vehicles that just entered a lane, on the lane they left
-        self._prot = np.zeros(self._n_lanes, dtype=np.int32)
-        hang = pos_new < L - 1
-        if keep_mask is not None:
-            hang &= keep_mask
-        if hang.any():
-            hi = np.flatnonzero(hang)
-            hi = hi[self._prev[hi] >= 0]
-            np.maximum.at(self._prot, self._prev[hi], (L - 1 - pos_new[hi]).astype(np.int32))
-        if keep_mask is not None:
-            self._compact(keep_mask)
-        self._assemble(self._insert(t_new, first_new), sort=bool(win.size))
-
-    def _compact(self, keep: np.ndarray) -> None:
-        for k in ("_vid", "_lane", "_pos", "_v", "_cur", "_rlen", "_prev", "_rbeg"):
-            setattr(self, k, getattr(self, k)[keep])
+            mask = np.ones(n, dtype=bool)
+            mask[arrive] = False
+            keep_idx = np.flatnonzero(mask)
+        self._assemble(keep_idx, self._insert(t_new, first_new), sort=bool(win.size))
 
     def _insert(self, t: float, first_new: np.ndarray):
         """New vehicles due by ``t`` whose origin has room (``None`` if none)."""
@@ -572,32 +573,39 @@ class CellularAutomaton:
         self._log_in[rows] = t
         self._inserted += int(rows.size)
         k = rows.size
+        lanes = best[orig].astype(np.int32)
         return {
             "_vid": rows.astype(np.int64),
-            "_lane": best[orig].astype(np.int32),
-            "_pos": np.full(k, L - 1, dtype=np.int32),
-            "_v": np.zeros(k, dtype=np.int32),
-            "_cur": np.zeros(k, dtype=np.int32),
-            "_rlen": lens.astype(np.int32),
+            "_lane": lanes,
+            "_key": (self._lane_off[lanes] + (L - 1)).astype(self._kdt),
+            "_v": np.zeros(k, dtype=self._kdt),
+            "_rp": beg.astype(np.int64),
+            "_rend": (beg + lens).astype(np.int64),
             "_prev": np.full(k, -1, dtype=np.int32),
-            "_rbeg": beg.astype(np.int64),
         }
 
-    def _assemble(self, new, sort: bool) -> None:
-        """Append inserted vehicles and restore the (lane, position) order."""
-        names = ("_vid", "_lane", "_pos", "_v", "_cur", "_rlen", "_prev", "_rbeg")
+    def _assemble(self, keep: np.ndarray | None, new, sort: bool) -> None:
+        """Drop arrived rows, append inserted ones, restore the (lane, position) order.
+
+        Every state array is rewritten at most once: one gather with the
+        kept rows in key order.
+        """
         if new is not None:
-            for k in names:
+            n0 = self._vid.size
+            for k in _STATE:
                 setattr(self, k, np.concatenate([getattr(self, k), new[k]]))
+            if keep is not None:
+                keep = np.concatenate([keep, n0 + np.arange(new["_vid"].size)])
             sort = True
-        if not sort or self._vid.size < 2:
-            return
-        key = self._lane_off[self._lane] + self._pos
-        if np.all(key[1:] > key[:-1]):
-            return
-        order = np.argsort(key, kind="stable")
-        for k in names:
-            setattr(self, k, getattr(self, k)[order])
+        idx = keep
+        if sort and self._vid.size > 1:
+            key = self._key if keep is None else self._key[keep]
+            if not np.all(key[1:] > key[:-1]):
+                order = np.argsort(key, kind="stable")
+                idx = order if keep is None else keep[order]
+        if idx is not None:
+            for k in _STATE:
+                setattr(self, k, getattr(self, k)[idx])
 
     def _travel_times(self) -> np.ndarray:
         """s, current travel time of each edge for routing (see the module doc)."""

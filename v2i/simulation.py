@@ -146,7 +146,8 @@ class Simulation:
             ctl = self._make_controller(j) if k in equipped else FixedCycle(j, p)
             self.controllers.append(ctl)
             self.heads.append(SignalHead(j, ctl.timing))
-        self.next_decide = np.array([0.0 if math.isfinite(c.interval) else math.inf for c in self.controllers])
+        self._intervals = np.array([c.interval for c in self.controllers], float)
+        self.next_decide = np.where(np.isfinite(self._intervals), 0.0, np.inf)
         self.comm.attach(self.equipped_idx, np.array([[net.junctions[k].x, net.junctions[k].y] for k in self.equipped_idx]).reshape(-1, 2), p, self.streams.comm)
         self.vehicle_app = VehicleApp(len(self.trips), p)
         self.rsu_app = IntersectionApp(net, self.equipped_idx, p)
@@ -249,10 +250,16 @@ class Simulation:
         self._pump(tau)
         self._advance_heads(tau)
         due = np.flatnonzero(self.next_decide <= tau + _EPS)
-        for j in due:
-            self._decide(int(j), tau)
-            self.next_decide[j] += self.controllers[j].interval
         if due.size:
+            elect_j, elect_v = [], []
+            for j in due:
+                d = self._decide(int(j), tau)
+                if d is not None:
+                    elect_j.append(int(j))
+                    elect_v.append(d)
+            if elect_j:  # one batch of "elected" messages for all junctions
+                self.rsu_app.send_elected(self.comm, np.array(elect_j), np.array(elect_v), tau)
+            self.next_decide[due] += self._intervals[due]
             self._pump(tau)
             self._advance_heads(tau)
 
@@ -271,20 +278,22 @@ class Simulation:
             next_phase=h.target, vehicles=known, synchronised=sync, source=self.source,
         )
 
-    def _decide(self, j: int, tau: float) -> None:
+    def _decide(self, j: int, tau: float) -> int | None:
+        """Ask junction ``j``'s controller; return a vehicle to send "elected" to, if any."""
         decision = self.controllers[j].decide(self._view(j, tau), tau)
         if decision is None:
-            return
+            return None
         if decision.elect is not None:
             self.elections += 1
             self._record({"kind": "election", "t": tau, "junction": self.heads[j].junction.id,
                           "vehicle": int(decision.elect), "phase": decision.phase})
             if self.source == "v2i":
-                self.rsu_app.send_elected(self.comm, j, decision.elect, tau)
-            elif decision.phase is not None:  # ground truth: the request is immediate
+                return int(decision.elect)
+            if decision.phase is not None:  # ground truth: no message, the request is immediate
                 self.heads[j].request(decision.phase, tau)
         elif decision.phase is not None:
             self.heads[j].request(decision.phase, tau)
+        return None
 
     def run(self, progress: Callable[[float, float], None] | None = None) -> Result:
         """Run to ``scenario.duration`` and return the indicators.

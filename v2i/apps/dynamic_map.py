@@ -62,6 +62,8 @@ class DynamicMap:
         self.traj_x = np.zeros((0, depth))
         self.traj_y = np.zeros((0, depth))
         self.traj_n = np.zeros(0, np.int64)  # entries ever written (ring index = n % depth)
+        #: Bumped by every change, so views derived from the table can be cached.
+        self.version = 0
 
     def __len__(self) -> int:
         return int(self.ck.size)
@@ -119,6 +121,7 @@ class DynamicMap:
             self._upsert_unique(owner[sel], key[sel], t[sel], x[sel], y[sel], heard[sel], conn[sel])
 
     def _upsert_unique(self, owner, key, t, x, y, heard, conn) -> None:
+        self.version += 1
         rows = self.find(owner, key)
         new = rows < 0
         if new.any():
@@ -166,6 +169,7 @@ class DynamicMap:
         keep = ~np.asarray(mask, bool)
         if keep.all():
             return
+        self.version += 1
         self.ck = self.ck[keep]
         for name in (*self._FIELDS, "traj_t", "traj_x", "traj_y", "traj_n"):
             setattr(self, name, getattr(self, name)[keep])
@@ -194,6 +198,12 @@ class DynamicMap:
         owners = np.asarray(owners, np.int64)
         stale = self.owner[self.lst < t - map_timeout - 1e-9]
         return ~np.isin(owners, stale)
+
+    def bounds(self, owners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """First and one-past-last row of each owner (the table is sorted by owner)."""
+        owners = np.asarray(owners, np.int64)
+        return (np.searchsorted(self.ck, self._combine(owners, 0)),
+                np.searchsorted(self.ck, self._combine(owners + 1, 0)))
 
     def rows_of(self, owner: int) -> slice:
         """The contiguous rows of one owner."""

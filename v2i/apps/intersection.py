@@ -51,7 +51,16 @@ class IntersectionApp:
         self.next_beacon = 0.0
         self._jx = np.array([j.x for j in network.junctions])
         self._jy = np.array([j.y for j in network.junctions])
-        self._dirs = [self._approach_directions(network, network.junctions[j]) for j in range(len(network.junctions))]
+        dirs = [self._approach_directions(network, j) for j in network.junctions]
+        width = max((d.shape[0] for d in dirs), default=1)
+        # Junctions have different numbers of approaches: pad, and mask the padding.
+        self._dirs_padded = np.zeros((len(dirs), width, 2))
+        self._dirs_valid = np.zeros((len(dirs), width), bool)
+        for k, d in enumerate(dirs):
+            self._dirs_padded[k, : d.shape[0]] = d
+            self._dirs_valid[k, : d.shape[0]] = True
+        self._snap_key = None
+        self._snap = None
         self.requests: list[tuple[int, int, float]] = []  # (junction index, edge index, t)
 
     @staticmethod
@@ -101,23 +110,45 @@ class IntersectionApp:
         return out
 
     def synchronised(self, junction: int, t: float) -> bool:
-        return bool(self.map.synchronised(np.array([junction]), t, self.p.map_timeout)[0])
+        return bool(self._snapshot(t)[0][junction])
+
+    def _snapshot(self, t: float):
+        """Per-row observation fields of every map at ``t``, computed once per map state.
+
+        Every junction's view is a slice of these arrays, so the per-junction
+        work in a tick is a few slicing operations.
+        """
+        key = (t, self.map.version)
+        if self._snap_key == key:
+            return self._snap
+        m = self.map
+        n_j = len(self.network.junctions)
+        if len(m):
+            dirs = self._dirs_padded[m.owner]  # (rows, approaches, 2)
+            score = dirs[:, :, 0] * m.cos[:, None] + dirs[:, :, 1] * m.sin[:, None]
+            approach = np.argmax(np.where(self._dirs_valid[m.owner], score, -np.inf), axis=1)
+        else:
+            approach = np.zeros(0, int)
+        sync = self.map.synchronised(np.arange(n_j), t, self.p.map_timeout)
+        lo, hi = m.bounds(np.arange(n_j))
+        self._snap = (sync, lo, hi, approach, self._speeds(slice(0, len(m))), t - m.lst)
+        self._snap_key = key
+        return self._snap
 
     def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
         """The RSU map of ``junction`` as the controller's observation."""
-        s = self.map.rows_of(junction)
-        m = self.map
+        _, lo, hi, approach, speed, age = self._snapshot(t)
+        s = slice(int(lo[junction]), int(hi[junction]))
         if s.stop == s.start:
             return KnownVehicles.empty()
-        direction = np.column_stack([m.cos[s], m.sin[s]])
-        approach = np.argmax(direction @ self._dirs[junction].T, axis=1)
+        m = self.map
         return KnownVehicles(
-            id=m.key[s] - VEHICLE_BASE, approach=approach, distance=m.r[s].copy(),
-            approaching=m.state[s] == APPROACHING, speed=self._speeds(s), age=t - m.lst[s],
+            id=m.key[s] - VEHICLE_BASE, approach=approach[s], distance=m.r[s],
+            approaching=m.state[s] == APPROACHING, speed=speed[s], age=age[s],
         )
 
     def _speeds(self, s: slice) -> np.ndarray:
-        """m/s, from the last two distinct trajectory entries (nan with fewer)."""
+        """m/s, from the last two trajectory entries (nan with fewer)."""
         m = self.map
         n = m.traj_n[s]
         last = (n - 1) % m.depth
@@ -129,13 +160,19 @@ class IntersectionApp:
             v = np.where((n >= 2) & (dt > 0), dx / dt, np.nan)
         return v
 
-    def send_elected(self, comm, junction: int, vehicle: int, t: float) -> bool:
-        """Send "elected" to ``vehicle`` (trip row) over its connection; False if it has none."""
-        row = self.map.find(np.array([junction]), np.array([vehicle + VEHICLE_BASE]))[0]
-        if row < 0 or self.map.conn[row] < 0:
-            return False
-        comm.send(messages(
-            1, kind=_ELECTED, src=junction, dst=vehicle + VEHICLE_BASE, conn=self.map.conn[row],
-            size=self.p.payload_bytes, sent=t, stamp=t,
-        ), t)
-        return True
+    def send_elected(self, comm, junctions: np.ndarray, vehicles: np.ndarray, t: float) -> int:
+        """Send "elected" to each ``vehicles[i]`` (trip row) from ``junctions[i]`` over its connection.
+
+        Returns the number sent (a vehicle without a connection is skipped).
+        """
+        junctions = np.asarray(junctions, np.int64)
+        vehicles = np.asarray(vehicles, np.int64) + VEHICLE_BASE
+        rows = self.map.find(junctions, vehicles)
+        ok = rows >= 0
+        ok[ok] = self.map.conn[rows[ok]] >= 0
+        if ok.any():
+            comm.send(messages(
+                int(ok.sum()), kind=_ELECTED, src=junctions[ok], dst=vehicles[ok], conn=self.map.conn[rows[ok]],
+                size=self.p.payload_bytes, sent=t, stamp=t,
+            ), t)
+        return int(ok.sum())

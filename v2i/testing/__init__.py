@@ -1,0 +1,9 @@
+"""Test helpers for backend authors: conformance kits and in-memory fakes.
+
+``check_traffic_backend(backend_factory, scenario)`` runs the TrafficBackend
+contract on a backend (see :mod:`v2i.testing.traffic`).
+"""
+
+from .traffic import ContractViolation, check_traffic_backend
+
+__all__ = ["ContractViolation", "check_traffic_backend"]

@@ -30,10 +30,13 @@ Modelling choices (documented here, honoured by every run):
   question. All are constructor parameters.
 * No teleporting (``--time-to-teleport -1``): a jammed vehicle waits, it does
   not jump ahead; conservation ``inserted = ended + running`` holds either way.
-* Clock: ``time`` is SUMO's ``simulation.getTime()``, the start of the next
-  step. SUMO labels an insertion or arrival with the step it happened in, so
-  the trip log holds SUMO's own ``depart``/``arrival`` values (as in its
-  tripinfo output).
+* Clock: SUMO's step labelled ``t`` moves the vehicles over ``(t - dt, t]``
+  and then inserts new ones, and ``simulation.getTime()`` returns ``t + dt``
+  after it. ``time`` is the label ``t`` of the state held, so positions,
+  insertions and arrivals carry SUMO's own times (the trip log equals SUMO's
+  tripinfo ``depart``/``arrival``). ``load`` runs the first step (labelled 0,
+  insertions only), so at time 0 the vehicles due at 0 are in, as with the
+  automaton.
 * libsumo holds one simulation per process; a second concurrent backend in
   the same process is refused (sweeps run SUMO runs in separate processes).
 """
@@ -259,6 +262,11 @@ class SumoBackend:
         self._n_arrived = 0
         self._time = float(mod.simulation.getTime())
         self._cache = None
+        # SUMO's step labelled t moves vehicles over (t - dt, t] and then inserts
+        # (labelled t); its first step, labelled 0, only inserts. Run it now, so
+        # that after load the state is SUMO's time 0 with the vehicles due at 0
+        # already in, as after the automaton's load.
+        self._sumo_steps(1)
 
     def close(self) -> None:
         """Close SUMO and remove the run's temporary files; safe to call twice."""
@@ -311,10 +319,14 @@ class SumoBackend:
             raise ConfigError(
                 f"dt must be a positive multiple of the SUMO step length ({self.step_length:g} s), got {dt!r}"
             )
+        self._sumo_steps(k)
+
+    def _sumo_steps(self, k: int) -> None:
+        s = self._sumo
         sub = self._vars
         for _ in range(k):
-            t = self._time
             try:
+                t = float(s.simulation.getTime())  # the label of the step about to run
                 s.simulationStep()
                 departed = s.simulation.getDepartedIDList()
                 arrived = s.simulation.getArrivedIDList()
@@ -323,7 +335,7 @@ class SumoBackend:
             except Exception as e:
                 self.close()
                 raise SimulationError(f"SUMO failed at t={t:g} s: {_message(e)}") from e
-            # SUMO labels both with the step it ran (t): its tripinfo depart/arrival.
+            # SUMO's own depart/arrival (as in its tripinfo output)
             if departed:
                 rows = np.fromiter(map(int, departed), np.int64, len(departed))
                 self._inserted[rows] = t
@@ -332,7 +344,7 @@ class SumoBackend:
                 rows = np.fromiter(map(int, arrived), np.int64, len(arrived))
                 self._arrived[rows] = t
                 self._n_arrived += rows.size
-            self._time = float(s.simulation.getTime())
+            self._time = t
         self._cache = None
 
     def vehicles(self) -> VehicleStates:

@@ -8,9 +8,13 @@ from ..errors import unknown_name
 from .base import (
     EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommBackend, CommStats, Delivered, Event, Kind, messages,
 )
+from .event import EventLevel80211p
 from .ideal import IdealComm
+from .statistical import Statistical80211p
 
 BACKENDS: dict[str, Callable[..., CommBackend]] = {"ideal": IdealComm}
+BACKENDS["statistical"] = Statistical80211p
+BACKENDS["event"] = EventLevel80211p
 
 
 def make_backend(name: str, **kwargs) -> CommBackend:
@@ -24,5 +28,5 @@ def make_backend(name: str, **kwargs) -> CommBackend:
 
 __all__ = [
     "BACKENDS", "EVENT_DTYPE", "MESSAGE_DTYPE", "VEHICLE_BASE", "CommBackend", "CommStats", "Delivered",
-    "Event", "IdealComm", "Kind", "make_backend", "messages",
+    "Event", "EventLevel80211p", "IdealComm", "Statistical80211p", "Kind", "make_backend", "messages",
 ]

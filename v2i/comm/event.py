@@ -1,0 +1,772 @@
+"""An event-level IEEE 802.11p model: frame by frame, with UDP and TCP on top.
+
+Discrete events (a heap ordered by time): channel access, start and end of
+each frame on the air, ACK timeouts and TCP timers.
+
+PHY
+    At the start of a frame, the received power at every node is the mean
+    power of :mod:`~v2i.comm.propagation` times a Nakagami gain drawn for this
+    frame and receiver (one numpy row over all nodes). A node that is idle
+    (not transmitting: half duplex; not already locked on a frame: no
+    message-in-message) and hears the frame at or above the sensitivity
+    locks on it. At the end, it decodes the frame if its SINR reached the
+    rate's minimum (:data:`~v2i.comm.phy.MIN_SINR_DB`), the interference
+    being the summed power of every frame that overlapped it in time (a
+    conservative bound of the instantaneous sum); a frame that keeps
+    enough SINR over a weaker overlapping one is captured. The noise floor
+    is :func:`~v2i.comm.phy.noise_floor_dbm` unless given.
+MAC (EDCA)
+    One queue per access category per node. A frame at the head of a queue
+    gets a backoff drawn in ``[0, CW]`` slots; the counter runs once the
+    medium has been idle for AIFS and freezes while the node senses the
+    medium busy (summed power of ongoing frames at or above the
+    carrier-sense threshold, or its own transmission). A counter reaching 0
+    sends the frame; stations whose counters reach 0 in the same slot collide.
+    Unicast frames are answered by a MAC ACK at the basic rate after SIFS;
+    without it, the frame is retried with the window doubled (up to CWmax)
+    until ``retry_limit`` attempts. Broadcasts are sent once. Every new head
+    frame draws a fresh backoff (no immediate access), which matters because
+    the applications send on common ticks.
+IP, UDP, TCP
+    IPv4 + UDP datagrams; a TCP per connection with a three-way handshake
+    (SYN retransmitted after 1, 2, 4 ... s), one segment per application
+    message, a cumulative ACK per segment, in-order delivery (out-of-order
+    segments are held), the RFC 6298 RTO with Karn's rule and exponential
+    backoff (retransmitting the oldest unacknowledged segment) and a FIN on
+    close.
+"""
+
+from __future__ import annotations
+
+import heapq
+import math
+from collections import deque
+
+import numpy as np
+
+from ..errors import ConfigError
+from . import phy
+from . import tcp as tcpm
+from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
+from .connections import CLOSED, OPEN, OPENING, ConnectionTable
+from .propagation import Propagation, PropagationParams
+from .statistical import _check_t
+
+# Event kinds.
+_ACCESS, _TX_END, _ACK_TX, _ACK_TIMEOUT, _TCP_TIMER = range(5)
+# Frame kinds.
+_BCAST, _DATA, _ACK = range(3)
+# TCP segment kinds.
+_SYN, _SYNACK, _PACK, _SEG, _FIN = range(5)
+_EPS = 1e-9  # s, tolerance when comparing event times on the slot grid
+
+
+class _Frame:
+    __slots__ = ("fid", "kind", "src", "dst_slot", "dst", "air", "sinr", "pkt", "rx", "cand", "ov", "edcaf", "seq")
+
+    def __init__(self, kind, src, dst_slot, dst, air, sinr, pkt, edcaf=None, seq=0):
+        self.kind, self.src, self.dst_slot, self.dst, self.air, self.sinr = kind, src, dst_slot, dst, air, sinr
+        self.pkt, self.edcaf, self.seq = pkt, edcaf, seq
+        self.fid = -1
+        self.rx = self.cand = None
+        self.ov: list = []
+
+
+class _Edcaf:
+    """One access category of one node: queue, contention window, backoff counter."""
+
+    __slots__ = ("slot", "aifs", "cwmin", "cwmax", "queue", "cw", "counter", "count_start", "token", "retries",
+                 "in_exchange", "scheduled")
+
+    def __init__(self, slot, ac):
+        aifsn, self.cwmin, self.cwmax = phy.EDCA[ac]
+        self.slot = slot
+        self.aifs = phy.SIFS_S + aifsn * phy.SLOT_S
+        self.queue: deque = deque()
+        self.cw = self.cwmin
+        self.counter = -1  # -1: no backoff drawn for the head frame yet
+        self.count_start = math.inf
+        self.token = 0
+        self.retries = 0
+        self.in_exchange = False
+        self.scheduled = math.inf
+
+
+class _Tcp:
+    __slots__ = ("cid", "ends", "state", "snd_next", "unacked", "rcv_next", "ooo", "srtt", "rttvar", "backoff",
+                 "timer", "syn_tries", "closing")
+
+    def __init__(self, cid, a, b):
+        self.cid = cid
+        self.ends = (a, b)
+        self.state = OPENING
+        self.snd_next = [0, 0]
+        self.unacked: list[dict] = [{}, {}]  # seq -> [row, first_sent, retransmitted]
+        self.rcv_next = [0, 0]
+        self.ooo: list[dict] = [{}, {}]
+        self.srtt = [math.nan, math.nan]
+        self.rttvar = [0.0, 0.0]
+        self.backoff = [0, 0]
+        self.timer = [0, 0]  # tokens of the retransmission timers per direction
+        self.syn_tries = 0
+        self.closing = False
+
+
+class EventLevel80211p:
+    """Discrete-event IEEE 802.11p (EDCA) with IPv4, UDP and TCP.
+
+    Parameters
+    ----------
+    propagation : PropagationParams
+    mac : MacParams
+    tcp : TcpParams
+    """
+
+    name = "event"
+    capabilities = frozenset({"range", "loss", "delay", "contention", "interference"})
+
+    def __init__(self, propagation: PropagationParams | None = None, mac: phy.MacParams | None = None,
+                 tcp: tcpm.TcpParams | None = None) -> None:
+        self.prop_params = propagation if propagation is not None else PropagationParams()
+        self.mac_params = mac if mac is not None else phy.MacParams()
+        self.tcp_params = tcp if tcp is not None else tcpm.TcpParams()
+        for name, val, cls in (("propagation", self.prop_params, PropagationParams),
+                               ("mac", self.mac_params, phy.MacParams), ("tcp", self.tcp_params, tcpm.TcpParams)):
+            if not isinstance(val, cls):
+                raise ConfigError(f"{name} must be a {cls.__name__}, got {val!r}")
+        self._stats = CommStats()
+
+    # -- set-up ----------------------------------------------------------------
+    def attach(self, rsu_ids, rsu_xy, params=None, rng=None) -> None:
+        from ..params import V2IParams
+
+        self.params = params if params is not None else V2IParams()
+        phy.check_radio(self.params)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        p, m = self.params, self.mac_params
+        self.prop = Propagation(self.prop_params, p.frequency_hz)
+        self.rate = phy.check_rate(p.data_rate_bps)
+        self.basic = m.basic_rate_bps
+        self.sens_mw = 10.0 ** (p.sensitivity_dbm / 10.0)
+        cs = m.cs_threshold_dbm if m.cs_threshold_dbm is not None else p.sensitivity_dbm
+        self.cs_mw = 10.0 ** (cs / 10.0)
+        nf = m.noise_floor_dbm if m.noise_floor_dbm is not None else phy.noise_floor_dbm(p.sensitivity_dbm, self.rate)
+        self.noise_mw = 10.0 ** (nf / 10.0)
+        self.sinr_data = 10.0 ** (phy.MIN_SINR_DB[self.rate] / 10.0)
+        self.sinr_ack = 10.0 ** (phy.MIN_SINR_DB[self.basic] / 10.0)
+        self.t_ack = phy.ack_airtime_s(self.basic)
+        self.ack_timeout = phy.SIFS_S + phy.SLOT_S + phy.PREAMBLE_S + phy.SIGNAL_S + self.t_ack
+        self.ac = m.access_category
+        self._const_m = self.prop_params.fading == "none" or self.prop_params.nakagami_m_far in (
+            None, self.prop_params.nakagami_m)
+        self._gbuf = np.zeros(0)
+        self._gpos = 0
+        # Node slots: stable indices into the per-node arrays while a node exists.
+        self.cap = 0
+        self.slot_of: dict[int, int] = {}
+        self._free: list[int] = []
+        self._freeing: list[int] = []
+        self._grow(max(64, 2 * len(rsu_ids)))
+        self.now = 0.0
+        self.heap: list = []
+        self._seq = 0
+        self._fid = 0
+        self.active: dict[int, _Frame] = {}
+        self.edcafs: dict[int, _Edcaf] = {}
+        self._rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._mac_seq: dict[tuple[int, int], int] = {}
+        self._out: list[np.ndarray] = []
+        self._events: list[tuple] = []
+        self.conns = ConnectionTable()
+        self.tcps: list[_Tcp] = []
+        self._stats = CommStats()
+        self._stats.extra.update(frames=0, collisions=0, mac_retries=0, mac_failures=0, queue_drops=0, events=0,
+                                 tcp_retransmissions=0, oversize=0, acks=0)
+        self.rsu_ids = np.asarray(rsu_ids, np.int64)
+        self._place(self.rsu_ids, np.asarray(rsu_xy, float).reshape(-1, 2))
+
+    def _grow(self, cap: int) -> None:
+        old = self.cap
+        def g(name, dtype, fill):
+            new = np.full(cap, fill, dtype)
+            if old:
+                new[:old] = getattr(self, name)
+            setattr(self, name, new)
+        g("ids", np.int64, -1)
+        g("present", bool, False)
+        g("is_rsu", bool, False)
+        g("sensed", float, 0.0)
+        g("txing", bool, False)
+        g("busy", bool, False)
+        g("rx_lock", np.int64, -1)
+        g("idle_since", float, 0.0)
+        g("has_cont", bool, False)
+        xy = np.zeros((cap, 2))
+        if old:
+            xy[:old] = self.xy
+        self.xy = xy
+        self._free.extend(range(cap - 1, old - 1, -1))
+        self.cap = cap
+        for f in getattr(self, "active", {}).values():
+            f.rx = np.concatenate([f.rx, np.zeros(cap - f.rx.size)])
+        self._rows = {}
+
+    def _place(self, ids: np.ndarray, xy: np.ndarray) -> None:
+        for i, (node, pos) in enumerate(zip(ids.tolist(), xy)):
+            s = self.slot_of.get(node)
+            if s is None:
+                if not self._free:
+                    self._grow(2 * self.cap)
+                s = self._free.pop()
+                self.slot_of[node] = s
+                self.ids[s] = node
+                self.present[s] = True
+                self.is_rsu[s] = node < VEHICLE_BASE
+                self.sensed[s] = 0.0
+                self.busy[s] = False
+                self.idle_since[s] = self.now
+                self.rx_lock[s] = -1
+                for f in self.active.values():
+                    f.rx[s] = 0.0
+            self.xy[s] = pos
+
+    # -- positions -----------------------------------------------------------------
+    def update_positions(self, ids, xy, t) -> None:
+        t = _check_t(t)
+        ids = np.asarray(ids, np.int64)
+        xy = np.asarray(xy, float).reshape(-1, 2)
+        if xy.size and not np.all(np.isfinite(xy)):
+            raise ConfigError("vehicle positions must be finite (m)")
+        self._run(t)
+        # Slots of nodes gone at the previous update are free now (their frames have ended).
+        self._free.extend(self._freeing)
+        self._freeing = []
+        new = set(ids.tolist())
+        gone = [n for n in self.slot_of if n >= VEHICLE_BASE and n not in new]
+        for n in gone:
+            s = self.slot_of.pop(n)
+            self.present[s] = False
+            self.ids[s] = -1
+            e = self.edcafs.pop(s, None)
+            if e is not None:
+                e.token += 1
+                self._stats.dropped += sum(1 for f in e.queue if f.pkt is not None and f.pkt[0] in ("udp", "bcast"))
+                self.has_cont[s] = False
+            self._freeing.append(s)
+        if gone:
+            gset = set(gone)
+            for c in self.tcps:
+                if c.state != CLOSED and (c.ends[0] in gset or c.ends[1] in gset):
+                    self._tcp_break(c, t)
+        self._rows = {}
+        self._place(ids, xy)
+
+    def _slot(self, node: int) -> int:
+        return self.slot_of.get(int(node), -1)
+
+    # -- event loop ------------------------------------------------------------------
+    def _push(self, t, kind, a, b=0) -> None:
+        self._seq += 1
+        heapq.heappush(self.heap, (t, self._seq, kind, a, b))
+
+    def _run(self, until: float) -> None:
+        heap = self.heap
+        n = 0
+        while heap and heap[0][0] <= until + _EPS:
+            t, _, kind, a, b = heapq.heappop(heap)
+            self.now = max(self.now, t)
+            n += 1
+            if kind == _ACCESS:
+                if a.token == b and self.edcafs.get(a.slot) is a:
+                    self._access(a, t)
+            elif kind == _TX_END:
+                self._tx_end(a, t)
+            elif kind == _ACK_TX:
+                self._ack_tx(a, t)
+            elif kind == _ACK_TIMEOUT:
+                if a.token == b and a.in_exchange:
+                    self._exchange_failed(a, t)
+            else:
+                self._tcp_timer(a, b, t)
+        self._stats.extra["events"] += n
+        self.now = max(self.now, until)
+
+    def advance(self, until) -> Delivered:
+        until = _check_t(until)
+        self._run(until)
+        msgs = np.concatenate(self._out) if self._out else np.zeros(0, MESSAGE_DTYPE)
+        self._out = []
+        ev = np.zeros(len(self._events), EVENT_DTYPE)
+        for i, (cid, kind, t) in enumerate(self._events):
+            ev[i] = (cid, kind, t, self.conns.src[cid], self.conns.dst[cid])
+        self._events = []
+        return Delivered(msgs[np.argsort(msgs["recv"], kind="stable")], ev[np.argsort(ev["t"], kind="stable")])
+
+    def stats(self) -> CommStats:
+        return self._stats
+
+    # -- MAC: queues and contention -------------------------------------------------
+    def _enqueue(self, node: int, frame: _Frame, t: float) -> bool:
+        s = self._slot(node)
+        if s < 0:
+            return False
+        e = self.edcafs.get(s)
+        if e is None:
+            e = self.edcafs[s] = _Edcaf(s, self.ac)
+        if len(e.queue) >= self.mac_params.queue_limit:
+            self._stats.extra["queue_drops"] += 1
+            return False
+        frame.src = s
+        frame.edcaf = e
+        e.queue.append(frame)
+        self.has_cont[s] = True
+        if len(e.queue) == 1 and not e.in_exchange:
+            e.counter = int(self.rng.integers(0, e.cw + 1))
+            self._resume(e, t)
+        return True
+
+    def _resume(self, e: _Edcaf, t: float) -> None:
+        """Schedule the end of the backoff of ``e`` if its medium is idle."""
+        s = e.slot
+        if self.busy[s] or not e.queue or e.in_exchange:
+            e.count_start = math.inf
+            return
+        start = self.idle_since[s] + e.aifs
+        if t > start + _EPS:
+            # Join the slot grid that started AIFS after the medium went idle.
+            start += math.ceil((t - start) / phy.SLOT_S - _EPS) * phy.SLOT_S
+        e.count_start = start
+        e.token += 1
+        e.scheduled = start + e.counter * phy.SLOT_S
+        self._push(e.scheduled, _ACCESS, e, e.token)
+
+    def _freeze(self, e: _Edcaf, t: float) -> None:
+        if e.count_start == math.inf or e.scheduled <= t + _EPS:
+            return  # not counting, or its counter reaches 0 in this very slot: it transmits (collision)
+        if t > e.count_start - _EPS:
+            # Slots that ended idle before the medium turned busy; one ending exactly
+            # at that instant counts (the decrement of Bianchi's busy slot).
+            done = int(math.floor((t - e.count_start) / phy.SLOT_S + 1e-6))
+            e.counter -= min(done, e.counter)
+        e.count_start = math.inf
+        e.token += 1
+
+    def _medium(self, t: float) -> None:
+        """Busy/idle transitions after a frame started or ended; freeze or resume backoffs."""
+        now_busy = (self.sensed >= self.cs_mw) | self.txing
+        changed = np.flatnonzero((now_busy != self.busy) & self.has_cont)
+        went_idle_all = ~now_busy & self.busy
+        self.idle_since[went_idle_all] = t
+        self.busy = now_busy
+        for s in changed.tolist():
+            e = self.edcafs.get(s)
+            if e is None:
+                continue
+            if now_busy[s]:
+                self._freeze(e, t)
+            else:
+                self._resume(e, t)
+
+    def _access(self, e: _Edcaf, t: float) -> None:
+        if self.txing[e.slot]:
+            # Its node is sending an ACK: a busy medium, counted as a collision.
+            self._retry(e, t)
+            return
+        e.count_start = math.inf
+        e.in_exchange = True
+        f = e.queue[0]
+        self._tx_start(f, t)
+
+    def _done(self, e: _Edcaf, t: float) -> None:
+        """Head frame finished (sent, or dropped after the retry limit): next frame's backoff."""
+        e.queue.popleft()
+        e.in_exchange = False
+        e.retries = 0
+        e.cw = e.cwmin
+        if e.queue:
+            e.counter = int(self.rng.integers(0, e.cw + 1))
+            self._resume(e, t)
+        else:
+            e.counter = -1
+            self.has_cont[e.slot] = False
+
+    def _retry(self, e: _Edcaf, t: float) -> None:
+        e.retries += 1
+        e.in_exchange = False
+        f = e.queue[0]
+        if f.kind == _BCAST or e.retries >= self.mac_params.retry_limit:
+            if f.kind != _BCAST:
+                self._stats.extra["mac_failures"] += 1
+            self._done(e, t)
+            return
+        self._stats.extra["mac_retries"] += 1
+        e.cw = min(2 * e.cw + 1, e.cwmax)
+        e.counter = int(self.rng.integers(0, e.cw + 1))
+        self._resume(e, t)
+
+    def _exchange_failed(self, e: _Edcaf, t: float) -> None:
+        self._retry(e, t)
+
+    # -- PHY: frames on the air -------------------------------------------------------
+    def _row(self, s: int) -> tuple[np.ndarray, np.ndarray]:
+        r = self._rows.get(s)
+        if r is None:
+            d = np.hypot(self.xy[:, 0] - self.xy[s, 0], self.xy[:, 1] - self.xy[s, 1])
+            dbm = self.prop.mean_rx_dbm(self.params.tx_power_dbm, d, tx_is_rsu=bool(self.is_rsu[s]),
+                                        rx_is_rsu=self.is_rsu)
+            mw = 10.0 ** (dbm / 10.0) * self.present
+            mw[s] = 0.0
+            r = self._rows[s] = (mw, d)
+        return r
+
+    def _gains(self, d: np.ndarray) -> np.ndarray:
+        if self.prop_params.fading == "none":
+            return 1.0
+        if not self._const_m:
+            return self.prop.fading_gain(d, self.rng)
+        n = d.size
+        if self._gpos + n > self._gbuf.size:
+            m = self.prop_params.nakagami_m
+            self._gbuf = self.rng.gamma(m, 1.0 / m, size=max(1 << 16, 4 * n))
+            self._gpos = 0
+        g = self._gbuf[self._gpos:self._gpos + n]
+        self._gpos += n
+        return g
+
+    def _tx_start(self, f: _Frame, t: float) -> None:
+        s = f.src
+        mw, d = self._row(s)
+        rx = mw * self._gains(d)
+        self._fid += 1
+        f.fid = self._fid
+        f.rx = rx
+        self.sensed += rx
+        self.txing[s] = True
+        self.rx_lock[s] = -1  # half duplex: a transmitting node loses what it was receiving
+        cand = np.flatnonzero((rx >= self.sens_mw) & (self.rx_lock < 0) & ~self.txing)
+        self.rx_lock[cand] = f.fid
+        f.cand = cand
+        for a in self.active.values():
+            a.ov.append(f)
+            f.ov.append(a)
+        self.active[f.fid] = f
+        self._stats.extra["frames"] += 1
+        self._push(t + f.air, _TX_END, f)
+        self._medium(t)
+
+    def _tx_end(self, f: _Frame, t: float) -> None:
+        s = f.src
+        del self.active[f.fid]
+        if self.active:
+            self.sensed -= f.rx
+        else:
+            self.sensed[:] = 0.0  # no frame on the air: clear rounding residue
+        self.txing[s] = False
+        cand = f.cand
+        mine = cand[self.rx_lock[cand] == f.fid]
+        self.rx_lock[mine] = -1
+        sig = f.rx[mine]
+        if f.ov:
+            interference = np.sum([a.rx[mine] for a in f.ov], axis=0)
+        else:
+            interference = 0.0
+        ok = sig >= f.sinr * (self.noise_mw + interference)
+        got = mine[ok]
+        if f.kind == _BCAST:
+            self._stats.extra["collisions"] += int((~ok).sum())
+        elif f.dst_slot in set(mine[~ok].tolist()):
+            self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
+        f.ov = []
+        self._medium(t)
+        if f.kind == _BCAST:
+            self._deliver_bcast(f, got, t)
+            self._done(f.edcaf, t)
+        elif f.kind == _DATA:
+            if f.dst_slot >= 0 and f.dst_slot in set(got.tolist()) and self.ids[f.dst_slot] == f.dst:
+                self._push(t + phy.SIFS_S, _ACK_TX, f)
+                self._receive(f, t)
+            e = f.edcaf
+            e.token += 1
+            self._push(t + self.ack_timeout, _ACK_TIMEOUT, e, e.token)
+        else:  # MAC ACK
+            data = f.pkt
+            e = data.edcaf
+            if data.src in set(got.tolist()) and e.in_exchange and self.edcafs.get(e.slot) is e and e.queue and e.queue[0] is data:
+                e.token += 1
+                self._stats.extra["acks"] += 1
+                self._done(e, t)
+
+    def _ack_tx(self, data: _Frame, t: float) -> None:
+        r = data.dst_slot
+        if self.ids[r] != data.dst or self.txing[r]:
+            return
+        ack = _Frame(_ACK, r, data.src, int(self.ids[data.src]), self.t_ack, self.sinr_ack, data)
+        self._tx_start(ack, t)
+
+    # -- delivery to the stack --------------------------------------------------------
+    def _deliver_bcast(self, f: _Frame, got: np.ndarray, t: float) -> None:
+        row = f.pkt[1]
+        if got.size == 0:
+            self._stats.dropped += 1
+            return
+        out = np.repeat(row, got.size)
+        out["dst"] = self.ids[got]
+        out["recv"] = t
+        self._stats.udp_received += got.size
+        self._out.append(out)
+
+    def _receive(self, f: _Frame, t: float) -> None:
+        """A unicast data frame decoded by its destination: hand it up once (MAC duplicate filter)."""
+        key = (f.src, f.dst_slot)
+        if self._mac_seq.get(key) == f.seq:
+            return
+        self._mac_seq[key] = f.seq
+        pkt = f.pkt
+        if pkt[0] == "udp":
+            out = pkt[1].copy()
+            out["recv"] = t
+            self._stats.udp_received += 1
+            self._out.append(out)
+        else:
+            self._tcp_in(pkt, t)
+
+    def _frame(self, kind_udp_or_tcp: str, src: int, dst: int, size: int, pkt) -> _Frame:
+        self._seq_mac = getattr(self, "_seq_mac", 0) + 1
+        air = float(phy.data_airtime_s(size, kind_udp_or_tcp, self.rate))
+        return _Frame(_DATA, -1, self._slot(dst), dst, air, self.sinr_data, pkt, seq=self._seq_mac)
+
+    # -- UDP ------------------------------------------------------------------------------
+    def _checked(self, msgs: np.ndarray, transport: str) -> np.ndarray:
+        ok = (msgs["size"] >= 0) & (msgs["size"] <= phy.MAX_PAYLOAD_B[transport])
+        bad = int((~ok).sum())
+        if bad:
+            self._stats.extra["oversize"] += bad
+            self._stats.dropped += bad
+        return msgs[ok]
+
+    def broadcast(self, msgs, t) -> None:
+        t = _check_t(t)
+        if msgs.size == 0:
+            return
+        self._run(t)
+        self._stats.udp_sent += msgs.size
+        m = self._checked(msgs, "udp")
+        for i in range(m.size):
+            row = m[i:i + 1].copy()
+            air = float(phy.data_airtime_s(int(row["size"][0]), "udp", self.rate))
+            f = _Frame(_BCAST, -1, -1, -1, air, self.sinr_data, ("bcast", row))
+            if not self._enqueue(int(row["src"][0]), f, t):
+                self._stats.dropped += 1
+
+    def unicast(self, msgs, t) -> None:
+        t = _check_t(t)
+        if msgs.size == 0:
+            return
+        self._run(t)
+        self._stats.udp_sent += msgs.size
+        m = self._checked(msgs, "udp")
+        for i in range(m.size):
+            row = m[i:i + 1].copy()
+            dst, src = int(row["dst"][0]), int(row["src"][0])
+            if self._slot(dst) < 0 or dst == src:
+                self._stats.dropped += 1
+                continue
+            f = self._frame("udp", src, dst, int(row["size"][0]), ("udp", row))
+            if not self._enqueue(src, f, t):
+                self._stats.dropped += 1
+
+    # -- TCP ------------------------------------------------------------------------------
+    def connect(self, src, dst, t) -> np.ndarray:
+        t = _check_t(t)
+        src = np.atleast_1d(np.asarray(src, np.int64))
+        dst = np.atleast_1d(np.asarray(dst, np.int64))
+        if src.shape != dst.shape:
+            raise ConfigError(f"connect: src and dst must have the same length, got {src.size} and {dst.size}")
+        self._run(t)
+        ids = self.conns.add(src, dst, t)
+        self._stats.connections_opened += ids.size
+        for cid, a, b in zip(ids.tolist(), src.tolist(), dst.tolist()):
+            c = _Tcp(cid, a, b)
+            self.tcps.append(c)
+            if self._slot(a) < 0 or self._slot(b) < 0 or a == b:
+                self._tcp_fail(c, t)
+                continue
+            self._syn(c, t)
+        return ids
+
+    def _syn(self, c: _Tcp, t: float) -> None:
+        self._tcp_out(c, 0, _SYN, 0, None, t)
+        c.timer[0] += 1
+        wait = min(self.tcp_params.initial_rto_s * 2.0**c.syn_tries, self.tcp_params.max_rto_s)
+        self._push(t + wait, _TCP_TIMER, c, (0, c.timer[0]))
+
+    def _tcp_out(self, c: _Tcp, d: int, kind: int, seq: int, row, t: float) -> None:
+        """Hand a segment from end ``d`` of ``c`` to IP/MAC."""
+        src, dst = c.ends[d], c.ends[1 - d]
+        size = int(row["size"][0]) if row is not None else 0
+        f = self._frame("tcp", src, dst, size, ("tcp", c, d, kind, seq, row))
+        if f.dst_slot < 0 or not self._enqueue(src, f, t):
+            if kind == _SEG:
+                pass  # counted when the connection breaks or the segment is retransmitted
+
+    def send(self, msgs, t) -> None:
+        t = _check_t(t)
+        if msgs.size == 0:
+            return
+        self._run(t)
+        st = self._stats
+        st.tcp_sent += msgs.size
+        st.tcp_bytes_sent_by_vehicles += int(msgs["size"][msgs["src"] >= VEHICLE_BASE].sum())
+        m = self._checked(msgs, "tcp")
+        for i in range(m.size):
+            row = m[i:i + 1].copy()
+            cid = int(row["conn"][0])
+            src = int(row["src"][0])
+            if not (0 <= cid < len(self.tcps)):
+                st.dropped += 1
+                continue
+            c = self.tcps[cid]
+            if c.state != OPEN or c.closing or src not in c.ends:
+                st.dropped += 1
+                continue
+            d = 0 if src == c.ends[0] else 1
+            row["dst"] = c.ends[1 - d]
+            seq = c.snd_next[d]
+            c.snd_next[d] += 1
+            c.unacked[d][seq] = [row, t, False]
+            self._tcp_out(c, d, _SEG, seq, row, t)
+            if len(c.unacked[d]) == 1:
+                self._arm(c, d, t)
+
+    def _rto(self, c: _Tcp, d: int) -> float:
+        r = float(tcpm.rto(np.array(c.srtt[d]), np.array(c.rttvar[d]), self.tcp_params))
+        return min(r * 2.0 ** c.backoff[d], self.tcp_params.max_rto_s)
+
+    def _arm(self, c: _Tcp, d: int, t: float) -> None:
+        c.timer[d] += 1
+        self._push(t + self._rto(c, d), _TCP_TIMER, c, (d, c.timer[d]))
+
+    def _tcp_timer(self, c: _Tcp, key, t: float) -> None:
+        d, token = key
+        if c.timer[d] != token or c.state == CLOSED:
+            return
+        if c.state == OPENING:
+            c.syn_tries += 1
+            if c.syn_tries > self.tcp_params.syn_retries:
+                self._tcp_fail(c, t)
+            else:
+                self._syn(c, t)
+            return
+        if not c.unacked[d]:
+            return
+        c.backoff[d] += 1
+        if c.backoff[d] > self.tcp_params.max_retransmissions:
+            self._tcp_break(c, t)
+            return
+        seq = min(c.unacked[d])
+        entry = c.unacked[d][seq]
+        entry[2] = True
+        self._stats.extra["tcp_retransmissions"] += 1
+        self._tcp_out(c, d, _SEG, seq, entry[0], t)
+        self._arm(c, d, t)
+
+    def _tcp_in(self, pkt, t: float) -> None:
+        _, c, d, kind, seq, row = pkt
+        r = 1 - d  # the receiving end
+        if c.state == CLOSED:
+            return
+        if kind == _SYN:
+            self._tcp_out(c, 1, _SYNACK, 0, None, t)
+        elif kind == _SYNACK:
+            if c.state == OPENING:
+                c.state = OPEN
+                self.conns.state[c.cid] = OPEN
+                c.timer[0] += 1
+                self._stats.connections_established += 1
+                self._events.append((c.cid, Event.ESTABLISHED, t))
+            self._tcp_out(c, 0, _PACK, c.rcv_next[0], None, t)
+        elif kind == _SEG:
+            if seq == c.rcv_next[r]:
+                self._app(row, t)
+                c.rcv_next[r] += 1
+                held = c.ooo[r]
+                while c.rcv_next[r] in held:
+                    self._app(held.pop(c.rcv_next[r]), t)
+                    c.rcv_next[r] += 1
+            elif seq > c.rcv_next[r]:
+                c.ooo[r][seq] = row
+            self._tcp_out(c, r, _PACK, c.rcv_next[r], None, t)
+        elif kind == _PACK:
+            # Cumulative ACK from end d for the data end r sent.
+            una = c.unacked[r]
+            if not una:
+                return
+            acked = [s for s in una if s < seq]
+            if not acked:
+                return
+            newest = max(acked)
+            row0, sent, retx = una[newest]
+            for s in acked:
+                del una[s]
+            if not retx:  # Karn's rule
+                srtt, var = tcpm.rtt_update(np.array(c.srtt[r]), np.array(c.rttvar[r]), np.array(t - sent))
+                c.srtt[r], c.rttvar[r] = float(srtt), float(var)
+            c.backoff[r] = 0
+            if una:
+                self._arm(c, r, t)
+            else:
+                c.timer[r] += 1
+
+    def _app(self, row, t: float) -> None:
+        dst = int(row["dst"][0])
+        if self._slot(dst) < 0:
+            self._stats.dropped += 1
+            return
+        out = row.copy()
+        out["recv"] = t
+        st = self._stats
+        st.tcp_delivered += 1
+        st.tcp_delay_sum += float(t - row["sent"][0])
+        if dst < VEHICLE_BASE:
+            st.tcp_bytes_received_by_rsus += int(row["size"][0])
+        self._out.append(out)
+
+    def close(self, conns, t) -> None:
+        t = _check_t(t)
+        self._run(t)
+        for cid in np.atleast_1d(np.asarray(conns, np.int64)).tolist():
+            if not (0 <= cid < len(self.tcps)):
+                continue
+            c = self.tcps[cid]
+            if c.state == CLOSED or c.closing:
+                continue
+            was_open = c.state == OPEN
+            c.closing = True
+            if was_open:
+                self._tcp_out(c, 0, _FIN, 0, None, t)
+                self._tcp_out(c, 1, _FIN, 0, None, t)
+            else:
+                c.timer[0] += 1
+            c.state = CLOSED if not any(c.unacked) else OPEN
+            self.conns.state[cid] = CLOSED
+            self._events.append((cid, Event.CLOSED, t))
+
+    def _tcp_fail(self, c: _Tcp, t: float) -> None:
+        c.state = CLOSED
+        c.timer = [c.timer[0] + 1, c.timer[1] + 1]
+        self.conns.state[c.cid] = CLOSED
+        self._stats.connections_failed += 1
+        self._events.append((c.cid, Event.FAILED, t))
+
+    def _tcp_break(self, c: _Tcp, t: float) -> None:
+        if c.state == OPENING:
+            self._tcp_fail(c, t)
+            return
+        lost = len(c.unacked[0]) + len(c.unacked[1])
+        self._stats.dropped += lost
+        c.unacked = [{}, {}]
+        c.state = CLOSED
+        c.timer = [c.timer[0] + 1, c.timer[1] + 1]
+        if not c.closing:
+            self._events.append((c.cid, Event.CLOSED, t))
+        self.conns.state[c.cid] = CLOSED

@@ -41,9 +41,17 @@ there, if the light at the end of its own edge lets it pass. Lights are set by
 
 * red (``"r"``): the stop line (the edge's end) blocks;
 * yellow (``"y"``): a vehicle that can stop before the line with the
-  comfortable deceleration ``decel`` (``v**2 / (2 decel) <= distance``, the
-  speed and distance at the start of the tick) treats it as red; one that
+  comfortable deceleration ``decel`` (``v**2 / (2 decel) <= distance`` plus
+  one cell, the speed and distance at the start of the tick) treats it as
+  red; one that
   cannot goes on as on green;
+* approaching a closed line (red, or a yellow it stops at) the lead vehicle
+  keeps to the speed from which it can still stop comfortably after the
+  tick, ``b dt (sqrt(1 + 2 d / (b dt**2)) - 1)`` with ``b = decel`` and ``d``
+  the distance to the line (Gipps' safe speed towards a standing obstacle),
+  and creeps up to the line at one cell per tick; braking to the gap stays
+  unlimited, as in the original rule, so a line that turns red right in front
+  of a vehicle still stops it (the yellow phase exists to avoid that);
 * green (``"G"``): the vehicle goes on if there is room.
 
 Until the first ``set_signal`` of a junction, its first phase shows green and
@@ -457,9 +465,21 @@ class CellularAutomaton:
         yellow = sig == 1
         if yellow.any():
             vm_s = v[lid] * self._cell_l[ll] / self._dt
-            can_stop = vm_s * vm_s / (2.0 * self.decel) <= d_end * self._cell_l[ll] + _EPS
+            # one cell of slack: the front is known to the cell
+            can_stop = vm_s * vm_s / (2.0 * self.decel) <= (d_end + 1) * self._cell_l[ll] + _EPS
             blocked |= yellow & can_stop
         gl = np.where(blocked, d_end - pl, d_end + room[nxt])
+        closed = (sig == 2) | (yellow & blocked)
+        if closed.any():
+            # approach a closed line at a speed from which a comfortable stop
+            # is still possible after this tick (Gipps' safe speed towards a
+            # standing obstacle), creeping up to it at one cell per tick
+            ci = np.flatnonzero(closed)
+            cl = self._cell_l[ll[ci]]
+            b_dt = self.decel * self._dt
+            vs_m = b_dt * (np.sqrt(1.0 + 2.0 * d_end[ci] * cl / (b_dt * self._dt)) - 1.0)
+            vs_c = np.maximum(np.floor(vs_m * self._dt / cl + _EPS), 1).astype(gl.dtype)
+            gl[ci] = np.minimum(gl[ci], vs_c)
         gl[at_dest & (pl == 0)] = _BIG  # leaves at its destination's end
         gap[lid] = gl
 

@@ -111,10 +111,14 @@ def surfaces(
         ax = fig.add_subplot()
         mesh = ax.pcolormesh(_edges(xs), _edges(yl), np.ma.masked_invalid(z), cmap="viridis", shading="flat")
         fig.colorbar(mesh, ax=ax, label=label)
+        lo, hi = np.nanmin(z), np.nanmax(z)
         for i, yy in enumerate(yl):
             for j, xx in enumerate(xs):
                 if not math.isnan(z[i, j]) and z.size <= 150:
-                    ax.text(xx, yy, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=6, color="w")
+                    # dark text on the bright end of viridis, light text on the dark end
+                    bright = hi > lo and (z[i, j] - lo) / (hi - lo) > 0.6
+                    ax.text(xx, yy, f"{z[i, j]:.3g}", ha="center", va="center", fontsize=6,
+                            color="k" if bright else "w")
         ax.set_xlabel(_axis(x))
         ax.set_ylabel(ylab)
         ax.set_title(label)

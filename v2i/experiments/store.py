@@ -174,7 +174,9 @@ class Store:
         mode = db.execute("PRAGMA journal_mode = WAL").fetchone()[0]
         if str(mode).lower() != "wal":  # pragma: no cover - only on file systems without shared memory
             raise IncompatibleStore(f"store {str(self.path)!r}: cannot enable WAL mode (got {mode!r})")
-        db.execute("PRAGMA synchronous = FULL")
+        # NORMAL in WAL mode: a commit survives the process being killed (what a sweep must
+        # withstand); only a power cut may lose the last commits, never corrupt the file.
+        db.execute("PRAGMA synchronous = NORMAL")
         with self._transaction():
             # statement by statement: executescript() would COMMIT the open transaction itself
             for statement in filter(str.strip, _SCHEMA.split(";")):

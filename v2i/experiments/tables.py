@@ -168,7 +168,7 @@ class PairedTable:
     # -- text forms --------------------------------------------------------------
     def caption(self) -> str:
         test = "Wilcoxon signed-rank" if self.test == "wilcoxon" else "paired t-test"
-        return (f"{self.label}: mean ± std over {self.n_seeds} seeds; in brackets the change against "
+        return (f"{self.label}: mean ± std over {self.n_seeds} seed{'s' if self.n_seeds != 1 else ''}; in brackets the change against "
                 f"{_axis(self.cols)} {_value(self.cols, self.baseline)} of the same seed, mean ± std of the "
                 f"per-seed change (%). 95 % CI of that change and {test} p-value below.")
 
@@ -223,9 +223,9 @@ class PairedTable:
     def _main_text(self, cell: Cell | None) -> str:
         if cell is None or cell.n == 0:
             return "n/a"
-        text = f"{_num(cell.mean)} ± {_num(cell.std)}"
+        text = _pm(cell.mean, cell.std, cell.n)
         if not cell.is_baseline and cell.change_n:
-            text += f" ({_signed(cell.change_mean)} ± {_num(cell.change_std)} %)"
+            text += f" ({_pm(cell.change_mean, cell.change_std, cell.change_n, signed=True)} %)"
         return text
 
     def _ci_text(self, cell: Cell | None) -> str:
@@ -236,9 +236,10 @@ class PairedTable:
     def _main_latex(self, cell: Cell | None) -> str:
         if cell is None or cell.n == 0:
             return "n/a"
-        text = rf"${_num(cell.mean)} \pm {_num(cell.std)}$"
+        text = "$" + _pm(cell.mean, cell.std, cell.n).replace("±", r"\pm") + "$"
         if not cell.is_baseline and cell.change_n:
-            text += rf" (${_signed(cell.change_mean)} \pm {_num(cell.change_std)}$\,\%)"
+            change = _pm(cell.change_mean, cell.change_std, cell.change_n, signed=True).replace("±", r"\pm")
+            text += rf" (${change}$\,\%)"
         return text
 
     def _ci_latex(self, cell: Cell | None) -> str:
@@ -450,6 +451,12 @@ def _num(x: float) -> str:
     if a >= 0.01 or a == 0:
         return f"{x:.3f}"
     return f"{x:.3g}"
+
+
+def _pm(mean: float, std: float, n: int, signed: bool = False) -> str:
+    """``mean ± std``; the mean alone from a single seed (no spread to show)."""
+    m = _signed(mean) if signed else _num(mean)
+    return m if n < 2 else f"{m} ± {_num(std)}"
 
 
 def _signed(x: float) -> str:

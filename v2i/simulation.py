@@ -402,24 +402,38 @@ def build_scenario(cfg) -> Scenario:
 
 
 def split_params(cfg) -> tuple[V2IParams, dict[str, Any]]:
-    """(V2IParams, controller options) from a RunConfig's ``params``."""
-    names = attrs.fields_dict(V2IParams)
-    v2i = {k: val for k, val in cfg.params if k in names}
-    rest = {k: val for k, val in cfg.params if k not in names}
-    return V2IParams.from_dict(v2i), rest
+    """(V2IParams, controller options) from a RunConfig's ``params``; backend options are checked too."""
+    from . import options
+
+    v2i, ctl, backends = options.split(cfg.params)
+    params = V2IParams.from_dict(v2i)
+    if ctl:
+        ctl = _controller_options(cfg.controller, control_mod.controller_class(cfg.controller), ctl)
+    backend_options(cfg)
+    return params, ctl
+
+
+def backend_options(cfg) -> tuple[dict[str, Any], dict[str, Any]]:
+    """Constructor keyword arguments of the traffic and comm backends (``traffic.X``/``comm.X`` params)."""
+    from . import options
+
+    _, _, backends = options.split(cfg.params)
+    t = options.backend_kwargs("traffic", cfg.traffic, traffic_mod.backend_class(cfg.traffic), backends["traffic"]) \
+        if backends["traffic"] else {}
+    c = options.backend_kwargs("comm", cfg.comm, comm_mod.backend_class(cfg.comm), backends["comm"]) \
+        if backends["comm"] else {}
+    return t, c
 
 
 def make_simulation(cfg, trace=None) -> Simulation:
     """A ready :class:`Simulation` for a :class:`~v2i.config.RunConfig`."""
-    params, options = split_params(cfg)
-    factory = control_mod.controller_class(cfg.controller)
-    if options:
-        options = _controller_options(cfg.controller, factory, options)
-    traffic = traffic_mod.make_backend(cfg.traffic)
-    comm = comm_mod.make_backend(cfg.comm)
+    params, ctl_options = split_params(cfg)
+    t_kw, c_kw = backend_options(cfg)
+    traffic = traffic_mod.make_backend(cfg.traffic, **t_kw)
+    comm = comm_mod.make_backend(cfg.comm, **c_kw)
     return Simulation(
         build_scenario(cfg), traffic=traffic, comm=comm, controller=cfg.controller, source=cfg.source,
-        params=params, seed=cfg.seed, controller_options=options, trace=trace,
+        params=params, seed=cfg.seed, controller_options=ctl_options, trace=trace,
     )
 
 

@@ -17,6 +17,14 @@ BACKENDS["statistical"] = Statistical80211p
 BACKENDS["event"] = EventLevel80211p
 
 
+def backend_class(name: str) -> type:
+    """The class registered as ``name``."""
+    try:
+        return BACKENDS[name]
+    except KeyError:
+        raise unknown_name("comm backend", name, BACKENDS) from None
+
+
 def make_backend(name: str, **kwargs) -> CommBackend:
     """Instantiate the comm backend registered as ``name``."""
     try:
@@ -27,6 +35,6 @@ def make_backend(name: str, **kwargs) -> CommBackend:
 
 
 __all__ = [
-    "BACKENDS", "EVENT_DTYPE", "MESSAGE_DTYPE", "VEHICLE_BASE", "CommBackend", "CommStats", "Delivered",
+    "BACKENDS", "EVENT_DTYPE", "backend_class", "MESSAGE_DTYPE", "VEHICLE_BASE", "CommBackend", "CommStats", "Delivered",
     "Event", "EventLevel80211p", "IdealComm", "Statistical80211p", "Kind", "make_backend", "messages",
 ]

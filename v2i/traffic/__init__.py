@@ -27,6 +27,25 @@ def _sumo(**kwargs) -> TrafficBackend:
 BACKENDS: dict[str, Callable[..., TrafficBackend]] = {"ca": _ca, "sumo": _sumo}
 
 
+def backend_class(name: str) -> type:
+    """The class registered as ``name`` (imports it: the heavy import happens here)."""
+    try:
+        factory = BACKENDS[name]
+    except KeyError:
+        raise unknown_name("traffic backend", name, BACKENDS) from None
+    if isinstance(factory, type):
+        return factory
+    if factory is _ca:
+        from .ca import CellularAutomaton
+
+        return CellularAutomaton
+    if factory is _sumo:
+        from .sumo import SumoBackend
+
+        return SumoBackend
+    return factory
+
+
 def make_backend(name: str, **kwargs) -> TrafficBackend:
     """Instantiate the traffic backend registered as ``name``."""
     try:
@@ -38,5 +57,5 @@ def make_backend(name: str, **kwargs) -> TrafficBackend:
 
 __all__ = [
     "BACKENDS", "COLORS", "GREEN", "RED", "YELLOW", "TrafficBackend", "TrafficCounts", "TripLog",
-    "VehicleStates", "make_backend",
+    "VehicleStates", "backend_class", "make_backend",
 ]

@@ -4,6 +4,7 @@
 contract on a backend (see :mod:`v2i.testing.traffic`).
 """
 
+from .comm import check_comm_backend
 from .traffic import ContractViolation, check_traffic_backend
 
-__all__ = ["ContractViolation", "check_traffic_backend"]
+__all__ = ["ContractViolation", "check_comm_backend", "check_traffic_backend"]

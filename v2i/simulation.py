@@ -40,7 +40,8 @@ from .comm.base import VEHICLE_BASE, CommBackend
 from .control.base import JunctionView
 from .control.fixed import FixedCycle
 from .control.signal import SignalHead
-from .control.sources import PerfectSource
+from .control.base import Decision, Zones
+from .control.sources import SOURCE_NEEDS, SOURCES, Observer, PerfectSource
 from .errors import ConfigError, IncompatibleBackends, SimulationError, V2IError
 from .params import V2IParams
 from .result import Result, action_interval, mean_or_none
@@ -61,9 +62,11 @@ class Simulation:
         Registry name (``"ca"``, ``"sumo"``, ...) or an instance.
     comm : str or CommBackend
         Registry name (``"ideal"``, ``"statistical"``, ``"event"``) or an instance.
-    controller : str
+    controller : str or callable
         Registry name of the controller of the equipped junctions
-        (``v2i.control.CONTROLLERS``); unequipped junctions run the fixed cycle.
+        (``v2i.control.CONTROLLERS``), or a factory called as
+        ``factory(junction, params, **controller_options)``; unequipped
+        junctions run the fixed cycle.
     source : str, optional
         Information source of the controller (default: the controller's own).
     params : V2IParams, optional
@@ -96,9 +99,15 @@ class Simulation:
         self.streams = Streams.from_seed(seed)
         self.traffic = traffic_mod.make_backend(traffic) if isinstance(traffic, str) else traffic
         self.comm = comm_mod.make_backend(comm) if isinstance(comm, str) else comm
-        self.controller_name = controller
-        factory = control_mod.controller_class(controller)
+        if isinstance(controller, str):
+            self.controller_name, factory = controller, control_mod.controller_class(controller)
+        else:  # a controller class (or factory) of the user's own
+            self.controller_name, factory = getattr(controller, "name", getattr(controller, "__name__", "custom")), controller
         self.source = source if source is not None else getattr(factory, "default_source", "v2i")
+        if self.source not in SOURCES:
+            from .errors import unknown_name
+
+            raise unknown_name("information source", self.source, SOURCES)
         allowed = getattr(factory, "sources", frozenset({self.source}))
         if self.source not in allowed:
             raise IncompatibleBackends(
@@ -115,8 +124,7 @@ class Simulation:
     # -- construction ------------------------------------------------------------
     def _check_capabilities(self, factory) -> None:
         needs = set(getattr(factory, "needs_traffic", ()))
-        if self.source == "detectors":
-            needs.add("detectors")
+        needs |= SOURCE_NEEDS.get(self.source, frozenset())
         have = set(getattr(self.traffic, "capabilities", ()))
         missing = needs - have
         if missing:
@@ -142,6 +150,8 @@ class Simulation:
         self.controllers = []
         self.heads: list[SignalHead] = []
         equipped = set(self.equipped_idx.tolist())
+        if getattr(self._factory, "wants_scenario", False):  # open-loop plans computed from the demand (Webster)
+            self._options.setdefault("scenario", sc)
         for k, j in enumerate(net.junctions):
             ctl = self._make_controller(j) if k in equipped else FixedCycle(j, p)
             self.controllers.append(ctl)
@@ -152,6 +162,8 @@ class Simulation:
         self.vehicle_app = VehicleApp(len(self.trips), p)
         self.rsu_app = IntersectionApp(net, self.equipped_idx, p)
         self.perfect = PerfectSource(net) if self.source == "perfect" else None
+        zones = next((c.zones for c in self.controllers if getattr(c, "zones", None) is not None), Zones())
+        self.observer = Observer(net, self.source, zones, len(self.trips), sc.step_length)
         self.tick = min(p.beacon_interval, p.position_send_interval, p.election_interval)
         self._tick_index = 0
         self._shown: list[dict[str, str] | None] = [None] * len(net.junctions)
@@ -184,6 +196,7 @@ class Simulation:
         eq = vs.equipped
         self.vehicle_app.observe(vs.id[eq], vs.x[eq], vs.y[eq], vs.edge[eq])
         self.comm.update_positions(vs.id[eq].astype(np.int64) + VEHICLE_BASE, np.column_stack([vs.x[eq], vs.y[eq]]), self.time)
+        self.observer.update(vs, self.time)
 
     def _advance_heads(self, t: float) -> None:
         for k, h in enumerate(self.heads):
@@ -269,14 +282,32 @@ class Simulation:
             known, sync = self.perfect.known_vehicles(j, self._vs), True
         elif self.source == "v2i":
             known, sync = self.rsu_app.known_vehicles(j, tau), self.rsu_app.synchronised(j, tau)
-        else:
+        else:  # detectors and none identify no vehicle
             from .control.base import KnownVehicles
 
             known, sync = KnownVehicles.empty(), True
         return JunctionView(
             junction=h.junction, t=tau, phase=h.phase, phase_age=h.age(tau), in_clearance=h.in_clearance,
             next_phase=h.target, vehicles=known, synchronised=sync, source=self.source,
+            **self.observer.fields(j, known),
         )
+
+    def view(self, junction: int) -> JunctionView:
+        """What junction ``junction`` (index in ``network.junctions``) sees now, from the run's source."""
+        return self._view(junction, self.time)
+
+    def act(self, junction: int, decision: Decision) -> None:
+        """Apply a decision taken outside the loop (an agent's) at the current time.
+
+        The signal head applies it under its timing rules, exactly as a
+        controller's decision; only ``Decision(phase=k)`` is accepted.
+        """
+        head = self.heads[junction]
+        if decision.elect is not None or decision.phase is None or not 0 <= decision.phase < head.n:
+            raise ConfigError(f"junction {head.junction.id!r}: expected Decision(phase=k) with k in 0..{head.n - 1}, "
+                              f"got {decision!r}")
+        self._advance_heads(self.time)
+        head.request(int(decision.phase), self.time)
 
     def _decide(self, j: int, tau: float) -> int | None:
         """Ask junction ``j``'s controller; return a vehicle to send "elected" to, if any."""
@@ -378,20 +409,26 @@ def build_scenario(cfg) -> Scenario:
     if cfg.scenario == "single-junction":
         if cfg.demand is not None:
             kw["demand"] = cfg.demand
-        kw["equipped"] = bool(cfg.equipped_junctions) if not isinstance(cfg.equipped_junctions, tuple) else "C" in cfg.equipped_junctions
-        sc = scenarios.single_junction(**kw)
-        return sc
+        eq = cfg.equipped_junctions
+        if isinstance(eq, tuple):
+            unknown = sorted(set(eq) - {"C"})
+            if unknown:
+                raise ConfigError(f"equipped_junctions names unknown junction(s) {unknown} (junctions: C)")
+            kw["equipped"] = "C" in eq
+        elif eq in (0, 1):
+            kw["equipped"] = bool(eq)
+        else:
+            raise ConfigError(f"equipped_junctions must be 0 or 1 for the single junction, got {eq!r}")
+        return scenarios.single_junction(**kw)
     if cfg.scenario == "grid":
-        if not hasattr(scenarios, "manhattan_grid"):
-            raise ConfigError("scenario 'grid' is not available in this installation")
+        if cfg.demand is not None:
+            raise ConfigError(f"demand ({cfg.demand:g}) does not apply to the grid: its demand is SPEC 5B's zone table")
         if isinstance(cfg.equipped_junctions, tuple):
             kw["junctions"] = list(cfg.equipped_junctions)
         else:
             kw["equipped_junctions"] = cfg.equipped_junctions
         return scenarios.manhattan_grid(**kw)
     if cfg.scenario == "net":
-        if not hasattr(scenarios, "from_sumo_net"):
-            raise ConfigError("scenario 'net' is not available in this installation")
         if cfg.demand is not None:
             kw["demand"] = cfg.demand
         kw["equipped_junctions"] = (

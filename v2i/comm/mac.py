@@ -50,17 +50,14 @@ from . import phy
 def bianchi_tau(p, w: int, m: int) -> np.ndarray:
     """Transmission probability per slot of a saturated station (Bianchi 2000, eq. 7).
 
-    Written as ``1 / sum_i p**i (W_i + 1) / 2 * (1 - p)`` (the renewal form of
-    eq. 7, with ``W_i = 2**min(i, m) W``), which is regular at ``p = 1/2``.
+    At ``p = 1/2`` eq. 7 is 0/0; its limit ``2 / (W + 1 + m W / 2)`` is used there.
     """
     p = np.asarray(p, float)
-    # sum_{i<m} p^i (2^i W + 1)/2 + p^m/(1-p) (2^m W + 1)/2, times (1 - p).
-    i = np.arange(m)
-    pm = p[..., None] ** i
-    head = np.sum(pm * (2.0**i * w + 1.0) / 2.0, axis=-1)
-    tail = p**m / np.maximum(1.0 - p, 1e-300) * (2.0**m * w + 1.0) / 2.0
-    mean_slots = head + tail  # mean slots per transmission attempt cycle, per unit of (1-p)
-    return 1.0 / ((1.0 - p) * mean_slots)
+    q = 1.0 - 2.0 * p
+    near = np.abs(q) < 1e-6
+    qs = np.where(near, 1.0, q)
+    tau = 2.0 * qs / (qs * (w + 1.0) + p * w * (1.0 - (2.0 * p) ** m))
+    return np.where(near, 2.0 / (w + 1.0 + m * w / 2.0), tau)
 
 
 def bianchi_fixed_point(n: int, w: int, m: int) -> tuple[float, float]:
@@ -161,6 +158,7 @@ def finite_load_fixed_point(
     service = np.zeros(n)
     rho = np.zeros(n)
     for _ in range(iterations):
+        p_old = p
         log1m = np.log1p(-np.minimum(tau, 1 - 1e-12))
         s = np.bincount(pair_i, weights=log1m[pair_j], minlength=n) if pair_i.size else np.zeros(n)
         p_new = 1.0 - np.exp(s)
@@ -171,5 +169,7 @@ def finite_load_fixed_point(
         service = mean_backoff_slots(p, w, m, attempts) * slot + tries * t_busy_s
         rho = np.minimum(1.0, rate_hz * service)
         tau = rho * bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
+        if np.max(np.abs(p - p_old), initial=0.0) < 1e-5:
+            break
     return {"tau": tau, "collision_probability": p, "busy_probability": b, "mean_slot_s": slot, "rho": rho,
             "service_time_s": service}

@@ -272,8 +272,13 @@ class Statistical80211p:
         lam = np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
         return 1.0 - np.exp(-lam * 2.0 * airtime)
 
-    def _unicast_link(self, s_idx, r_idx, airtime) -> tuple[np.ndarray, np.ndarray]:
-        """(delivered mask, delay s) of unicast frames with MAC ACKs and retries (vectorised)."""
+    def _unicast_link(self, s_idx, r_idx, airtime, count=None) -> tuple[np.ndarray, np.ndarray]:
+        """(delivered mask, delay s) of unicast frames with MAC ACKs and retries (vectorised).
+
+        ``count`` (bool mask) selects the frames whose attempts enter the
+        counters now; the others are counted by the caller with
+        :meth:`_count_link` once it knows they were sent.
+        """
         n = s_idx.size
         a = self.mac_params.retry_limit
         if n == 0:
@@ -299,15 +304,22 @@ class Statistical80211p:
         cost = np.where(k[None, :] < first[:, None], failed_try, per_try)
         delay = np.sum(np.where(used, cost, 0.0), axis=1)
         tries = np.minimum(first + 1, a)
+        clashes = np.sum(clash & used, axis=1)
+        if count is None:
+            self._count_link(s_idx, r_idx, tries, delivered, clashes)
+        else:
+            self._last_tries, self._last_clash = tries, clashes
+        return delivered, delay
+
+    def _count_link(self, s_idx, r_idx, tries, delivered, clashes) -> None:
         ex = self._stats.extra
         ex["mac_attempts"] += int(tries.sum())
         ex["mac_retries"] += int((tries - 1).sum())
         ex["mac_failures"] += int((~delivered).sum())
-        ex["collisions"] += int(np.sum(clash & used))
+        ex["collisions"] += int(clashes.sum())
         ex["frames"] += int(tries.sum() + delivered.sum())
         self._count_frames(s_idx, tries)
         self._count_frames(r_idx[delivered])
-        return delivered, delay
 
     # -- UDP ---------------------------------------------------------------------
     def _valid_sizes(self, msgs: np.ndarray, transport: str) -> np.ndarray:
@@ -458,11 +470,17 @@ class Statistical80211p:
         d_data = np.zeros(n)
         d_ack = np.zeros(n)
         if ok.any():
-            air = phy.data_airtime_s(msgs["size"][ok], "tcp", self.rate)
-            data[ok], d_data[ok] = self._unicast_link(s_idx[ok], d_idx[ok], air)
+            # Segment and TCP ACK drawn in one batch; the ACK exists only where the segment arrived.
+            k = int(ok.sum())
+            air = np.concatenate([phy.data_airtime_s(msgs["size"][ok], "tcp", self.rate), np.full(k, self.t_tcp_ack)])
+            both, dly = self._unicast_link(np.r_[s_idx[ok], d_idx[ok]], np.r_[d_idx[ok], s_idx[ok]], air,
+                                           count=np.r_[np.ones(k, bool), np.zeros(k, bool)])
+            data[ok], d_data[ok] = both[:k], dly[:k]
             back = np.flatnonzero(ok)[data[ok]]
-            if back.size:
-                acked[back], d_ack[back] = self._unicast_link(d_idx[back], s_idx[back], self.t_tcp_ack)
+            acked[back], d_ack[back] = both[k:][data[ok]], dly[k:][data[ok]]
+            self._count_link(np.r_[s_idx[ok], d_idx[back]], np.r_[d_idx[ok], s_idx[back]],
+                             self._last_tries[np.r_[np.arange(k), k + np.flatnonzero(data[ok])]],
+                             np.r_[both[:k], both[k:][data[ok]]], self._last_clash[np.r_[np.arange(k), k + np.flatnonzero(data[ok])]])
         first = data & ~arrived
         self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=at[first] + d_data[first])
         arrived = arrived | data
@@ -519,6 +537,8 @@ class Statistical80211p:
     # -- time ----------------------------------------------------------------------
     def _due(self, until: float) -> None:
         """Draw the handshake and segment retransmissions that are due by ``until``."""
+        if not (self._hs.size() or self._retx.size()):
+            return
         for _ in range(64):
             busy = False
             if self._hs.size():
@@ -545,6 +565,8 @@ class Statistical80211p:
     def advance(self, until) -> Delivered:
         until = _check_t(until)
         self._due(until)
+        if not (self._ev.size() or self._udp.size() or self._pool.size()):
+            return Delivered(np.zeros(0, MESSAGE_DTYPE), np.zeros(0, EVENT_DTYPE))
         # Connection events whose time has come.
         ev = self._ev.take()
         now = ev["t"] <= until

@@ -108,7 +108,8 @@ class DynamicMap:
         heard = t if heard is None else col(heard, float)
         conn = np.full(n, -1, np.int64) if conn is None else col(conn, np.int64)
         ck = self._combine(owner, key)
-        if n == 1 or np.unique(ck).size == n:
+        sorted_ck = np.sort(ck)
+        if n == 1 or not (sorted_ck[1:] == sorted_ck[:-1]).any():
             self._upsert_unique(owner, key, t, x, y, heard, conn)
             return
         # A key repeated in the batch goes in successive passes, in time

@@ -63,6 +63,9 @@ from .base import COLORS, TrafficCounts, TripLog, VehicleStates
 #: The backend currently holding libsumo's (single) simulation in this process.
 _ACTIVE: SumoBackend | None = None
 
+#: Lane info of a lane missing from the build's map (never expected): no edge.
+_NO_LANE = (-1.0, 0.0, 1.0, -1.0)
+
 EQUIPPED_TYPE = "v2i_equipped"
 UNEQUIPPED_TYPE = "v2i_unequipped"
 
@@ -236,8 +239,10 @@ class SumoBackend:
         self._vars = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION)
         # Lanes -> (edge index, a, b); the dict stays for the lookup of each reading.
         lanes = built.meta["lanes"]
-        self._lane_edge = {k: int(val[0]) for k, val in lanes.items()}
-        self._lane_ab = {k: (float(val[1]), float(val[2])) for k, val in lanes.items()}
+        self._lane_info = {
+            k: (float(val[0]), float(val[1]), float(val[2]), float(val[3]) if len(val) > 3 else -1.0)
+            for k, val in lanes.items()
+        }
         # Internal lanes: the vehicle is projected on the first segment of the
         # edge it is heading into (start point, unit direction), within [0, a].
         first = np.array([[*e.shape[0], *e.shape[1]] for e in net.edges], dtype=float).reshape(-1, 4)
@@ -247,7 +252,6 @@ class SumoBackend:
         scale = np.array([e.length / max(1e-12, sum(np.hypot(*np.subtract(q, p)) for p, q in zip(e.shape[:-1], e.shape[1:])))
                           for e in net.edges])
         self._edge_scale = scale
-        self._internal_a = {k: float(val[3]) for k, val in lanes.items() if len(val) > 3}
         # Junction -> (incoming edge -> link indices, green char per link, current state).
         self._links: dict[str, tuple[dict[str, np.ndarray], np.ndarray, list[str]]] = {}
         for j in net.junctions:
@@ -358,16 +362,17 @@ class SumoBackend:
             self._cache = VehicleStates.empty()
             return self._cache
         P, S, L, LP = self._vars
-        vals = list(res.values())
+        info = self._lane_info
+        # One pass over SUMO's dict builds one row per vehicle:
+        # x, y, speed, lane pos, edge, a, b, internal a (-1 on a normal lane).
+        table = np.array([(*r[P], r[S], r[LP], *info.get(r[L], _NO_LANE)) for r in res.values()],
+                         dtype=float).reshape(n, 8)
         ids = np.fromiter(map(int, res.keys()), np.int64, n)
-        xy = np.array([r[P] for r in vals], dtype=float).reshape(n, 2)
-        speed = np.fromiter((r[S] for r in vals), float, n)
-        lanes = [r[L] for r in vals]
-        lane_pos = np.fromiter((r[LP] for r in vals), float, n)
-        edge = np.fromiter((self._lane_edge.get(ln, -1) for ln in lanes), np.int32, n)
-        ab = np.array([self._lane_ab.get(ln, (0.0, 1.0)) for ln in lanes], dtype=float).reshape(n, 2)
-        pos = ab[:, 0] + ab[:, 1] * lane_pos
-        inner = np.fromiter((self._internal_a.get(ln, -1.0) for ln in lanes), float, n)
+        xy = table[:, 0:2]
+        speed = table[:, 2]
+        edge = table[:, 4].astype(np.int32)
+        pos = table[:, 5] + table[:, 6] * table[:, 3]
+        inner = table[:, 7]
         on_int = (inner >= 0) & (edge >= 0)
         if on_int.any():
             e = edge[on_int]

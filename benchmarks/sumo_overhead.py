@@ -1,0 +1,131 @@
+"""Overhead of running SUMO through v2i, and the automaton's speed-up over SUMO.
+
+On the Manhattan grid (SPEC 5B, 1800 s):
+
+* ``fixed_ratio``: the fixed cycle through ``SumoBackend`` (``run_config``,
+  penetration 0), against bare libsumo running the same built ``.net.xml``
+  and the same trips file with the same SUMO options (a ``simulationStep``
+  loop only, the net's own open-loop program). Target <= 1.3.
+* ``election_ratio``: the election controller with the ideal channel at 100 %
+  equipped junctions and 80 % penetration through ``SumoBackend``, against the
+  same bare loop. Target <= 2.0.
+* ``ca_speedup``: the same fixed-cycle run on the automaton; SUMO's wall time
+  over the automaton's (target >= 5); ``ca_speedup_election`` likewise for the
+  election run.
+
+Wall times include loading (network from the build cache, which is warmed
+first, trips, SUMO start). Each figure is the minimum over ``--repeat`` runs.
+
+Usage: ``uv run python benchmarks/sumo_overhead.py [--json] [--repeat N] [--seed S] [--duration T]``
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+from v2i.config import RunConfig
+from v2i.rng import Streams
+from v2i.scenarios import manhattan_grid
+from v2i.simulation import run_config
+from v2i.traffic import sumo_build
+from v2i.traffic.sumo import SumoVehicleType, sumo_options, trips_xml
+
+
+def bare_libsumo(seed: int, duration: float, penetration: float, read: bool = False) -> float:
+    """Wall time (s) of bare libsumo on the grid's built net and the run's trips.
+
+    With ``read``, each vehicle is also subscribed to the four variables
+    SumoBackend reads and all results are fetched once per step: the floor of
+    any backend that hands the full state to Python every step.
+    """
+    import libsumo
+
+    sc = manhattan_grid(penetration=penetration, duration=duration)
+    streams = Streams.from_seed(seed)
+    trips = sc.realise(streams.demand).trips  # the trips the Simulation draws
+    sumo_seed = int(streams.traffic.integers(0, 2**31 - 1))  # the seed SumoBackend gives SUMO
+    built = sumo_build.build(sc.network)
+    with tempfile.TemporaryDirectory() as tmp:
+        route = Path(tmp) / "trips.rou.xml"
+        t0 = time.perf_counter()
+        route.write_text(trips_xml(sc, trips, SumoVehicleType()))
+        opts = sumo_options(net_file=built.net_file, route_file=route, step_length=sc.step_length, seed=sumo_seed)
+        libsumo.start([str(sumo_build.binary("sumo")), *opts])
+        # SumoBackend runs SUMO's steps labelled 0 .. duration: the same count here
+        tc = libsumo.constants
+        sub = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION)
+        while libsumo.simulation.getTime() <= duration + 1e-9:
+            libsumo.simulationStep()
+            if read:
+                for vid in libsumo.simulation.getDepartedIDList():
+                    libsumo.vehicle.subscribe(vid, sub)
+                libsumo.vehicle.getAllSubscriptionResults()
+        libsumo.close()
+        return time.perf_counter() - t0
+
+
+def v2i_run(traffic: str, controller: str, seed: int, duration: float, penetration: float) -> tuple[float, dict]:
+    cfg = RunConfig(scenario="grid", traffic=traffic, comm="ideal", controller=controller, penetration=penetration,
+                    equipped_junctions=1.0, duration=duration, seed=seed)
+    t0 = time.perf_counter()
+    r = run_config(cfg).to_dict()
+    return time.perf_counter() - t0, r
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    ap.add_argument("--repeat", type=int, default=1, help="runs per figure (minimum taken)")
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--duration", type=float, default=1800.0, help="s of simulated time")
+    a = ap.parse_args(argv)
+    sumo_build.build(manhattan_grid().network)  # warm the build cache
+
+    def best(fn, *args):
+        runs = [fn(*args) for _ in range(max(1, a.repeat))]
+        return min(runs, key=lambda r: r[0] if isinstance(r, tuple) else r)
+
+    bare_fixed = best(bare_libsumo, a.seed, a.duration, 0.0)
+    bare_elect = best(bare_libsumo, a.seed, a.duration, 0.8)
+    bare_read = best(bare_libsumo, a.seed, a.duration, 0.0, True)
+    sumo_fixed, r_sf = best(v2i_run, "sumo", "fixed", a.seed, a.duration, 0.0)
+    sumo_elect, r_se = best(v2i_run, "sumo", "election", a.seed, a.duration, 0.8)
+    ca_fixed, r_cf = best(v2i_run, "ca", "fixed", a.seed, a.duration, 0.0)
+    ca_elect, r_ce = best(v2i_run, "ca", "election", a.seed, a.duration, 0.8)
+    out = {
+        "seed": a.seed, "duration": a.duration, "repeat": a.repeat,
+        "bare_libsumo_fixed_s": bare_fixed, "bare_libsumo_election_trips_s": bare_elect,
+        "bare_libsumo_with_state_read_s": bare_read,
+        "sumo_fixed_s": sumo_fixed, "sumo_election_s": sumo_elect,
+        "ca_fixed_s": ca_fixed, "ca_election_s": ca_elect,
+        "fixed_ratio": sumo_fixed / bare_fixed,
+        "election_ratio": sumo_elect / bare_elect,
+        "read_floor_ratio": bare_read / bare_fixed,
+        "ca_speedup": sumo_fixed / ca_fixed,
+        "ca_speedup_election": sumo_elect / ca_elect,
+        "ended": {"sumo_fixed": r_sf["ended"], "sumo_election": r_se["ended"],
+                  "ca_fixed": r_cf["ended"], "ca_election": r_ce["ended"]},
+    }
+    if a.json:
+        print(json.dumps(out))
+    else:
+        print(f"grid {a.duration:g} s, seed {a.seed}, best of {a.repeat}")
+        print(f"  bare libsumo (fixed program)    {bare_fixed:7.2f} s")
+        print(f"  bare libsumo + bulk state read  {bare_read:7.2f} s   ratio {out['read_floor_ratio']:.2f} (the floor)")
+        print(f"  SumoBackend fixed cycle         {sumo_fixed:7.2f} s   ratio {out['fixed_ratio']:.2f} (target <= 1.3)")
+        print(f"  SumoBackend election 100%/80%   {sumo_elect:7.2f} s   ratio {out['election_ratio']:.2f} (target <= 2.0)")
+        print(f"  automaton fixed cycle           {ca_fixed:7.2f} s   speed-up {out['ca_speedup']:.1f}x (target >= 5)")
+        print(f"  automaton election 100%/80%     {ca_elect:7.2f} s   speed-up {out['ca_speedup_election']:.1f}x")
+        print(f"  ended: {out['ended']}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -66,10 +66,18 @@ def _check_t(t) -> float:
 class _Pool:
     """Column store of pending rows (a dict of arrays), appended in batches."""
 
-    def __init__(self, **dtypes) -> None:
+    def __init__(self, key: str, **dtypes) -> None:
         self._dtypes = dtypes
         self._parts: dict[str, list[np.ndarray]] = {k: [] for k in dtypes}
         self._cache: dict[str, np.ndarray] | None = None
+        self._key = key
+        #: Smallest value of the key column (a time) among the pending rows: lets callers skip the pool.
+        self.min_key = math.inf
+
+    def _key_of(self, cols) -> np.ndarray:
+        k = self._key.split(".")
+        a = cols[k[0]]
+        return a[k[1]] if len(k) > 1 else a
 
     def add(self, **cols) -> None:
         n = None
@@ -85,17 +93,23 @@ class _Pool:
             else:
                 self._parts[k].append(np.broadcast_to(np.asarray(a, dt), (n,)).copy())
         self._cache = None
+        key = self._key_of({k: p[-1] for k, p in self._parts.items()})
+        if key.size:
+            self.min_key = min(self.min_key, float(key.min()))
 
     def take(self) -> dict[str, np.ndarray]:
         out = {k: (np.concatenate(p) if p else np.zeros(0, self._dtypes[k])) for k, p in self._parts.items()}
         for k in self._parts:
             self._parts[k] = []
+        self.min_key = math.inf
         return out
 
     def put_back(self, cols: dict[str, np.ndarray], mask: np.ndarray) -> None:
         if mask.any():
             for k in self._dtypes:
                 self._parts[k].append(cols[k][mask])
+            key = self._key_of(cols)[mask]
+            self.min_key = min(self.min_key, float(key.min()))
 
     def size(self) -> int:
         first = next(iter(self._parts.values()))
@@ -171,11 +185,11 @@ class Statistical80211p:
         self._p_samples = 0.0
         self._p_sum = 0.0
         # Pending work: deliveries, in-order pool, retransmissions, handshakes, events.
-        self._udp = _Pool(msg=MESSAGE_DTYPE)
-        self._pool = _Pool(msg=MESSAGE_DTYPE, cd=np.int64, seq=np.int64, arr=float)
-        self._retx = _Pool(msg=MESSAGE_DTYPE, cd=np.int64, seq=np.int64, due=float, tries=np.int64, arrived=bool)
-        self._hs = _Pool(conn=np.int64, due=float, tries=np.int64)
-        self._ev = _Pool(conn=np.int64, event=np.int8, t=float)
+        self._udp = _Pool("msg.recv", msg=MESSAGE_DTYPE)
+        self._pool = _Pool("arr", msg=MESSAGE_DTYPE, cd=np.int64, seq=np.int64, arr=float)
+        self._retx = _Pool("due", msg=MESSAGE_DTYPE, cd=np.int64, seq=np.int64, due=float, tries=np.int64, arrived=bool)
+        self._hs = _Pool("due", conn=np.int64, due=float, tries=np.int64)
+        self._ev = _Pool("t", conn=np.int64, event=np.int8, t=float)
 
     def _grow(self, cap: int) -> None:
         """Per-connection arrays (both directions where it matters), grown with the table."""
@@ -272,11 +286,11 @@ class Statistical80211p:
         lam = np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
         return 1.0 - np.exp(-lam * 2.0 * airtime)
 
-    def _unicast_link(self, s_idx, r_idx, airtime, count=None) -> tuple[np.ndarray, np.ndarray]:
+    def _unicast_link(self, s_idx, r_idx, airtime, defer_count=False) -> tuple[np.ndarray, np.ndarray]:
         """(delivered mask, delay s) of unicast frames with MAC ACKs and retries (vectorised).
 
-        ``count`` (bool mask) selects the frames whose attempts enter the
-        counters now; the others are counted by the caller with
+        With ``defer_count`` the attempts do not enter the counters now; the
+        caller counts those it knows were sent with
         :meth:`_count_link` once it knows they were sent.
         """
         n = s_idx.size
@@ -305,7 +319,7 @@ class Statistical80211p:
         delay = np.sum(np.where(used, cost, 0.0), axis=1)
         tries = np.minimum(first + 1, a)
         clashes = np.sum(clash & used, axis=1)
-        if count is None:
+        if not defer_count:
             self._count_link(s_idx, r_idx, tries, delivered, clashes)
         else:
             self._last_tries, self._last_clash = tries, clashes
@@ -451,8 +465,8 @@ class Statistical80211p:
         # Sequence numbers: per (connection, direction), in batch order.
         order = np.argsort(cd, kind="stable")
         scd = cd[order]
-        start = np.r_[0, np.flatnonzero(np.diff(scd)) + 1]
-        rank = np.arange(scd.size) - np.repeat(start, np.diff(np.r_[start, scd.size]))
+        start = np.concatenate([[0], np.flatnonzero(np.diff(scd)) + 1])
+        rank = np.arange(scd.size) - np.repeat(start, np.diff(np.append(start, scd.size)))
         seq = np.empty(cd.size, np.int64)
         seq[order] = self._next_seq.ravel()[scd].astype(np.int64) + rank
         np.add.at(self._next_seq.ravel(), cd, 1)
@@ -473,14 +487,15 @@ class Statistical80211p:
             # Segment and TCP ACK drawn in one batch; the ACK exists only where the segment arrived.
             k = int(ok.sum())
             air = np.concatenate([phy.data_airtime_s(msgs["size"][ok], "tcp", self.rate), np.full(k, self.t_tcp_ack)])
-            both, dly = self._unicast_link(np.r_[s_idx[ok], d_idx[ok]], np.r_[d_idx[ok], s_idx[ok]], air,
-                                           count=np.r_[np.ones(k, bool), np.zeros(k, bool)])
+            so, do = s_idx[ok], d_idx[ok]
+            cat = np.concatenate
+            both, dly = self._unicast_link(cat([so, do]), cat([do, so]), air, defer_count=True)
             data[ok], d_data[ok] = both[:k], dly[:k]
             back = np.flatnonzero(ok)[data[ok]]
             acked[back], d_ack[back] = both[k:][data[ok]], dly[k:][data[ok]]
-            self._count_link(np.r_[s_idx[ok], d_idx[back]], np.r_[d_idx[ok], s_idx[back]],
-                             self._last_tries[np.r_[np.arange(k), k + np.flatnonzero(data[ok])]],
-                             np.r_[both[:k], both[k:][data[ok]]], self._last_clash[np.r_[np.arange(k), k + np.flatnonzero(data[ok])]])
+            sent = cat([np.arange(k), k + np.flatnonzero(data[ok])])
+            self._count_link(cat([so, d_idx[back]]), cat([do, s_idx[back]]), self._last_tries[sent],
+                             both[sent], self._last_clash[sent])
         first = data & ~arrived
         self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=at[first] + d_data[first])
         arrived = arrived | data
@@ -537,11 +552,11 @@ class Statistical80211p:
     # -- time ----------------------------------------------------------------------
     def _due(self, until: float) -> None:
         """Draw the handshake and segment retransmissions that are due by ``until``."""
-        if not (self._hs.size() or self._retx.size()):
+        if min(self._hs.min_key, self._retx.min_key) > until:
             return
         for _ in range(64):
             busy = False
-            if self._hs.size():
+            if self._hs.min_key <= until:
                 h = self._hs.take()
                 now = h["due"] <= until
                 self._hs.put_back(h, ~now)
@@ -549,7 +564,7 @@ class Statistical80211p:
                 if alive.any():
                     busy = True
                     self._handshake(h["conn"][alive], h["due"][alive], h["tries"][alive])
-            if self._retx.size():
+            if self._retx.min_key <= until:
                 r = self._retx.take()
                 now = r["due"] <= until
                 self._retx.put_back(r, ~now)
@@ -565,7 +580,7 @@ class Statistical80211p:
     def advance(self, until) -> Delivered:
         until = _check_t(until)
         self._due(until)
-        if not (self._ev.size() or self._udp.size() or self._pool.size()):
+        if min(self._ev.min_key, self._udp.min_key, self._pool.min_key) > until:
             return Delivered(np.zeros(0, MESSAGE_DTYPE), np.zeros(0, EVENT_DTYPE))
         # Connection events whose time has come.
         ev = self._ev.take()
@@ -601,7 +616,7 @@ class Statistical80211p:
         return Delivered(msgs[np.argsort(msgs["recv"], kind="stable")], events[np.argsort(events["t"], kind="stable")])
 
     def _release(self, until: float) -> np.ndarray:
-        if not self._pool.size():
+        if self._pool.min_key > until:
             return np.zeros(0, MESSAGE_DTYPE)
         pool = self._pool.take()
         cd, seq, arr = pool["cd"], pool["seq"], pool["arr"]
@@ -613,8 +628,8 @@ class Statistical80211p:
         order = np.lexsort((seq, cd))
         cd, seq, arr = cd[order], seq[order], arr[order]
         msg = pool["msg"][order]
-        start = np.r_[0, np.flatnonzero(np.diff(cd)) + 1] if cd.size else np.zeros(0, np.int64)
-        counts = np.diff(np.r_[start, cd.size])
+        start = np.concatenate([[0], np.flatnonzero(np.diff(cd)) + 1]) if cd.size else np.zeros(0, np.int64)
+        counts = np.diff(np.append(start, cd.size))
         rank = np.arange(cd.size) - np.repeat(start, counts)
         nexp = self._next_exp.ravel()[cd].astype(np.int64)
         contiguous = seq - nexp == rank

@@ -108,13 +108,10 @@ def config_from_args(args: argparse.Namespace, **overrides: Any):
 def check_config(cfg) -> None:
     """Resolve every name and value of a RunConfig before anything runs."""
     from . import comm, control, traffic
-    from .errors import unknown_name
     from .simulation import build_scenario, split_params
 
-    if cfg.traffic not in traffic.BACKENDS:
-        raise unknown_name("traffic backend", cfg.traffic, traffic.BACKENDS)
-    if cfg.comm not in comm.BACKENDS:
-        raise unknown_name("comm backend", cfg.comm, comm.BACKENDS)
+    traffic.backend_class(cfg.traffic)
+    comm.backend_class(cfg.comm)
     control.controller_class(cfg.controller)
     split_params(cfg)
     build_scenario(cfg)

@@ -17,20 +17,25 @@ BACKENDS["statistical"] = Statistical80211p
 BACKENDS["event"] = EventLevel80211p
 
 
-def backend_class(name: str) -> type:
-    """The class registered as ``name``."""
+def _lookup(name: str):
+    if name not in BACKENDS:
+        from ..plugins import load_plugins
+
+        load_plugins()
     try:
         return BACKENDS[name]
     except KeyError:
         raise unknown_name("comm backend", name, BACKENDS) from None
 
 
+def backend_class(name: str) -> type:
+    """The class registered as ``name``."""
+    return _lookup(name)
+
+
 def make_backend(name: str, **kwargs) -> CommBackend:
     """Instantiate the comm backend registered as ``name``."""
-    try:
-        factory = BACKENDS[name]
-    except KeyError:
-        raise unknown_name("comm backend", name, BACKENDS) from None
+    factory = _lookup(name)
     return factory(**kwargs)
 
 

@@ -27,12 +27,20 @@ def _sumo(**kwargs) -> TrafficBackend:
 BACKENDS: dict[str, Callable[..., TrafficBackend]] = {"ca": _ca, "sumo": _sumo}
 
 
-def backend_class(name: str) -> type:
-    """The class registered as ``name`` (imports it: the heavy import happens here)."""
+def _lookup(name: str):
+    if name not in BACKENDS:
+        from ..plugins import load_plugins
+
+        load_plugins()
     try:
-        factory = BACKENDS[name]
+        return BACKENDS[name]
     except KeyError:
         raise unknown_name("traffic backend", name, BACKENDS) from None
+
+
+def backend_class(name: str) -> type:
+    """The class registered as ``name`` (imports it: the heavy import happens here)."""
+    factory = _lookup(name)
     if isinstance(factory, type):
         return factory
     if factory is _ca:
@@ -48,10 +56,7 @@ def backend_class(name: str) -> type:
 
 def make_backend(name: str, **kwargs) -> TrafficBackend:
     """Instantiate the traffic backend registered as ``name``."""
-    try:
-        factory = BACKENDS[name]
-    except KeyError:
-        raise unknown_name("traffic backend", name, BACKENDS) from None
+    factory = _lookup(name)
     return factory(**kwargs)
 
 

@@ -112,7 +112,13 @@ _SIG = {GREEN: 0, YELLOW: 1, RED: 2}
 _BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells
 _EPS = 1e-9
 #: Per-vehicle state arrays, all in the same row order (by lane, then position).
-_STATE = ("_vid", "_lane", "_key", "_v", "_rp", "_rend", "_prev")
+_STATE = ("_vid", "_lane", "_key", "_v", "_rp", "_prev")
+
+
+def _ranks(lens: np.ndarray) -> np.ndarray:
+    """0, 1, ..., lens[0]-1, 0, 1, ..., lens[1]-1, ... (position within each run)."""
+    starts = np.cumsum(lens) - lens
+    return np.arange(int(lens.sum())) - np.repeat(starts, lens)
 
 
 def _tick_validator(inst, attr, value) -> None:
@@ -245,7 +251,8 @@ class CellularAutomaton:
         self._pool_n = 0
         # vehicles (sorted by lane, then position)
         # key: global cell index of the front (lane offset + cell in lane);
-        # rp: pool index of the current edge of the route, rend: one past its end
+        # rp: pool index of the current edge of the route (routes are stored
+        # one after the other in the pool, each followed by -1)
         self._kdt = np.int32 if int(self._Lc.sum()) < (1 << 30) else np.int64
         z32 = np.zeros(0, np.int32)
         self._vid = np.zeros(0, np.int64)
@@ -253,7 +260,6 @@ class CellularAutomaton:
         self._key = np.zeros(0, self._kdt)
         self._v = np.zeros(0, self._kdt)
         self._rp = np.zeros(0, np.int64)
-        self._rend = np.zeros(0, np.int64)
         self._prev = z32
         self._steps = 0
         self._inserted = 0
@@ -455,10 +461,8 @@ class CellularAutomaton:
 
         # the lead vehicles look past their edge's end
         d_end = self._Lc[ll] - 1 - (key[lid] - off)
-        rp = self._rp[lid]
-        rend = self._rend[lid]
-        at_dest = rp + 1 >= rend
-        nxt = self._pool[np.minimum(rp + 1, rend - 1)]
+        nxt = self._pool[self._rp[lid] + 1]
+        at_dest = nxt < 0
         sig = self._sig[ll]
         pl = prot[ll]
         blocked = (sig == 2) | (pl > 0)
@@ -582,13 +586,17 @@ class CellularAutomaton:
         orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
         dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
         flat, lens = self._router.routes(self._travel_times(), orig, dest)
-        beg = self._pool_n + np.concatenate([[0], np.cumsum(lens)[:-1]])
-        need = self._pool_n + flat.size
+        # each route followed by a -1 end marker
+        ends = np.cumsum(lens + 1)
+        beg = self._pool_n + ends - (lens + 1)
+        need = self._pool_n + int(ends[-1])
+        block = np.full(int(ends[-1]), -1, dtype=np.int32)
+        block[np.repeat(beg - self._pool_n, lens) + _ranks(lens)] = flat
         if need > self._pool.size:
             grown = np.zeros(max(need, 2 * self._pool.size), dtype=np.int32)
             grown[: self._pool_n] = self._pool[: self._pool_n]
             self._pool = grown
-        self._pool[self._pool_n : need] = flat
+        self._pool[self._pool_n : need] = block
         self._pool_n = need
         self._log_in[rows] = t
         self._inserted += int(rows.size)
@@ -600,7 +608,6 @@ class CellularAutomaton:
             "_key": (self._lane_off[lanes] + (L - 1)).astype(self._kdt),
             "_v": np.zeros(k, dtype=self._kdt),
             "_rp": beg.astype(np.int64),
-            "_rend": (beg + lens).astype(np.int64),
             "_prev": np.full(k, -1, dtype=np.int32),
         }
 

@@ -42,9 +42,8 @@ there, if the light at the end of its own edge lets it pass. Lights are set by
 * red (``"r"``): the stop line (the edge's end) blocks;
 * yellow (``"y"``): a vehicle that can stop before the line with the
   comfortable deceleration ``decel`` (``v**2 / (2 decel) <= distance`` plus
-  one cell, the speed and distance at the start of the tick) treats it as
-  red; one that
-  cannot goes on as on green;
+  one cell, with the speed and distance at the start of the tick) treats it
+  as red; one that cannot goes on as on green;
 * approaching a closed line (red, or a yellow it stops at) the lead vehicle
   keeps to the speed from which it can still stop comfortably after the
   tick, ``b dt (sqrt(1 + 2 d / (b dt**2)) - 1)`` with ``b = decel`` and ``d``
@@ -86,6 +85,11 @@ taken below ``jam_speed``: an empty edge costs its free-flow time, a full
 edge of stopped vehicles ``length / jam_speed``, and a few vehicles waiting at
 a red light only what their queue adds.
 
+Order within a tick: the update rule moves every vehicle (arrivals are
+recorded at the tick's end time), then the due vehicles are inserted, so
+after ``load`` or any ``step`` every trip due by the current time has had its
+chance to enter.
+
 The trip log keeps the insertion time (travel time = arrival - insertion; the
 insertion delay = insertion - scheduled departure is its own figure) and the
 arrival time (end of the tick in which the front passed the destination's end).
@@ -93,6 +97,13 @@ arrival time (end of the tick in which the front passed the destination's end).
 State is columnar: one row per vehicle in numpy arrays kept sorted by lane and
 position, so every vehicle's leader is the next row; a tick is a fixed number
 of whole-array operations plus a few on the lanes' lead vehicles.
+
+Reference figures (defaults, 1 s tick; SPEC 5A geometry: 600 m trips at
+13.89 m/s, ``benchmarks/ca_throughput.py`` and ``tests/traffic/test_ca.py``):
+free-flow travel time 47.0 s without dawdling and 47.6 s mean with
+``dawdle_prob = 0.1`` (length / speed limit: 43.2 s); saturation flow of a
+queue through a 42 s green about 1900 veh/h of green (headway from the
+fifth vehicle on about 1.8 s, 2000 veh/h).
 """
 
 from __future__ import annotations
@@ -561,10 +572,13 @@ class CellularAutomaton:
             mask = np.ones(n, dtype=bool)
             mask[arrive] = False
             keep_idx = np.flatnonzero(mask)
-        self._assemble(keep_idx, self._insert(t_new, first_new), sort=bool(win.size))
+        self._assemble(keep_idx, self._insert(t_new, first_new, keep_idx), sort=bool(win.size))
 
-    def _insert(self, t: float, first_new: np.ndarray):
-        """New vehicles due by ``t`` whose origin has room (``None`` if none)."""
+    def _insert(self, t: float, first_new: np.ndarray, keep: np.ndarray | None = None):
+        """New vehicles due by ``t`` whose origin has room (``None`` if none).
+
+        ``keep``: rows still in the network (None: all), for the travel times.
+        """
         ptr = self._q_ptr
         if ptr.size == 0:
             return None
@@ -585,7 +599,7 @@ class CellularAutomaton:
         self._q_ptr[qi] += 1
         orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
         dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
-        flat, lens = self._router.routes(self._travel_times(), orig, dest)
+        flat, lens = self._router.routes(self._travel_times(keep), orig, dest)
         # each route followed by a -1 end marker
         ends = np.cumsum(lens + 1)
         beg = self._pool_n + ends - (lens + 1)
@@ -634,15 +648,17 @@ class CellularAutomaton:
             for k in _STATE:
                 setattr(self, k, getattr(self, k)[idx])
 
-    def _travel_times(self) -> np.ndarray:
+    def _travel_times(self, keep: np.ndarray | None = None) -> np.ndarray:
         """s, current travel time of each edge for routing (see the module doc)."""
         tt = self._tt_free.copy()
-        if self._vid.size == 0:
+        lane = self._lane if keep is None else self._lane[keep]
+        vel = self._v if keep is None else self._v[keep]
+        if lane.size == 0:
             return tt
-        e = self._lane_edge[self._lane]
+        e = self._lane_edge[lane]
         n_e = tt.size
         cnt = np.bincount(e, minlength=n_e)
-        spd = np.bincount(e, weights=self._v * self._cell_l[self._lane] / self._dt, minlength=n_e)
+        spd = np.bincount(e, weights=vel * self._cell_l[lane] / self._dt, minlength=n_e)
         occ = np.flatnonzero(cnt)
         vbar = np.maximum(spd[occ] / cnt[occ], self.jam_speed)
         q = np.minimum(self._length[occ], cnt[occ] * self.vehicle_length / self._nlanes[occ])

@@ -15,6 +15,8 @@ from typing import Protocol, runtime_checkable
 import attrs
 import numpy as np
 
+from .. import validate as v
+from ..errors import ConfigError
 from ..scenario import Junction
 
 
@@ -56,6 +58,64 @@ class KnownVehicles:
         return int(self.id.size)
 
 
+def _far(inst, attr, value) -> None:
+    v.positive_or_inf(inst, attr, value)
+    if value < inst.near:
+        raise ConfigError(f"{attr.name} must be >= near ({inst.near:g} m), got {value!r}")
+
+
+@attrs.frozen(kw_only=True)
+class Zones:
+    """Where along each approach a controller looks, in metres upstream of the stop line.
+
+    The same zones apply to every information source, so that two sources
+    differ only in what they know, not in where they look: the ``detectors``
+    source places an induction loop ``near`` m upstream of the stop line and a
+    lane-area detector over the last ``far`` m; ``perfect`` and ``v2i`` count
+    the vehicles they know within the same distances.
+
+    Attributes
+    ----------
+    near : float
+        m, position of the induction loop upstream of the stop line; the
+        *near* count is of vehicles between it and the stop line.
+    far : float
+        m, length of the lane-area detector (the *count* and *queue* zone);
+        ``inf`` covers the whole edge.
+    halt_speed : float
+        m/s, a vehicle slower than this is halting (queued); 0.1 m/s is the
+        threshold of SUMO's halting counts (``getLastStepHaltingNumber``).
+    """
+
+    near: float = attrs.field(default=40.0, validator=v.positive)  # m
+    far: float = attrs.field(default=100.0, validator=_far)  # m
+    halt_speed: float = attrs.field(default=0.1, validator=v.positive)  # m/s
+
+
+@attrs.frozen(kw_only=True)
+class DetectorReadings:
+    """Per approach (``junction.incoming`` order), what the detectors of the ``detectors`` source report.
+
+    Attributes
+    ----------
+    passages : ndarray of int64
+        Vehicles that crossed the induction loop since the start of the run.
+    gap : ndarray of float
+        s since the loop was last occupied (0 while a vehicle is over it; inf
+        if never).
+    occupancy : ndarray of float
+        Share of the traffic steps of the last ``window`` seconds during which
+        the loop was occupied, in [0, 1].
+    window : float
+        s, averaging window of ``occupancy``.
+    """
+
+    passages: np.ndarray
+    gap: np.ndarray
+    occupancy: np.ndarray
+    window: float
+
+
 @attrs.frozen(kw_only=True)
 class JunctionView:
     """What a controller sees of its junction at time ``t``.
@@ -79,6 +139,25 @@ class JunctionView:
         ``map_timeout``. Always True for ground truth.
     source : str
         Name of the information source (``"v2i"``, ``"perfect"``, ...).
+    count : ndarray of float, optional
+        Per approach, vehicles approaching within ``zones.far`` of the stop line
+        (known vehicles, or the lane-area detector's count).
+    near : ndarray of float, optional
+        Per approach, vehicles approaching within ``zones.near``.
+    queue : ndarray of float, optional
+        Per approach, halting vehicles within ``zones.far`` (veh).
+    out_queue : ndarray of float, optional
+        Per outgoing edge (``junction.outgoing`` order), halting vehicles
+        within ``zones.far`` of that edge's end, i.e. the queue the junction's
+        traffic joins downstream. None where the source cannot know it (the
+        RSU hears nothing 500 m downstream).
+    turning : ndarray of float, optional
+        ``(incoming, outgoing)`` turning fractions (rows sum to 1 where the
+        approach has an exit).
+    detectors : DetectorReadings, optional
+        Loop readings, with the ``detectors`` source only.
+    zones : Zones, optional
+        The zones ``count``, ``near`` and ``queue`` refer to.
     """
 
     junction: Junction
@@ -90,6 +169,13 @@ class JunctionView:
     vehicles: KnownVehicles
     synchronised: bool = True
     source: str = "v2i"
+    count: np.ndarray | None = None
+    near: np.ndarray | None = None
+    queue: np.ndarray | None = None
+    out_queue: np.ndarray | None = None
+    turning: np.ndarray | None = None
+    detectors: DetectorReadings | None = None
+    zones: Zones | None = None
 
 
 @attrs.frozen(kw_only=True)
@@ -146,6 +232,27 @@ class Controller(Protocol):
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
         ...
+
+
+def approach_phases(junction: Junction) -> np.ndarray:
+    """Index of the phase that gives each approach (``junction.incoming`` order) green."""
+    return np.array([junction.phase_of(e) for e in junction.incoming], dtype=np.int64)
+
+
+def green_timing(junction: Junction, min_green: float, max_green: float, yellow: float,
+                 all_red: float = 0.0) -> SignalTiming:
+    """Timing rules from green times: a state is its green plus the clearance.
+
+    Parameters
+    ----------
+    min_green, max_green : float
+        s, shortest and longest green (``max_green`` may be ``inf``).
+    yellow, all_red : float
+        s, clearance after each green.
+    """
+    clearance = yellow + all_red
+    return SignalTiming(min_state=min_green + clearance, max_state=(max_green + clearance,) * len(junction.phases),
+                        yellow=yellow, all_red=all_red)
 
 
 def program_timing(junction: Junction) -> SignalTiming:

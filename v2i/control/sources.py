@@ -4,18 +4,50 @@
   :class:`v2i.apps.intersection.IntersectionApp`.
 * ``perfect``: ground truth from the traffic backend: every vehicle on the
   junction's incoming edges (approaching) and outgoing edges (leaving).
+* ``detectors``: induction loops and lane-area detectors on every edge
+  (:class:`DetectorSource`), at the distances of the controller's
+  :class:`~v2i.control.base.Zones`. No vehicle is identified: the
+  controller gets counts, queues, loop gaps and occupancy, not positions.
 * ``none``: nothing (open-loop control).
+
+Every source fills the same aggregate fields of the
+:class:`~v2i.control.base.JunctionView` (``count``, ``near``, ``queue``),
+over the same zones, so two sources differ only in what they know:
+
+========== =========================== ================================ ==================
+source     vehicles (ids, distances)   count / near / queue             downstream queue
+========== =========================== ================================ ==================
+perfect    all on in/out edges         exact                            exact
+detectors  none                        exact inside the detector zones  exact (detectors of
+                                                                        the next edge)
+v2i        equipped vehicles heard     equipped vehicles heard only     unknown (None)
+none       none                        not filled                       not filled
+========== =========================== ================================ ==================
+
+The detectors are computed from the traffic backend's
+:class:`~v2i.traffic.base.VehicleStates` between consecutive steps (edge and
+position of every vehicle), which every backend provides, so they behave the
+same on the automaton and on SUMO. Loop events are sampled once per traffic
+step: a crossing is dated at the end of the step in which it happened, so
+gaps have the resolution of the traffic step.
 """
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
-from ..scenario import Network
+from .. import validate as v
+from ..scenario import Junction, Network
 from ..traffic.base import VehicleStates
-from .base import KnownVehicles
+from .base import DetectorReadings, KnownVehicles, Zones
 
-SOURCES = ("v2i", "perfect", "none")
+SOURCES = ("v2i", "perfect", "detectors", "none")
+
+#: Traffic-backend capabilities each source needs. The detectors are computed
+#: from VehicleStates (edge and position), which every backend offers.
+SOURCE_NEEDS: dict[str, frozenset[str]] = {s: frozenset() for s in SOURCES}
 
 
 class PerfectSource:
@@ -37,8 +69,10 @@ class PerfectSource:
                 self.out_junction[network.edge_index[e]] = k
 
     def known_vehicles(self, junction: int, vs: VehicleStates) -> KnownVehicles:
-        inc = self.in_junction[vs.edge] == junction
-        out = self.out_junction[vs.edge] == junction
+        on = vs.edge >= 0  # SUMO reports -1 on lanes it cannot map (never on the junction's own edges)
+        e_all = np.where(on, vs.edge, 0)
+        inc = on & (self.in_junction[e_all] == junction)
+        out = on & (self.out_junction[e_all] == junction)
         sel = inc | out
         e = vs.edge[sel]
         return KnownVehicles(
@@ -49,3 +83,205 @@ class PerfectSource:
             speed=vs.speed[sel].astype(float),
             age=np.zeros(int(sel.sum())),
         )
+
+
+def turning_fractions(network: Network, junction: Junction) -> np.ndarray:
+    """``(incoming, outgoing)`` turning fractions of a junction, uniform over its allowed movements.
+
+    Without counts per movement, each approach is assumed to split evenly
+    between the exits its movements reach (on the grid: half straight on,
+    half turning). Rows of approaches without an exit are zero.
+    """
+    idx = network.edge_index
+    inc = [idx[e] for e in junction.incoming]
+    out = [idx[e] for e in junction.outgoing]
+    allowed = set(network.movements)
+    m = np.array([[1.0 if (a, o) in allowed else 0.0 for o in out] for a in inc]).reshape(len(inc), len(out))
+    rows = m.sum(axis=1, keepdims=True)
+    return np.divide(m, rows, out=np.zeros_like(m), where=rows > 0)
+
+
+class EdgeCounts:
+    """Per edge of the network, vehicles in the zones of :class:`Zones` (ground truth).
+
+    After :meth:`update`, ``count[e]``, ``near[e]`` and ``queue[e]`` are the
+    vehicles within ``zones.far`` of the end of edge ``e``, within
+    ``zones.near``, and the halting ones within ``zones.far``.
+    """
+
+    def __init__(self, network: Network, zones: Zones) -> None:
+        self.zones = zones
+        self.length = np.array([e.length for e in network.edges])
+        n = self.length.size
+        self.count = np.zeros(n)
+        self.near = np.zeros(n)
+        self.queue = np.zeros(n)
+
+    def update(self, vs: VehicleStates) -> None:
+        z, n = self.zones, self.length.size
+        on = vs.edge >= 0
+        e = vs.edge[on].astype(np.int64)
+        to_end = self.length[e] - vs.pos[on]
+        far = to_end <= z.far
+        self.count = np.bincount(e[far], minlength=n).astype(float)
+        self.near = np.bincount(e[to_end <= z.near], minlength=n).astype(float)
+        self.queue = np.bincount(e[far & (vs.speed[on] < z.halt_speed)], minlength=n).astype(float)
+
+
+class DetectorSource:
+    """Induction loops and lane-area detectors on every edge, from VehicleStates.
+
+    On each edge an induction loop sits ``zones.near`` m upstream of the edge's
+    end (the stop line; at the edge's start if the edge is shorter) and a
+    lane-area detector covers the last ``zones.far`` m. The lane-area
+    detector gives the vehicle count and the halting count in its range (as
+    SUMO's E2 detectors do); the loop gives passages, the time since it was
+    last occupied (the *gap* of actuated control) and its occupancy (as SUMO's
+    E1 detectors do).
+
+    Parameters
+    ----------
+    network : Network
+    zones : Zones
+    n_vehicles : int
+        Rows of the run's Trips (vehicle ids are rows).
+    step_length : float
+        s, the traffic step (the sampling period of the loops).
+    vehicle_length : float
+        m, length over which a vehicle occupies a loop (5 m, SUMO's default
+        passenger car).
+    occupancy_window : float
+        s, averaging window of the occupancy.
+    """
+
+    def __init__(self, network: Network, zones: Zones, n_vehicles: int, step_length: float, *,
+                 vehicle_length: float = 5.0, occupancy_window: float = 30.0) -> None:
+        v.check("vehicle_length", vehicle_length, v.positive)
+        v.check("occupancy_window", occupancy_window, v.positive)
+        v.check("step_length", step_length, v.positive)
+        self.zones = zones
+        self.edges = EdgeCounts(network, zones)
+        n = len(network.edges)
+        self.loop = np.maximum(self.edges.length - zones.near, 0.0)
+        self.vehicle_length = float(vehicle_length)
+        self.window = float(occupancy_window)
+        self.passages = np.zeros(n, np.int64)
+        self.last_on = np.full(n, -math.inf)
+        self._ring = np.zeros((max(1, int(round(occupancy_window / step_length))), n), bool)
+        self._ring_i = 0
+        self._ring_n = 0
+        self._prev_edge = np.full(n_vehicles, -1, np.int64)
+        self._prev_pos = np.zeros(n_vehicles)
+        self._alive = np.zeros(n_vehicles, bool)
+        self.t = 0.0
+
+    def update(self, vs: VehicleStates, t: float) -> None:
+        """Take the detector events between the previous states and ``vs`` (at time ``t``, s)."""
+        n = self.loop.size
+        on = vs.edge >= 0
+        ids = vs.id[on].astype(np.int64)
+        e = vs.edge[on].astype(np.int64)
+        pos = vs.pos[on]
+        pe, pp = self._prev_edge[ids], self._prev_pos[ids]
+        known = pe >= 0
+        pe0 = np.where(known, pe, 0)
+        same = known & (pe == e)
+        # crossed the loop of the edge it is on (moved over it, or entered past it)
+        here = np.where(same, (pp < self.loop[e]) & (pos >= self.loop[e]), pos >= self.loop[e])
+        # left an edge since the last states: it crossed that edge's loop if it was before it
+        before = known & ~same & (pp < self.loop[pe0])
+        # vehicles gone from the network ended on their last edge, past its loop
+        alive = np.zeros_like(self._alive)
+        alive[ids] = True
+        gone = np.flatnonzero(self._alive & ~alive & (self._prev_edge >= 0))
+        gone = gone[self._prev_pos[gone] < self.loop[self._prev_edge[gone]]]
+        crossed = np.concatenate([e[here], pe[before], self._prev_edge[gone]])
+        hits = np.bincount(crossed, minlength=n)
+        self.passages += hits
+        front = pos - self.loop[e]
+        over = np.bincount(e[(front >= 0) & (front < self.vehicle_length)], minlength=n) > 0
+        occupied = over | (hits > 0)
+        self.last_on[occupied] = t
+        self._ring[self._ring_i] = occupied
+        self._ring_i = (self._ring_i + 1) % self._ring.shape[0]
+        self._ring_n = min(self._ring_n + 1, self._ring.shape[0])
+        self._prev_edge[ids], self._prev_pos[ids] = e, pos
+        self._alive = alive
+        self.t = t
+        self.edges.update(vs)
+
+    def readings(self, edges: np.ndarray) -> DetectorReadings:
+        """Loop readings of the given edges (indices)."""
+        occ = self._ring[:, edges].sum(axis=0) / max(self._ring_n, 1)
+        return DetectorReadings(passages=self.passages[edges].copy(), gap=self.t - self.last_on[edges],
+                                occupancy=occ, window=self.window)
+
+
+class Observer:
+    """Fills the aggregate fields of every junction's view for one information source.
+
+    The Simulation calls :meth:`update` with the vehicle states after every
+    traffic step and :meth:`fields` when it builds a junction's view.
+
+    Parameters
+    ----------
+    network : Network
+    source : str
+        One of :data:`SOURCES`.
+    zones : Zones
+    n_vehicles : int
+        Rows of the run's Trips.
+    step_length : float
+        s, traffic step.
+    """
+
+    def __init__(self, network: Network, source: str, zones: Zones, n_vehicles: int, step_length: float) -> None:
+        self.source = source
+        self.zones = zones
+        idx = network.edge_index
+        self.incoming = [np.array([idx[e] for e in j.incoming], np.int64) for j in network.junctions]
+        self.outgoing = [np.array([idx[e] for e in j.outgoing], np.int64) for j in network.junctions]
+        self.turning = [turning_fractions(network, j) for j in network.junctions]
+        self.detectors = DetectorSource(network, zones, n_vehicles, step_length) if source == "detectors" else None
+        self.edges = self.detectors.edges if self.detectors is not None else EdgeCounts(network, zones)
+
+    def update(self, vs: VehicleStates, t: float) -> None:
+        if self.source == "none":
+            return
+        if self.detectors is not None:
+            self.detectors.update(vs, t)
+        elif self.source == "perfect":
+            self.edges.update(vs)
+
+    def fields(self, junction: int, known: KnownVehicles) -> dict:
+        """Keyword fields of :class:`~v2i.control.base.JunctionView` for ``junction``."""
+        if self.source == "none":
+            return {}
+        inc, out = self.incoming[junction], self.outgoing[junction]
+        common = {"turning": self.turning[junction], "zones": self.zones}
+        if self.source in ("perfect", "detectors"):
+            ec = self.edges
+            common.update(count=ec.count[inc], near=ec.near[inc], queue=ec.queue[inc], out_queue=ec.queue[out])
+            if self.detectors is not None:
+                common["detectors"] = self.detectors.readings(inc)
+            return common
+        common.update(summarise(known, inc.size, self.zones))
+        return common
+
+
+def summarise(known: KnownVehicles, n_approaches: int, zones: Zones) -> dict[str, np.ndarray]:
+    """``count``, ``near`` and ``queue`` per approach from the vehicles a source knows.
+
+    Vehicles of unknown speed (nan: a single report so far) count as present,
+    not as halting.
+    """
+    ok = known.approaching & (known.approach >= 0) & (known.distance <= zones.far)
+    a = known.approach[ok].astype(np.int64)
+    d = known.distance[ok]
+    with np.errstate(invalid="ignore"):
+        halting = known.speed[ok] < zones.halt_speed
+    return {
+        "count": np.bincount(a, minlength=n_approaches).astype(float),
+        "near": np.bincount(a[d <= zones.near], minlength=n_approaches).astype(float),
+        "queue": np.bincount(a[halting], minlength=n_approaches).astype(float),
+    }

@@ -1,0 +1,114 @@
+"""Max-pressure control (Varaiya 2013).
+
+P. Varaiya, "Max pressure control of a network of signalized intersections",
+*Transportation Research Part C* 36 (2013) 177-195. At each decision the
+junction serves the phase of largest *pressure*: the sum over the movements
+it serves of upstream queue minus the downstream queue the movement feeds,
+
+    w_i = q_i - sum_o r_io q_o,       pressure(k) = sum over approaches i green in k of w_i,
+
+with ``q_i`` the queue on approach ``i``, ``q_o`` the queue on exit ``o`` and
+``r_io`` the turning fractions (uniform over the allowed movements, see
+:func:`v2i.control.sources.turning_fractions`). Saturation flows are taken
+equal (every edge of the built-in scenarios has one lane). The policy needs
+only local queues, which is what makes it decentralised and throughput
+optimal in Varaiya's store-and-forward model.
+
+Deviations, written down: the phase is re-chosen every ``interval`` seconds
+(not in fixed slots) and kept at least ``min_green`` (the issue's and every
+field implementation's guard against switching too fast); a tie keeps the
+current phase. With the ``v2i`` source the downstream queues are unknown (the
+RSU hears nothing at the far end of its exits), so the pressure reduces to
+the upstream queue of equipped vehicles heard.
+"""
+
+from __future__ import annotations
+
+import math
+
+import attrs
+import numpy as np
+
+from .. import validate as v
+from ..errors import ConfigError
+from ..params import V2IParams
+from ..scenario import Junction
+from .base import Decision, JunctionView, Zones, approach_phases, green_timing
+
+
+@attrs.frozen(kw_only=True)
+class MaxPressureParams:
+    """Parameters of :class:`MaxPressure`.
+
+    Attributes
+    ----------
+    min_green : float
+        s, shortest green.
+    max_green : float
+        s, longest green; ``inf`` (the default) for none, as in Varaiya's policy.
+    far : float
+        m, queues are counted within this distance of the stop line; ``inf``
+        (the default) is the whole edge (Varaiya's link queue; with the
+        ``detectors`` source a lane-area detector over the whole lane).
+    near : float
+        m, induction loop position (detectors; not used by the policy).
+    interval : float
+        s, period of the decisions.
+    """
+
+    min_green: float = attrs.field(default=10.0, validator=v.positive)  # s
+    max_green: float = attrs.field(default=math.inf, validator=v.positive_or_inf)  # s
+    far: float = attrs.field(default=math.inf, validator=v.positive_or_inf)  # m
+    near: float = attrs.field(default=40.0, validator=v.positive)  # m
+    interval: float = attrs.field(default=1.0, validator=v.positive)  # s
+
+    def __attrs_post_init__(self) -> None:
+        if self.max_green < self.min_green:
+            raise ConfigError(f"max_green must be >= min_green ({self.min_green:g} s), got {self.max_green!r}")
+        if self.far < self.near:
+            raise ConfigError(f"far must be >= near ({self.near:g} m), got {self.far!r}")
+
+
+def pressures(view: JunctionView, n_phases: int, phase_of: np.ndarray) -> np.ndarray:
+    """Pressure of every phase (veh) from the view's queues (see the module docstring)."""
+    q = view.queue if view.queue is not None else np.zeros(phase_of.size)
+    w = np.asarray(q, float).copy()
+    if view.out_queue is not None and view.turning is not None and view.turning.size:
+        w -= view.turning @ np.asarray(view.out_queue, float)
+    return np.bincount(phase_of, weights=w, minlength=n_phases)
+
+
+class MaxPressure:
+    """Max-pressure control of one junction (see the module docstring).
+
+    Parameters
+    ----------
+    junction : Junction
+    params : V2IParams
+        Uses ``yellow_duration`` and ``all_red_duration``.
+    **options
+        Fields of :class:`MaxPressureParams`.
+    """
+
+    Params = MaxPressureParams
+    sources = frozenset({"perfect", "detectors", "v2i"})
+    default_source = "detectors"
+
+    def __init__(self, junction: Junction, params: V2IParams | None = None, **options) -> None:
+        params = params or V2IParams()
+        self.junction = junction
+        self.p = MaxPressureParams(**options)
+        self.interval = self.p.interval
+        self.timing = green_timing(junction, self.p.min_green, self.p.max_green, params.yellow_duration,
+                                   params.all_red_duration)
+        self.zones = Zones(near=self.p.near, far=self.p.far)
+        self._phase_of = approach_phases(junction)
+
+    def decide(self, view: JunctionView, t: float) -> Decision | None:
+        if view.in_clearance:
+            return None
+        pr = pressures(view, len(self.junction.phases), self._phase_of)
+        best = int(np.argmax(pr))  # lowest index among ties
+        if pr[best] <= pr[view.phase]:
+            return None  # the current phase is (one of) the largest: hold
+        return Decision(phase=best)

@@ -39,6 +39,9 @@ def register(subparsers) -> None:
                        help="SQLite store (default: <experiment name>.sqlite)")
     sweep.add_argument("--no-retry-failed", dest="retry_failed", action="store_false",
                        help="leave runs the store holds as failed alone (default: run them again)")
+    sweep.add_argument("--runner", default=None, metavar="MODULE:FUNCTION",
+                       help="run each configuration with this function (RunConfig -> Result or dict) instead of "
+                            "v2i.simulation.run_config, e.g. to add indicators; it must be importable by the workers")
     sweep.add_argument("--quiet", action="store_true", help="no progress output")
     sweep.set_defaults(func=cmd_sweep)
 
@@ -147,7 +150,7 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     path = Path(args.store) if args.store else Path(f"{exp.name}.sqlite")
     with Store(path) as store:
         report = run_sweep(exp, store, progress=False if args.quiet else None,
-                           retry_failed=args.retry_failed, **kw)
+                           retry_failed=args.retry_failed, runner=_load_runner(args.runner), **kw)
         recs = [r for r in store.records() if r["config_key"] in {c.key() for c in runs}]
         _print_summary(recs, store.param_names())
     print(f"store: {path} ({report.skipped + report.done} of {report.total} runs done, {report.failed} failed, "
@@ -156,6 +159,26 @@ def cmd_sweep(args: argparse.Namespace) -> int:
         print(f"error: {report.summary()}", file=sys.stderr)
         return 1
     return 0
+
+
+def _load_runner(spec: str | None):
+    """``MODULE:FUNCTION`` -> the function (None: the default runner)."""
+    if spec is None:
+        return None
+    import importlib
+
+    from .cli import CliError
+
+    module, sep, name = spec.partition(":")
+    if not sep or not module or not name:
+        raise CliError(f"--runner expects MODULE:FUNCTION, got {spec!r}")
+    try:
+        fn = getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError) as e:
+        raise CliError(f"--runner {spec}: {e}") from None
+    if not callable(fn):
+        raise CliError(f"--runner {spec}: not a function")
+    return fn
 
 
 def _print_summary(records, params) -> None:

@@ -42,6 +42,11 @@ def fail_at(cfg: RunConfig, *, penetration: float):
     return run_config(cfg)
 
 
+def fail_half(cfg: RunConfig):
+    """Raise at penetration 0.5 (for the CLI's --runner), run the others for real."""
+    return fail_at(cfg, penetration=0.5)
+
+
 def marker_pid(marker: str) -> int:
     return int(Path(marker).read_text())
 

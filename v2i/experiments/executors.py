@@ -196,7 +196,7 @@ class DaskExecutor:
             # One thread per worker process: a run is single-threaded Python
             # (and libsumo allows one simulation per process).
             self._cluster = distributed.LocalCluster(
-                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
+                n_workers=n, threads_per_worker=1, processes=True, dashboard_address=":0",
             )
             self._client = distributed.Client(self._cluster)
         else:

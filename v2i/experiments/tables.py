@@ -392,7 +392,7 @@ def summary_table(
         cells += [str(len(done)), str(len(g) - len(done))]
         for ind in indicators:
             n, mean, std, _, _ = describe([_float(r.get(ind)) for r in done])
-            cells.append("n/a" if n == 0 else (f"{_num(mean)} ± {_num(std)}" if n > 1 else _num(mean)))
+            cells.append("n/a" if n == 0 else _pm(mean, std, n))
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
@@ -456,7 +456,12 @@ def _num(x: float) -> str:
 def _pm(mean: float, std: float, n: int, signed: bool = False) -> str:
     """``mean ± std``; the mean alone from a single seed (no spread to show)."""
     m = _signed(mean) if signed else _num(mean)
-    return m if n < 2 else f"{m} ± {_num(std)}"
+    if n < 2:
+        return m
+    # the spread with the mean's number of decimals: 100.0 ± 7.9, 84.00 ± 8.86
+    decimals = len(m.split(".")[1]) if "." in m and "e" not in m else None
+    sd = f"{std:.{decimals}f}" if decimals is not None else _num(std)
+    return f"{m} ± {sd}"
 
 
 def _signed(x: float) -> str:

@@ -157,7 +157,7 @@ def finite_load_fixed_point(
     slot = np.full(n, phy.SLOT_S)
     service = np.zeros(n)
     rho = np.zeros(n)
-    for _ in range(iterations):
+    for it in range(iterations):
         p_old = p
         log1m = np.log1p(-np.minimum(tau, 1 - 1e-12))
         s = np.bincount(pair_i, weights=log1m[pair_j], minlength=n) if pair_i.size else np.zeros(n)
@@ -169,7 +169,7 @@ def finite_load_fixed_point(
         service = mean_backoff_slots(p, w, m, attempts) * slot + tries * t_busy_s
         rho = np.minimum(1.0, rate_hz * service)
         tau = rho * bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
-        if np.max(np.abs(p - p_old), initial=0.0) < 1e-5:
+        if it > 1 and np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
             break
     return {"tau": tau, "collision_probability": p, "busy_probability": b, "mean_slot_s": slot, "rho": rho,
             "service_time_s": service}

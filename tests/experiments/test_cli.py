@@ -131,3 +131,12 @@ def test_reproduce_quick_junction(tmp_path, capsys):
     assert manifest["experiment"]["grid"]["demand"] == [300.0, 900.0]
     # open-loop at penetration 0: the action interval is the half cycle (SPEC 4)
     assert "| 300 | 45.00 |" in printed
+
+
+def test_example_experiment_file_runs(tmp_path, capsys):
+    from pathlib import Path
+
+    example = Path(__file__).parents[2] / "examples" / "sweep_penetration.toml"
+    rc = main(["sweep", str(example), "--seeds", "1", "--duration", "30", "--store", str(tmp_path / "e.sqlite"),
+               "--quiet"])
+    assert rc == 0 and "8 of 8 runs done, 0 failed" in capsys.readouterr().out

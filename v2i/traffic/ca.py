@@ -227,6 +227,8 @@ class CellularAutomaton:
         self._Lc = cells[lane_edge].astype(np.int32)
         self._vmax = vmax_e[lane_edge].astype(np.int32)
         self._cell_l = cell_e[lane_edge]
+        # one speed limit everywhere (the common case): a scalar instead of a gather
+        self._vmax_all = int(self._vmax[0]) if self._vmax.size and (self._vmax == self._vmax[0]).all() else 0
         self._lane_off = np.concatenate([[0], np.cumsum(self._Lc.astype(np.int64))[:-1]])
         if int(self._Lc.sum()) < (1 << 30):
             self._lane_off = self._lane_off.astype(np.int32)
@@ -501,11 +503,12 @@ class CellularAutomaton:
         # Nagel-Schreckenberg: accelerate, brake, dawdle
         a = self._a
         vn = v + a
-        np.minimum(vn, self._vmax[lane], out=vn)
+        np.minimum(vn, self._vmax_all if self._vmax_all else self._vmax[lane], out=vn)
         np.minimum(vn, gap, out=vn)
         if self.dawdle_prob > 0:
-            slow = self._rng.random(n, dtype=np.float32) < self.dawdle_prob
-            np.subtract(vn, a, out=vn, where=slow)
+            slow = (self._rng.random(n, dtype=np.float32) < self.dawdle_prob).astype(vn.dtype)
+            slow *= a
+            vn -= slow
             np.maximum(vn, 0, out=vn)
 
         # lead vehicles leaving their edge
@@ -646,7 +649,7 @@ class CellularAutomaton:
                 idx = order if keep is None else keep[order]
         if idx is not None:
             for k in _STATE:
-                setattr(self, k, getattr(self, k)[idx])
+                setattr(self, k, np.take(getattr(self, k), idx))
 
     def _travel_times(self, keep: np.ndarray | None = None) -> np.ndarray:
         """s, current travel time of each edge for routing (see the module doc)."""

@@ -138,8 +138,10 @@ class DynamicMap:
         safe = np.where(r > 0, r, 1.0)
         self.lst[rows] = np.maximum(self.lst[rows], heard)
         self.x[rows], self.y[rows], self.r[rows] = x, y, r
-        self.cos[rows] = np.where(r > 0, x / safe, 1.0)
-        self.sin[rows] = np.where(r > 0, y / safe, 0.0)
+        # At r = 0 (a vehicle stopped with its front on the light) the bearing is
+        # undefined: keep the last one, so the vehicle stays on the approach it came by.
+        self.cos[rows] = np.where(r > 0, x / safe, self.cos[rows])
+        self.sin[rows] = np.where(r > 0, y / safe, self.sin[rows])
         self.state[rows] = state
         has = conn >= 0
         self.conn[rows[has]] = conn[has]

@@ -182,6 +182,7 @@ class EventLevel80211p:
         self._stats = CommStats()
         self._stats.extra.update(frames=0, collisions=0, mac_retries=0, mac_failures=0, queue_drops=0, events=0,
                                  tcp_retransmissions=0, oversize=0, acks=0)
+        self._airtimes: dict[tuple[int, str], float] = {}
         self.rsu_ids = np.asarray(rsu_ids, np.int64)
         self._place(self.rsu_ids, np.asarray(rsu_xy, float).reshape(-1, 2))
 
@@ -530,9 +531,16 @@ class EventLevel80211p:
         else:
             self._tcp_in(pkt, t)
 
+    def _air(self, size: int, transport: str) -> float:
+        key = (size, transport)
+        air = self._airtimes.get(key)
+        if air is None:
+            air = self._airtimes[key] = float(phy.data_airtime_s(size, transport, self.rate))
+        return air
+
     def _frame(self, kind_udp_or_tcp: str, src: int, dst: int, size: int, pkt) -> _Frame:
         self._seq_mac = getattr(self, "_seq_mac", 0) + 1
-        air = float(phy.data_airtime_s(size, kind_udp_or_tcp, self.rate))
+        air = self._air(size, kind_udp_or_tcp)
         return _Frame(_DATA, -1, self._slot(dst), dst, air, self.sinr_data, pkt, seq=self._seq_mac)
 
     # -- UDP ------------------------------------------------------------------------------
@@ -553,7 +561,7 @@ class EventLevel80211p:
         m = self._checked(msgs, "udp")
         for i in range(m.size):
             row = m[i:i + 1].copy()
-            air = float(phy.data_airtime_s(int(row["size"][0]), "udp", self.rate))
+            air = self._air(int(row["size"][0]), "udp")
             f = _Frame(_BCAST, -1, -1, -1, air, self.sinr_data, ("bcast", row))
             if not self._enqueue(int(row["src"][0]), f, t):
                 self._stats.dropped += 1

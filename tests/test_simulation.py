@@ -117,3 +117,20 @@ def test_incompatible_source_is_refused_naming_both():
 def test_unknown_controller_parameter():
     with pytest.raises(ConfigError, match="unknown parameter 'gap'"):
         run_config(RunConfig(duration=10, params={"gap": "2"}))
+
+
+@pytest.mark.parametrize("scenario", ["single", "grid"])
+def test_batched_election_gives_the_same_run_as_per_junction_decisions(scenario, monkeypatch):
+    from v2i.scenarios import manhattan_grid
+
+    def run(batch):
+        monkeypatch.setattr(Simulation, "batch_election", batch)
+        sc = (single_junction(900, 0.8, duration=300) if scenario == "single"
+              else manhattan_grid(penetration=0.8, duration=300))
+        buf = io.StringIO()
+        r = Simulation(sc, traffic="ca", seed=4, trace=buf).run()
+        return _comparable(r), buf.getvalue()
+
+    (a, ta), (b, tb) = run(True), run(False)
+    assert a == b and ta == tb
+    assert '"election"' in ta

@@ -38,6 +38,7 @@ from .apps.intersection import IntersectionApp
 from .apps.vehicle import VehicleApp
 from .comm.base import VEHICLE_BASE, CommBackend
 from .control.base import JunctionView
+from .control.election import Election, elect_batch
 from .control.fixed import FixedCycle
 from .control.signal import SignalHead
 from .control.base import Decision, Zones
@@ -79,6 +80,10 @@ class Simulation:
         Where to write JSON lines (one ``signal`` record per change of a light,
         one ``election`` record per elected vehicle).
     """
+
+    #: Decide the paper's controller for all junctions in one pass (set False
+    #: to go through each controller's ``decide``; the results are the same).
+    batch_election = True
 
     def __init__(
         self,
@@ -167,7 +172,20 @@ class Simulation:
         self.tick = min(p.beacon_interval, p.position_send_interval, p.election_interval)
         self._tick_index = 0
         self._shown: list[dict[str, str] | None] = [None] * len(net.junctions)
-        self._vs = self.traffic.vehicles()
+        # The V2I protocol runs where a controller reads it; an open-loop or
+        # ground-truth run has no RSU traffic (its comm indicators are null).
+        self.v2i_active = self.source == "v2i" and self.equipped_idx.size > 0
+        # The paper's controller on the RSU maps is decided for all junctions
+        # at once (control.election.elect_batch); any other set-up goes through
+        # each controller's decide().
+        self._batch_election = self.v2i_active and self.batch_election and all(
+            type(self.controllers[k]) is Election for k in self.equipped_idx)
+        width = max(len(j.incoming) for j in net.junctions) if net.junctions else 1
+        self._phase_of = np.full((len(net.junctions), width), -1, np.int64)
+        for k, j in enumerate(net.junctions):
+            self._phase_of[k, : len(j.incoming)] = [j.phase_of(e) for e in j.incoming]
+        self._needs_states = (self.v2i_active and bool(self.trips.equipped.any())) or self.source in ("perfect", "detectors")
+        self._vs = None
         self._observe()
         self.elections = 0
         self._closed = False
@@ -192,11 +210,27 @@ class Simulation:
             self._trace.write(json.dumps(rec) + "\n")
 
     def _observe(self) -> None:
-        vs = self._vs
-        eq = vs.equipped
-        self.vehicle_app.observe(vs.id[eq], vs.x[eq], vs.y[eq], vs.edge[eq])
-        self.comm.update_positions(vs.id[eq].astype(np.int64) + VEHICLE_BASE, np.column_stack([vs.x[eq], vs.y[eq]]), self.time)
+        """Hand the new vehicle states to whoever needs them; read none if nobody does.
+
+        Reading every vehicle is the main cost of an external simulator (SUMO),
+        so an open-loop run on a source that needs no vehicle reads nothing.
+        """
+        self._vs = None
+        if not self._needs_states:
+            return
+        vs = self._vs = self.traffic.vehicles()
+        if self.v2i_active:
+            eq = vs.equipped
+            self.vehicle_app.observe(vs.id[eq], vs.x[eq], vs.y[eq], vs.edge[eq])
+            self.comm.update_positions(vs.id[eq].astype(np.int64) + VEHICLE_BASE,
+                                       np.column_stack([vs.x[eq], vs.y[eq]]), self.time)
         self.observer.update(vs, self.time)
+
+    def vehicles(self):
+        """The vehicles in the network now (read from the traffic backend if not yet this step)."""
+        if self._vs is None:
+            self._vs = self.traffic.vehicles()
+        return self._vs
 
     def _advance_heads(self, t: float) -> None:
         for k, h in enumerate(self.heads):
@@ -233,7 +267,6 @@ class Simulation:
             raise
         except Exception as e:  # a backend's own failure: name the time
             raise SimulationError(f"traffic backend {getattr(self.traffic, 'name', '?')} failed at t={t0:g} s: {e}") from e
-        self._vs = self.traffic.vehicles()
         self._observe()
         self._wall += _time.perf_counter() - w0
 
@@ -257,29 +290,35 @@ class Simulation:
                     self.heads[j].request(junction.phase_of(eid), t)
 
     def _app_tick(self, tau: float) -> None:
-        self._pump(tau)
-        self.rsu_app.tick(self.comm, tau)
-        self.vehicle_app.tick(self.comm, tau)
-        self._pump(tau)
+        v2i = self.v2i_active
+        if v2i:
+            self._pump(tau)
+            self.rsu_app.tick(self.comm, tau)
+            self.vehicle_app.tick(self.comm, tau)
+            self._pump(tau)
         self._advance_heads(tau)
         due = np.flatnonzero(self.next_decide <= tau + _EPS)
         if due.size:
             elect_j, elect_v = [], []
-            for j in due:
-                d = self._decide(int(j), tau)
-                if d is not None:
-                    elect_j.append(int(j))
-                    elect_v.append(d)
+            if self._batch_election:
+                elect_j, elect_v = self._elect_batch(due, tau)
+            else:
+                for j in due:
+                    d = self._decide(int(j), tau)
+                    if d is not None:
+                        elect_j.append(int(j))
+                        elect_v.append(d)
             if elect_j:  # one batch of "elected" messages for all junctions
                 self.rsu_app.send_elected(self.comm, np.array(elect_j), np.array(elect_v), tau)
             self.next_decide[due] += self._intervals[due]
-            self._pump(tau)
+            if v2i:
+                self._pump(tau)
             self._advance_heads(tau)
 
     def _view(self, j: int, tau: float) -> JunctionView:
         h = self.heads[j]
         if self.source == "perfect":
-            known, sync = self.perfect.known_vehicles(j, self._vs), True
+            known, sync = self.perfect.known_vehicles(j, self.vehicles()), True
         elif self.source == "v2i":
             known, sync = self.rsu_app.known_vehicles(j, tau), self.rsu_app.synchronised(j, tau)
         else:  # detectors and none identify no vehicle
@@ -308,6 +347,18 @@ class Simulation:
                               f"got {decision!r}")
         self._advance_heads(self.time)
         head.request(int(decision.phase), self.time)
+
+    def _elect_batch(self, due: np.ndarray, tau: float) -> tuple[list[int], list[int]]:
+        """Every due junction's election in one pass (same answers as ``Election.decide``)."""
+        owner, approach, dist, approaching, vehicle, sync = self.rsu_app.rows(tau)
+        prio = np.array([self.controllers[j].priority_phase(tau) for j in due])
+        winner, phase = elect_batch(owner, approach, dist, approaching, vehicle, due, self._phase_of, prio,
+                                    sync[due], self.params.d_min, self.params.alpha)
+        hit = winner >= 0
+        for j, v, ph in zip(due[hit].tolist(), winner[hit].tolist(), phase[hit].tolist()):
+            self.elections += 1
+            self._record({"kind": "election", "t": tau, "junction": self.heads[j].junction.id, "vehicle": v, "phase": ph})
+        return due[hit].tolist(), winner[hit].tolist()
 
     def _decide(self, j: int, tau: float) -> int | None:
         """Ask junction ``j``'s controller; return a vehicle to send "elected" to, if any."""

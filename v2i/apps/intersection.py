@@ -92,15 +92,16 @@ class IntersectionApp:
         """Reports update the map; requests are queued for the signal heads; closes drop records."""
         if msgs.size == 0 and events.size == 0:
             return
-        mine = msgs[(msgs["dst"] >= 0) & (msgs["dst"] < VEHICLE_BASE)]
-        rep = mine[mine["kind"] == _REPORT]
-        if rep.size:
-            j = rep["dst"]
-            self.map.upsert(j, rep["src"], rep["stamp"], rep["x"] - self._jx[j], rep["y"] - self._jy[j],
-                            heard=rep["recv"], conn=rep["conn"])
-        req = mine[mine["kind"] == _REQUEST]
-        for row in req:
-            self.requests.append((int(row["dst"]), int(row["value"]), float(row["recv"])))
+        dst, kind = msgs["dst"], msgs["kind"]
+        to_rsu = (dst >= 0) & (dst < VEHICLE_BASE)
+        sel = np.flatnonzero(to_rsu & (kind == _REPORT))
+        if sel.size:
+            j = dst[sel]
+            self.map.upsert(j, msgs["src"][sel], msgs["stamp"][sel], msgs["x"][sel] - self._jx[j],
+                            msgs["y"][sel] - self._jy[j], heard=msgs["recv"][sel], conn=msgs["conn"][sel])
+        sel = np.flatnonzero(to_rsu & (kind == _REQUEST))
+        for j, edge, t in zip(dst[sel].tolist(), msgs["value"][sel].tolist(), msgs["recv"][sel].tolist()):
+            self.requests.append((j, edge, t))
         down = events[(events["dst"] < VEHICLE_BASE) & (events["event"] != _ESTABLISHED)]
         if down.size:
             self.map.remove(down["dst"], down["src"])
@@ -134,6 +135,12 @@ class IntersectionApp:
         self._snap = (sync, lo, hi, approach, self._speeds(slice(0, len(m))), t - m.lst)
         self._snap_key = key
         return self._snap
+
+    def rows(self, t: float) -> tuple[np.ndarray, ...]:
+        """Every map row at ``t``: (junction, approach, distance m, approaching, vehicle id), and per-junction sync."""
+        sync, _, _, approach, _, _ = self._snapshot(t)
+        m = self.map
+        return m.owner, approach, m.r, m.state == APPROACHING, m.key - VEHICLE_BASE, sync
 
     def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
         """The RSU map of ``junction`` as the controller's observation."""

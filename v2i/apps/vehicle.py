@@ -76,26 +76,29 @@ class VehicleApp:
         """Handle what arrived for vehicles: beacons, "elected" messages, connection events."""
         if msgs.size == 0 and events.size == 0:
             return
-        mine = msgs[msgs["dst"] >= VEHICLE_BASE]
-        beacons = mine[mine["kind"] == _BEACON]
-        if beacons.size:
-            trip = beacons["dst"] - VEHICLE_BASE
+        # Select on field views and take only the needed columns: a broadcast
+        # gives one row per receiver, and copying whole rows is the cost.
+        dst, kind = msgs["dst"], msgs["kind"]
+        to_vehicle = dst >= VEHICLE_BASE
+        sel = np.flatnonzero(to_vehicle & (kind == _BEACON))
+        if sel.size:
+            trip = dst[sel] - VEHICLE_BASE
             ok, k = self._row(trip)
-            b, k = beacons[ok], k[ok]
+            sel, k, trip = sel[ok], k[ok], trip[ok]
             self.map.upsert(
-                b["dst"] - VEHICLE_BASE, b["src"], b["recv"],
-                b["x"] - self.xy[k, 0], b["y"] - self.xy[k, 1],
+                trip, msgs["src"][sel], msgs["recv"][sel],
+                msgs["x"][sel] - self.xy[k, 0], msgs["y"][sel] - self.xy[k, 1],
             )
-        elected = mine[mine["kind"] == _ELECTED]
-        if elected.size:
-            trip = elected["dst"] - VEHICLE_BASE
+        sel = np.flatnonzero(to_vehicle & (kind == _ELECTED))
+        if sel.size:
+            trip = dst[sel] - VEHICLE_BASE
+            conn = msgs["conn"][sel]
             ok, k = self._row(trip)
-            ok &= self.state[trip] == OPEN
-            ok &= self.conn[trip] == elected["conn"]
-            e, k = elected[ok], k[ok]
-            if e.size:
+            ok &= (self.state[trip] == OPEN) & (self.conn[trip] == conn)
+            if ok.any():
+                k, trip, conn = k[ok], trip[ok], conn[ok]
                 comm.send(messages(
-                    e.size, kind=_REQUEST, src=e["dst"], conn=e["conn"], size=self.p.payload_bytes,
+                    trip.size, kind=_REQUEST, src=trip + VEHICLE_BASE, conn=conn, size=self.p.payload_bytes,
                     sent=t, x=self.xy[k, 0], y=self.xy[k, 1], stamp=t, value=self.edge[k],
                 ), t)
         ev = events[(events["src"] >= VEHICLE_BASE)]

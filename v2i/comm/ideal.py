@@ -21,6 +21,12 @@ from .nodes import NodePositions
 _EMPTY = Delivered.empty()
 
 
+def _cat(parts: list[np.ndarray], dtype) -> np.ndarray:
+    if not parts:
+        return np.zeros(0, dtype)
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+
 class IdealComm:
     """Lossless, zero-delay delivery within an optional range.
 
@@ -136,10 +142,15 @@ class IdealComm:
     def advance(self, until) -> Delivered:
         if not self._out and not self._events:
             return _EMPTY
-        msgs = np.concatenate(self._out) if self._out else np.zeros(0, MESSAGE_DTYPE)
-        events = np.concatenate(self._events) if self._events else np.zeros(0, EVENT_DTYPE)
+        msgs = _cat(self._out, MESSAGE_DTYPE)
+        events = _cat(self._events, EVENT_DTYPE)
         self._out, self._events = [], []
-        return Delivered(msgs[np.argsort(msgs["recv"], kind="stable")], events[np.argsort(events["t"], kind="stable")])
+        # Batches are queued in time order already; sort only if a caller sent out of order.
+        if msgs.size > 1 and (np.diff(msgs["recv"]) < 0).any():
+            msgs = msgs[np.argsort(msgs["recv"], kind="stable")]
+        if events.size > 1 and (np.diff(events["t"]) < 0).any():
+            events = events[np.argsort(events["t"], kind="stable")]
+        return Delivered(msgs, events)
 
     def stats(self) -> CommStats:
         return self._stats

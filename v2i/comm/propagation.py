@@ -44,7 +44,6 @@ import math
 
 import attrs
 import numpy as np
-from scipy import special
 
 from .. import validate as v
 from ..errors import ConfigError
@@ -251,6 +250,8 @@ class Propagation:
         if self.params.fading == "none":
             return (x <= 1.0).astype(float)
         m = self.nakagami_m_at(d)
+        from scipy import special  # imported here: `import v2i` stays light
+
         return special.gammaincc(m, m * x)
 
     # -- ranges ----------------------------------------------------------------

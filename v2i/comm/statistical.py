@@ -40,7 +40,6 @@ import math
 
 import attrs
 import numpy as np
-from scipy.spatial import cKDTree
 
 from .. import validate as v
 from ..errors import ConfigError
@@ -243,6 +242,8 @@ class Statistical80211p:
             self._fp_load = np.zeros(n)
             return
         active = np.flatnonzero(rate > 0)
+        from scipy.spatial import cKDTree  # imported here: `import v2i` stays light
+
         tree = cKDTree(self.nodes.xy)
         pairs = tree.query_pairs(self.cs_range, output_type="ndarray")
         if pairs.size == 0:

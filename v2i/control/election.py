@@ -123,3 +123,66 @@ def _closest(ids: np.ndarray, dist: np.ndarray, mask: np.ndarray):
         return None, math.inf
     k = np.flatnonzero(cand)[np.argmin(dist[cand])]
     return int(ids[k]), float(dist[k])
+
+
+def elect_batch(
+    owner: np.ndarray, approach: np.ndarray, distance: np.ndarray, approaching: np.ndarray, vehicle: np.ndarray,
+    junctions: np.ndarray, phase_of: np.ndarray, priority: np.ndarray, synchronised: np.ndarray,
+    d_min: float, alpha: float,
+) -> tuple[np.ndarray, np.ndarray]:
+    """:meth:`Election.decide` for many junctions at once (same answers, one pass).
+
+    Parameters
+    ----------
+    owner, approach, distance, approaching, vehicle : ndarray
+        The rows of every junction's map: junction index, approach index, m,
+        bool, vehicle id.
+    junctions : ndarray of int
+        Junctions that decide now.
+    phase_of : ndarray of int, shape (n_junctions, max_approaches)
+        Phase of each approach; -1 pads junctions with fewer approaches.
+    priority : ndarray of int
+        Priority phase of each deciding junction.
+    synchronised : ndarray of bool
+        Whether each deciding junction's map is synchronised.
+    d_min : float
+        m.
+    alpha : float
+
+    Returns
+    -------
+    winner, phase : ndarray of int
+        Per deciding junction, the elected vehicle and its phase (-1: the
+        election failed).
+    """
+    n_j, width = phase_of.shape
+    lead_id = np.full((n_j, width), -1, np.int64)
+    lead_d = np.full((n_j, width), np.inf)
+    ok = approaching & (approach >= 0)
+    if ok.any():
+        o, a, d, vid = owner[ok], approach[ok], distance[ok], vehicle[ok]
+        order = np.lexsort((vid, d, a, o))  # by junction, approach, distance, then lowest id
+        o, a, d, vid = o[order], a[order], d[order], vid[order]
+        first = np.ones(o.size, bool)
+        first[1:] = (o[1:] != o[:-1]) | (a[1:] != a[:-1])
+        lead_id[o[first], a[first]] = vid[first]
+        lead_d[o[first], a[first]] = d[first]
+    ids, dist, ph = lead_id[junctions], lead_d[junctions], phase_of[junctions]
+    valid = (ph >= 0) & (ids >= 0)
+    prio = ph == priority[:, None]
+
+    def closest(mask):
+        dm = np.where(mask & valid, dist, np.inf)
+        k = np.argmin(dm, axis=1)  # first minimum, as _closest
+        rows = np.arange(k.size)
+        has = np.isfinite(dm[rows, k])
+        return np.where(has, ids[rows, k], -1), np.where(has, dm[rows, k], np.inf), k
+
+    p, d_p, kp = closest(prio)
+    v, d_v, kv = closest(~prio)
+    choose_v = (v >= 0) & (d_v < d_min) & ((p < 0) | (d_p > alpha * d_min))
+    winner = np.where(choose_v, v, p)
+    k = np.where(choose_v, kv, kp)
+    phase = ph[np.arange(k.size), k]
+    fail = (winner < 0) | ~synchronised
+    return np.where(fail, -1, winner), np.where(fail, -1, phase)

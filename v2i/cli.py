@@ -252,10 +252,10 @@ def build_parser() -> argparse.ArgumentParser:
     run.set_defaults(func=cmd_run)
 
     demo = sub.add_parser("demo", help="election vs fixed cycle on one junction, a quick comparison")
-    demo.add_argument("--demand", type=float, default=400.0, metavar="VEH_PER_H_PER_LANE")
+    demo.add_argument("--demand", type=float, default=300.0, metavar="VEH_PER_H_PER_LANE")
     demo.add_argument("--duration", type=float, default=600.0, metavar="S")
     demo.add_argument("--traffic", default="ca")
-    demo.add_argument("--comm", default="ideal")
+    demo.add_argument("--comm", default="statistical", help="comm backend (default: the statistical 802.11p model)")
     demo.add_argument("--seed", type=int, default=0)
     demo.set_defaults(func=cmd_demo)
 

@@ -164,12 +164,12 @@ class Simulation:
         self._intervals = np.array([c.interval for c in self.controllers], float)
         self.next_decide = np.where(np.isfinite(self._intervals), 0.0, np.inf)
         self.comm.attach(self.equipped_idx, np.array([[net.junctions[k].x, net.junctions[k].y] for k in self.equipped_idx]).reshape(-1, 2), p, self.streams.comm)
-        self.vehicle_app = VehicleApp(len(self.trips), p)
-        self.rsu_app = IntersectionApp(net, self.equipped_idx, p)
+        self.tick = min(p.beacon_interval, p.position_send_interval, p.election_interval)
+        self.vehicle_app = VehicleApp(len(self.trips), p, tick=self.tick)
+        self.rsu_app = IntersectionApp(net, self.equipped_idx, p, rng=self.streams.control, tick=self.tick)
         self.perfect = PerfectSource(net) if self.source == "perfect" else None
         zones = next((c.zones for c in self.controllers if getattr(c, "zones", None) is not None), Zones())
         self.observer = Observer(net, self.source, zones, len(self.trips), sc.step_length)
-        self.tick = min(p.beacon_interval, p.position_send_interval, p.election_interval)
         self._tick_index = 0
         self._shown: list[dict[str, str] | None] = [None] * len(net.junctions)
         # The V2I protocol runs where a controller reads it; an open-loop or

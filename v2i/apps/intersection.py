@@ -42,13 +42,18 @@ class IntersectionApp:
     params : V2IParams
     """
 
-    def __init__(self, network: Network, equipped: np.ndarray, params: V2IParams) -> None:
+    def __init__(self, network: Network, equipped: np.ndarray, params: V2IParams,
+                 rng: np.random.Generator | None = None, tick: float | None = None) -> None:
         self.network = network
         self.p = params
         self.rsus = np.asarray(sorted(equipped), np.int64)
         self.xy = np.array([[network.junctions[j].x, network.junctions[j].y] for j in self.rsus]).reshape(-1, 2)
         self.map = DynamicMap(depth=max(2, int(params.map_length / params.position_send_interval) + 1))
-        self.next_beacon = 0.0
+        # Each RSU beacons on its own clock: a phase in [0, beacon_interval)
+        # drawn once (RSUs are not synchronised with each other).
+        rng = rng if rng is not None else np.random.default_rng(0)
+        self.next_beacon = rng.uniform(0.0, params.beacon_interval, self.rsus.size)
+        self.tick_length = tick if tick is not None else params.beacon_interval
         self._jx = np.array([j.x for j in network.junctions])
         self._jy = np.array([j.y for j in network.junctions])
         dirs = [self._approach_directions(network, j) for j in network.junctions]
@@ -78,14 +83,16 @@ class IntersectionApp:
     # -- protocol --------------------------------------------------------------
     def tick(self, comm, t: float) -> None:
         """Beacons when due, and expiry of the maps."""
-        if self.rsus.size and t + 1e-9 >= self.next_beacon:
+        due = np.flatnonzero(self.next_beacon < t + self.tick_length - 1e-9)
+        if due.size:
+            sent = np.maximum(self.next_beacon[due], t)
+            rsu = self.rsus[due]
             comm.broadcast(messages(
-                self.rsus.size, kind=_BEACON, src=self.rsus, size=self.p.payload_bytes, sent=t,
-                x=self.xy[:, 0], y=self.xy[:, 1], stamp=t,
+                due.size, kind=_BEACON, src=rsu, size=self.p.payload_bytes, sent=sent,
+                x=self.xy[due, 0], y=self.xy[due, 1], stamp=sent,
             ), t)
-            self.next_beacon += self.p.beacon_interval
-            if self.next_beacon <= t:
-                self.next_beacon = t + self.p.beacon_interval
+            self.next_beacon[due] = np.maximum(self.next_beacon[due] + self.p.beacon_interval,
+                                               sent + self.p.beacon_interval - 1e-9)
         self.map.expire(t, self.p.map_length)
 
     def receive(self, msgs: np.ndarray, events: np.ndarray) -> None:

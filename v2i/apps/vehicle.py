@@ -38,8 +38,11 @@ class VehicleApp:
     params : V2IParams
     """
 
-    def __init__(self, n_trips: int, params: V2IParams) -> None:
+    def __init__(self, n_trips: int, params: V2IParams, tick: float | None = None) -> None:
         self.p = params
+        #: s, application tick; a message due within a tick is handed to the
+        #: stack at its own time (its ``sent``), not at the tick.
+        self.tick_length = tick if tick is not None else params.position_send_interval
         self.map = DynamicMap(depth=max(2, int(params.map_length / params.beacon_interval) + 1))
         self.state = np.zeros(n_trips, np.int8)
         self.target = np.full(n_trips, -1, np.int64)
@@ -126,9 +129,10 @@ class VehicleApp:
         if busy.size:
             rows = self.map.find(busy, self.target[busy])
             known = rows >= 0
-            passed = known & (self.map.state[np.maximum(rows, 0)] == LEAVING) & (
-                self.map.r[np.maximum(rows, 0)] >= p.disconnect_distance
-            )
+            passed = np.zeros(busy.size, bool)
+            if known.any():  # the map may be empty: every beacon lost or expired
+                r = rows[known]
+                passed[known] = (self.map.state[r] == LEAVING) & (self.map.r[r] >= p.disconnect_distance)
             drop = busy[passed | ~known]
             if drop.size:
                 comm.close(self.conn[drop], t)
@@ -151,14 +155,17 @@ class VehicleApp:
             self.target[veh] = rsu
             self.conn[veh] = conns
         # 4. Reports from open connections that are due.
-        due = ids[(self.state[ids] == OPEN) & (self.next_report[ids] <= t + 1e-9)]
+        # Each vehicle reports on its own clock, every position_send_interval
+        # from the moment its connection was established (independent timers,
+        # not one synchronised burst per tick).
+        due = ids[(self.state[ids] == OPEN) & (self.next_report[ids] < t + self.tick_length - 1e-9)]
         if due.size:
             _, k = self._row(due)
+            sent = np.maximum(self.next_report[due], t)
             comm.send(messages(
                 due.size, kind=_REPORT, src=due + VEHICLE_BASE, conn=self.conn[due], size=p.payload_bytes,
-                sent=t, x=self.xy[k, 0], y=self.xy[k, 1], stamp=t, value=self.edge[k],
+                sent=sent, x=self.xy[k, 0], y=self.xy[k, 1], stamp=sent, value=self.edge[k],
             ), t)
-            self.next_report[due] += p.position_send_interval
-            # A vehicle that fell behind its schedule (e.g. a long step) catches up once, not in a burst.
-            late = self.next_report[due] <= t
-            self.next_report[due[late]] = t + p.position_send_interval
+            # A vehicle behind its schedule (a tick longer than the interval) skips, never bursts.
+            self.next_report[due] = np.maximum(self.next_report[due] + p.position_send_interval,
+                                               sent + p.position_send_interval - 1e-9)

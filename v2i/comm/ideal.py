@@ -1,10 +1,14 @@
 """Ideal channel: lossless, zero delay, optional range.
 
 Every datagram reaches every node within ``range_m`` (unlimited by default)
-at the instant it is sent; TCP connections open after an instant three-way
+at the instant it is handed to the stack (``max(t, sent)``, see
+:mod:`~v2i.comm.base`); TCP connections open after an instant three-way
 handshake (SYN, SYN-ACK, ACK, counted as frames) and deliver every message in
-order at once. Useful as the upper bound of what the radio allows, and as the
-reference the other models are compared with.
+order at once. A row handed over later than the call's ``t`` waits until the
+model's clock (the next call, or :meth:`IdealComm.advance`) reaches it, so
+``advance(until)`` never returns a row with ``recv > until``. Useful as the
+upper bound of what the radio allows, and as the reference the other models
+are compared with.
 """
 
 from __future__ import annotations
@@ -16,6 +20,7 @@ import numpy as np
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
+from .pending import BROADCAST, SEND, UNICAST, PendingRows, split
 
 
 _EMPTY = Delivered.empty()
@@ -55,14 +60,37 @@ class IdealComm:
         self._stats.extra.update(frames=0)
         self._out: list[np.ndarray] = []
         self._events: list[np.ndarray] = []
+        self._pending = PendingRows()
+
+    def _catch_up(self, t: float) -> None:
+        """Hand over the rows whose time has come by ``t`` (s), in time order, with the state of now."""
+        if self._pending.min_tau > t:
+            return
+        for op, m, tau in self._pending.take(t):
+            (self._broadcast, self._unicast, self._send)[op](m, tau)
+
+    def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
+        """Queue the rows of ``msgs`` handed over after ``t``; return those handed over now."""
+        self._catch_up(t)
+        now, later, tau, invalid = split(msgs, t)
+        self._stats.dropped += invalid
+        self._pending.add(op, later, tau)
+        return now
 
     def update_positions(self, ids, xy, t) -> None:
+        self._catch_up(t)
         gone = self.nodes.update(np.asarray(ids, np.int64), np.asarray(xy, float))
         if gone.size:
             self._break(np.isin(self.conns.src[: self.conns.n], gone) | np.isin(self.conns.dst[: self.conns.n], gone), t)
 
     # -- UDP ------------------------------------------------------------------
     def broadcast(self, msgs, t) -> None:
+        if msgs.size == 0:
+            return
+        now = self._defer(BROADCAST, msgs, t)
+        self._broadcast(now, np.full(now.size, float(t)))
+
+    def _broadcast(self, msgs, tau) -> None:
         if msgs.size == 0:
             return
         self._stats.udp_sent += msgs.size
@@ -74,7 +102,7 @@ class IdealComm:
         mi, ni = np.nonzero(hear)
         out = msgs[mi].copy()
         out["dst"] = ids[ni]
-        out["recv"] = t
+        out["recv"] = tau[mi]
         self._stats.udp_received += out.size
         self._stats.dropped += int(np.sum(~hear.any(axis=1)))
         self._out.append(out)
@@ -82,17 +110,24 @@ class IdealComm:
     def unicast(self, msgs, t) -> None:
         if msgs.size == 0:
             return
+        now = self._defer(UNICAST, msgs, t)
+        self._unicast(now, np.full(now.size, float(t)))
+
+    def _unicast(self, msgs, tau) -> None:
+        if msgs.size == 0:
+            return
         self._stats.udp_sent += msgs.size
         self._stats.extra["frames"] += msgs.size
         ok = self._reachable(msgs["src"], msgs["dst"])
         out = msgs[ok].copy()
-        out["recv"] = t
+        out["recv"] = tau[ok]
         self._stats.udp_received += out.size
         self._stats.dropped += int(np.sum(~ok))
         self._out.append(out)
 
     # -- TCP ------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
+        self._catch_up(t)
         src = np.asarray(src, np.int64)
         dst = np.asarray(dst, np.int64)
         ids = self.conns.add(src, dst, t)
@@ -109,6 +144,12 @@ class IdealComm:
     def send(self, msgs, t) -> None:
         if msgs.size == 0:
             return
+        now = self._defer(SEND, msgs, t)
+        self._send(now, np.full(now.size, float(t)))
+
+    def _send(self, msgs, tau) -> None:
+        if msgs.size == 0:
+            return
         conn = msgs["conn"]
         valid = self.conns.valid(conn)
         c = np.where(valid, conn, 0)
@@ -121,10 +162,14 @@ class IdealComm:
         self._stats.tcp_bytes_sent_by_vehicles += int(msgs["size"][msgs["src"] >= VEHICLE_BASE].sum())
         broken = open_ & ~reach
         if broken.any():
-            self._break(np.isin(np.arange(self.conns.n), c[broken]), t)
+            # A connection breaks at the first row that finds its peer out of range.
+            first = np.full(self.conns.n, np.inf)
+            np.minimum.at(first, c[broken], tau[broken])
+            ids = np.flatnonzero(np.isfinite(first) & (self.conns.state[: self.conns.n] != CLOSED))
+            self._close_ids(ids, first[ids])
         out = msgs[reach].copy()
         out["dst"] = dst[reach]
-        out["recv"] = t
+        out["recv"] = tau[reach]
         self._stats.extra["frames"] += 2 * out.size  # segment + its ACK
         self._stats.tcp_delivered += out.size
         self._stats.tcp_bytes_received_by_rsus += int(out["size"][out["dst"] < VEHICLE_BASE].sum())
@@ -132,6 +177,7 @@ class IdealComm:
         self._out.append(out)
 
     def close(self, conns, t) -> None:
+        self._catch_up(t)
         conns = np.asarray(conns, np.int64)
         conns = conns[self.conns.valid(conns)]
         conns = conns[self.conns.state[conns] != CLOSED]
@@ -140,12 +186,14 @@ class IdealComm:
         self._emit(conns, np.full(conns.size, Event.CLOSED), t)
 
     def advance(self, until) -> Delivered:
+        self._catch_up(until)
         if not self._out and not self._events:
             return _EMPTY
         msgs = _cat(self._out, MESSAGE_DTYPE)
         events = _cat(self._events, EVENT_DTYPE)
         self._out, self._events = [], []
-        # Batches are queued in time order already; sort only if a caller sent out of order.
+        # Batches are queued in time order mostly (rows handed over late come after earlier
+        # calls' rows); the stable sort keeps each connection's order among equal times.
         if msgs.size > 1 and (np.diff(msgs["recv"]) < 0).any():
             msgs = msgs[np.argsort(msgs["recv"], kind="stable")]
         if events.size > 1 and (np.diff(events["t"]) < 0).any():
@@ -162,10 +210,12 @@ class IdealComm:
         dist = np.hypot(*(s_xy - d_xy).T) if len(src) else np.zeros(0)
         return s_ok & d_ok & (dist <= self.range_m) & (src != dst)
 
-    def _break(self, mask: np.ndarray, t: float) -> None:
+    def _break(self, mask: np.ndarray, t) -> None:
         n = self.conns.n
-        mask = mask[:n] & (self.conns.state[:n] != CLOSED)
-        ids = np.nonzero(mask)[0]
+        self._close_ids(np.flatnonzero(mask[:n] & (self.conns.state[:n] != CLOSED)), t)
+
+    def _close_ids(self, ids: np.ndarray, t) -> None:
+        """Close connections ``ids`` (not closed yet) at ``t`` (s; scalar or one per id)."""
         if ids.size:
             was_opening = self.conns.state[ids] == OPENING
             self.conns.state[ids] = CLOSED

@@ -237,6 +237,7 @@ class SumoBackend:
             _ACTIVE = self
         tc = mod.constants
         self._vars = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION)
+        self._subscribed = False
         # Lanes -> (edge index, a, b); the dict stays for the lookup of each reading.
         lanes = built.meta["lanes"]
         self._lane_info = {
@@ -334,8 +335,9 @@ class SumoBackend:
                 s.simulationStep()
                 departed = s.simulation.getDepartedIDList()
                 arrived = s.simulation.getArrivedIDList()
-                for vid in departed:
-                    s.vehicle.subscribe(vid, sub)
+                if self._subscribed:
+                    for vid in departed:
+                        s.vehicle.subscribe(vid, sub)
             except Exception as e:
                 self.close()
                 raise SimulationError(f"SUMO failed at t={t:g} s: {_message(e)}") from e
@@ -356,6 +358,12 @@ class SumoBackend:
         if self._cache is not None:
             return self._cache
         s = self._running()
+        if not self._subscribed:
+            # Subscriptions start with the first read: a run that never reads
+            # vehicle states (open-loop control) pays nothing for them.
+            for vid in s.vehicle.getIDList():
+                s.vehicle.subscribe(vid, self._vars)
+            self._subscribed = True
         res = s.vehicle.getAllSubscriptionResults()
         n = len(res)
         if n == 0:

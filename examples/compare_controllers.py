@@ -23,12 +23,12 @@ ORDER = ("fixed", "webster", "gapout", "maxpressure", "sotl", "election")
 SOURCE_ORDER = ("none", "perfect", "detectors", "v2i")
 
 parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-parser.add_argument("--quick", action="store_true", help="300 s runs (for CI)")
-parser.add_argument("--duration", type=float, default=None, help="simulated seconds (default 1800, 300 with --quick)")
+parser.add_argument("--quick", action="store_true", help="200 s runs (for CI)")
+parser.add_argument("--duration", type=float, default=None, help="simulated seconds (default 1800, 200 with --quick)")
 parser.add_argument("--traffic", default="ca", help="traffic backend (ca or sumo)")
 parser.add_argument("--seed", type=int, default=0)
 args = parser.parse_args()
-duration = args.duration if args.duration is not None else (300.0 if args.quick else 1800.0)
+duration = args.duration if args.duration is not None else (200.0 if args.quick else 1800.0)
 
 rows = []
 t0 = time.perf_counter()

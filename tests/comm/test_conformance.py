@@ -25,3 +25,17 @@ def test_the_kit_catches_a_broken_backend():
 
     with pytest.raises(ContractViolation):
         check_comm_backend(Duplicating)
+
+
+def test_the_kit_catches_a_backend_that_ignores_send_times():
+    from v2i.comm import IdealComm
+
+    class Eager(IdealComm):
+        """Hands every row over at the call's time, whatever its ``sent``."""
+
+        def _defer(self, op, msgs, t):
+            self._catch_up(t)
+            return msgs
+
+    with pytest.raises(ContractViolation, match="recv >= sent|handed over"):
+        check_comm_backend(Eager)

@@ -11,6 +11,31 @@ Application messages travel as rows of a structured numpy array of dtype
 and ``sent``, fills ``recv`` on delivery, and carries the other fields
 (the payload) untouched. Connection life-cycle events come back as rows of
 :data:`EVENT_DTYPE`.
+
+Per-row send times
+------------------
+Applications with independent timers (an on-board unit reporting every
+0.5 s from the moment its connection was established, an RSU beaconing at
+a fixed phase) hand a batch at the call's time ``t`` in which a row's
+``sent`` may be *later* than ``t``, by less than one application tick. The
+row is handed to the stack at ``max(t, row["sent"])``, its *hand-over time*:
+
+* :meth:`CommBackend.broadcast`, :meth:`CommBackend.unicast` and
+  :meth:`CommBackend.send` queue each row until its hand-over time; the
+  radio sees it (and the counters of :class:`CommStats` count it) only then,
+  with the positions and connection states of that moment. A connection
+  closed, or a node gone, before the hand-over time drops the row (counted).
+* Rows with ``sent < t`` are taken at ``t``; a ``sent`` of nan is taken at
+  ``t`` and set to ``t`` (so TCP delays stay defined); an infinite one is a
+  counted drop.
+* :meth:`CommBackend.advance` returns only what is delivered by ``until``:
+  a row whose hand-over time is after ``until`` waits for a later call,
+  even on the ideal channel (whose ``recv`` equals the hand-over time).
+* Over one TCP connection and direction, messages reach the peer in the
+  order of their hand-over times (ties: call order, then row order).
+* The TCP delay counted is ``recv - sent``.
+
+Calls themselves still come in time order (non-decreasing ``t``).
 """
 
 from __future__ import annotations
@@ -63,6 +88,15 @@ class Event(IntEnum):
 EVENT_DTYPE = np.dtype([("conn", "i8"), ("event", "i1"), ("t", "f8"), ("src", "i8"), ("dst", "i8")])
 
 
+def handover_times(msgs: np.ndarray, t: float) -> np.ndarray:
+    """s, when each row of a batch given at ``t`` is handed to the stack: ``max(t, sent)``.
+
+    A nan ``sent`` is taken at ``t`` (``fmax`` ignores nan); an infinite one stays
+    infinite, which the backends count as a drop.
+    """
+    return np.fmax(float(t), msgs["sent"])
+
+
 def messages(n: int, **fields) -> np.ndarray:
     """A batch of ``n`` messages with the given fields (scalars broadcast).
 
@@ -102,7 +136,9 @@ class CommStats:
     Attributes
     ----------
     udp_sent : int
-        Datagrams handed to UDP by applications (a broadcast counts once).
+        Datagrams handed to UDP by applications (a broadcast counts once),
+        counted at their hand-over time ``max(t, sent)``, as are the other
+        ``*_sent`` counters.
     udp_received : int
         Datagram receptions (a broadcast heard by three nodes counts three).
     tcp_sent, tcp_delivered : int
@@ -140,7 +176,9 @@ class CommBackend(Protocol):
 
     Calls come in time order: the Simulation calls ``update_positions`` then
     the send methods at time ``t``, then ``advance(t')`` for ``t' >= t`` to
-    collect what has arrived by ``t'``.
+    collect what has arrived by ``t'``. Rows of the send methods may carry a
+    ``sent`` later than ``t`` (see the module docstring: they are handed to
+    the stack at ``max(t, sent)``).
     """
 
     name: str
@@ -156,11 +194,14 @@ class CommBackend(Protocol):
         ...
 
     def broadcast(self, msgs: np.ndarray, t: float) -> None:
-        """UDP broadcast of each row from ``msgs['src']`` to every node that hears it."""
+        """UDP broadcast of each row from ``msgs['src']`` to every node that hears it.
+
+        Each row is handed to the stack at ``max(t, row['sent'])`` (s).
+        """
         ...
 
     def unicast(self, msgs: np.ndarray, t: float) -> None:
-        """UDP unicast of each row to ``msgs['dst']``."""
+        """UDP unicast of each row to ``msgs['dst']``, handed over at ``max(t, row['sent'])`` (s)."""
         ...
 
     def connect(self, src: np.ndarray, dst: np.ndarray, t: float) -> np.ndarray:
@@ -172,7 +213,12 @@ class CommBackend(Protocol):
         ...
 
     def send(self, msgs: np.ndarray, t: float) -> None:
-        """Send each row over TCP connection ``msgs['conn']`` from ``msgs['src']`` to its peer."""
+        """Send each row over TCP connection ``msgs['conn']`` from ``msgs['src']`` to its peer.
+
+        Each row is handed to TCP at ``max(t, row['sent'])`` (s); the rows of
+        one connection and direction reach the peer in the order of those
+        times (ties: call order, then row order).
+        """
         ...
 
     def close(self, conns: np.ndarray, t: float) -> None:
@@ -180,7 +226,11 @@ class CommBackend(Protocol):
         ...
 
     def advance(self, until: float) -> Delivered:
-        """Run the model up to ``until`` (s); return what was delivered meanwhile."""
+        """Run the model up to ``until`` (s); return what was delivered meanwhile.
+
+        Nothing delivered after ``until`` is returned: rows still waiting
+        for their hand-over time, or on the air, come with a later call.
+        """
         ...
 
     def stats(self) -> CommStats:

@@ -25,8 +25,12 @@ MAC (EDCA)
     Unicast frames are answered by a MAC ACK at the basic rate after SIFS;
     without it, the frame is retried with the window doubled (up to CWmax)
     until ``retry_limit`` attempts. Broadcasts are sent once. Every new head
-    frame draws a fresh backoff (no immediate access), which matters because
-    the applications send on common ticks.
+    frame draws a fresh backoff (no immediate access), which matters when
+    several applications hand over frames at the same instant.
+Application rows
+    A row given at ``t`` with a later ``sent`` waits in the event heap until
+    ``sent`` (its hand-over time, :mod:`~v2i.comm.base`), so on-board units
+    with their own clocks reach the MAC at their own instants.
 IP, UDP, TCP
     IPv4 + UDP datagrams; a TCP per connection with a three-way handshake
     (SYN retransmitted after 1, 2, 4 ... s), one segment per application
@@ -49,11 +53,12 @@ from . import phy
 from . import tcp as tcpm
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
+from .pending import split
 from .propagation import Propagation, PropagationParams
 from .statistical import _check_t
 
 # Event kinds.
-_ACCESS, _TX_END, _ACK_TX, _ACK_TIMEOUT, _TCP_TIMER = range(5)
+_ACCESS, _TX_END, _ACK_TX, _ACK_TIMEOUT, _TCP_TIMER, _APP = range(6)
 # Frame kinds.
 _BCAST, _DATA, _ACK = range(3)
 # TCP segment kinds.
@@ -287,6 +292,8 @@ class EventLevel80211p:
             elif kind == _ACK_TIMEOUT:
                 if a.token == b and a.in_exchange:
                     self._exchange_failed(a, t)
+            elif kind == _APP:
+                a(b, t)  # an application row reaching its hand-over time
             else:
                 self._tcp_timer(a, b, t)
         self._stats.extra["events"] += n
@@ -544,44 +551,57 @@ class EventLevel80211p:
         return _Frame(_DATA, -1, self._slot(dst), dst, air, self.sinr_data, pkt, seq=self._seq_mac)
 
     # -- UDP ------------------------------------------------------------------------------
-    def _checked(self, msgs: np.ndarray, transport: str) -> np.ndarray:
-        ok = (msgs["size"] >= 0) & (msgs["size"] <= phy.MAX_PAYLOAD_B[transport])
-        bad = int((~ok).sum())
-        if bad:
-            self._stats.extra["oversize"] += bad
-            self._stats.dropped += bad
-        return msgs[ok]
+    def _size_ok(self, row: np.ndarray, transport: str) -> bool:
+        size = int(row["size"][0])
+        if 0 <= size <= phy.MAX_PAYLOAD_B[transport]:
+            return True
+        self._stats.extra["oversize"] += 1
+        self._stats.dropped += 1
+        return False
+
+    def _hand_over(self, msgs: np.ndarray, t: float, row_fn) -> None:
+        """Give each row to ``row_fn`` at its hand-over time ``max(t, sent)``: now, or from the heap."""
+        now, later, tau, invalid = split(msgs, t)
+        self._stats.dropped += invalid
+        for i in range(now.size):
+            row_fn(now[i:i + 1].copy(), t)
+        for i, when in enumerate(tau.tolist()):
+            self._push(when, _APP, row_fn, later[i:i + 1].copy())
 
     def broadcast(self, msgs, t) -> None:
         t = _check_t(t)
         if msgs.size == 0:
             return
         self._run(t)
-        self._stats.udp_sent += msgs.size
-        m = self._checked(msgs, "udp")
-        for i in range(m.size):
-            row = m[i:i + 1].copy()
-            air = self._air(int(row["size"][0]), "udp")
-            f = _Frame(_BCAST, -1, -1, -1, air, self.sinr_data, ("bcast", row))
-            if not self._enqueue(int(row["src"][0]), f, t):
-                self._stats.dropped += 1
+        self._hand_over(msgs, t, self._broadcast_row)
+
+    def _broadcast_row(self, row: np.ndarray, t: float) -> None:
+        self._stats.udp_sent += 1
+        if not self._size_ok(row, "udp"):
+            return
+        air = self._air(int(row["size"][0]), "udp")
+        f = _Frame(_BCAST, -1, -1, -1, air, self.sinr_data, ("bcast", row))
+        if not self._enqueue(int(row["src"][0]), f, t):
+            self._stats.dropped += 1
 
     def unicast(self, msgs, t) -> None:
         t = _check_t(t)
         if msgs.size == 0:
             return
         self._run(t)
-        self._stats.udp_sent += msgs.size
-        m = self._checked(msgs, "udp")
-        for i in range(m.size):
-            row = m[i:i + 1].copy()
-            dst, src = int(row["dst"][0]), int(row["src"][0])
-            if self._slot(dst) < 0 or dst == src:
-                self._stats.dropped += 1
-                continue
-            f = self._frame("udp", src, dst, int(row["size"][0]), ("udp", row))
-            if not self._enqueue(src, f, t):
-                self._stats.dropped += 1
+        self._hand_over(msgs, t, self._unicast_row)
+
+    def _unicast_row(self, row: np.ndarray, t: float) -> None:
+        self._stats.udp_sent += 1
+        if not self._size_ok(row, "udp"):
+            return
+        dst, src = int(row["dst"][0]), int(row["src"][0])
+        if self._slot(dst) < 0 or dst == src:
+            self._stats.dropped += 1
+            return
+        f = self._frame("udp", src, dst, int(row["size"][0]), ("udp", row))
+        if not self._enqueue(src, f, t):
+            self._stats.dropped += 1
 
     # -- TCP ------------------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
@@ -622,29 +642,32 @@ class EventLevel80211p:
         if msgs.size == 0:
             return
         self._run(t)
+        self._hand_over(msgs, t, self._send_row)
+
+    def _send_row(self, row: np.ndarray, t: float) -> None:
         st = self._stats
-        st.tcp_sent += msgs.size
-        st.tcp_bytes_sent_by_vehicles += int(msgs["size"][msgs["src"] >= VEHICLE_BASE].sum())
-        m = self._checked(msgs, "tcp")
-        for i in range(m.size):
-            row = m[i:i + 1].copy()
-            cid = int(row["conn"][0])
-            src = int(row["src"][0])
-            if not (0 <= cid < len(self.tcps)):
-                st.dropped += 1
-                continue
-            c = self.tcps[cid]
-            if c.state != OPEN or c.closing or src not in c.ends:
-                st.dropped += 1
-                continue
-            d = 0 if src == c.ends[0] else 1
-            row["dst"] = c.ends[1 - d]
-            seq = c.snd_next[d]
-            c.snd_next[d] += 1
-            c.unacked[d][seq] = [row, t, False]
-            self._tcp_out(c, d, _SEG, seq, row, t)
-            if len(c.unacked[d]) == 1:
-                self._arm(c, d, t)
+        st.tcp_sent += 1
+        src = int(row["src"][0])
+        if src >= VEHICLE_BASE:
+            st.tcp_bytes_sent_by_vehicles += int(row["size"][0])
+        if not self._size_ok(row, "tcp"):
+            return
+        cid = int(row["conn"][0])
+        if not (0 <= cid < len(self.tcps)):
+            st.dropped += 1
+            return
+        c = self.tcps[cid]
+        if c.state != OPEN or c.closing or src not in c.ends:
+            st.dropped += 1
+            return
+        d = 0 if src == c.ends[0] else 1
+        row["dst"] = c.ends[1 - d]
+        seq = c.snd_next[d]
+        c.snd_next[d] += 1
+        c.unacked[d][seq] = [row, t, False]
+        self._tcp_out(c, d, _SEG, seq, row, t)
+        if len(c.unacked[d]) == 1:
+            self._arm(c, d, t)
 
     def _rto(self, c: _Tcp, d: int) -> float:
         r = float(tcpm.rto(np.array(c.srtt[d]), np.array(c.rttvar[d]), self.tcp_params))

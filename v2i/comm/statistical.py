@@ -48,6 +48,7 @@ from . import tcp as tcpm
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
+from .pending import BROADCAST, SEND, UNICAST, PendingRows, split
 from .propagation import Propagation, PropagationParams
 
 #: dB below the sensitivity beyond which the mean power is ignored as a candidate:
@@ -189,6 +190,7 @@ class Statistical80211p:
         self._retx = _Pool("due", msg=MESSAGE_DTYPE, cd=np.int64, seq=np.int64, due=float, tries=np.int64, arrived=bool)
         self._hs = _Pool("due", conn=np.int64, due=float, tries=np.int64)
         self._ev = _Pool("t", conn=np.int64, event=np.int8, t=float)
+        self._app = PendingRows()  # application rows waiting for their hand-over time
 
     def _grow(self, cap: int) -> None:
         """Per-connection arrays (both directions where it matters), grown with the table."""
@@ -349,12 +351,19 @@ class Statistical80211p:
         t = _check_t(t)
         if msgs.size == 0:
             return
-        self._due(t)
+        now = self._defer(BROADCAST, msgs, t)
+        self._broadcast(now, np.full(now.size, t))
+
+    def _broadcast(self, msgs, at) -> None:
+        """Broadcasts handed to the stack at ``at`` (s, one time per row)."""
+        if msgs.size == 0:
+            return
         self._stats.udp_sent += msgs.size
-        msgs = msgs[self._valid_sizes(msgs, "udp")]
+        ok_size = self._valid_sizes(msgs, "udp")
+        msgs, at = msgs[ok_size], at[ok_size]
         s_ok, s_idx = self._index(msgs["src"])
         lost = int((~s_ok).sum())
-        msgs, s_idx = msgs[s_ok], s_idx[s_ok]
+        msgs, s_idx, at = msgs[s_ok], s_idx[s_ok], at[s_ok]
         if msgs.size == 0:
             self._stats.dropped += lost
             return
@@ -377,7 +386,7 @@ class Statistical80211p:
         delay = self.aifs + backoff + air
         out = msgs[mi[ok]].copy()
         out["dst"] = self.nodes.ids[ri[ok]]
-        out["recv"] = t + delay[mi[ok]]
+        out["recv"] = at[mi[ok]] + delay[mi[ok]]
         heard = np.zeros(msgs.size, bool)
         heard[mi[ok]] = True
         self._stats.dropped += lost + int((~heard).sum())
@@ -387,18 +396,25 @@ class Statistical80211p:
         t = _check_t(t)
         if msgs.size == 0:
             return
-        self._due(t)
+        now = self._defer(UNICAST, msgs, t)
+        self._unicast(now, np.full(now.size, t))
+
+    def _unicast(self, msgs, at) -> None:
+        """Unicast datagrams handed to the stack at ``at`` (s, one time per row)."""
+        if msgs.size == 0:
+            return
         self._stats.udp_sent += msgs.size
-        msgs = msgs[self._valid_sizes(msgs, "udp")]
+        ok_size = self._valid_sizes(msgs, "udp")
+        msgs, at = msgs[ok_size], at[ok_size]
         s_ok, s_idx = self._index(msgs["src"])
         d_ok, d_idx = self._index(msgs["dst"])
         ok = s_ok & d_ok
         self._stats.dropped += int((~ok).sum())
-        msgs, s_idx, d_idx = msgs[ok], s_idx[ok], d_idx[ok]
+        msgs, s_idx, d_idx, at = msgs[ok], s_idx[ok], d_idx[ok], at[ok]
         delivered, delay = self._unicast_link(s_idx, d_idx, phy.data_airtime_s(msgs["size"], "udp", self.rate))
         self._stats.dropped += int((~delivered).sum())
         out = msgs[delivered].copy()
-        out["recv"] = t + delay[delivered]
+        out["recv"] = at[delivered] + delay[delivered]
         self._udp.add(msg=out)
 
     # -- TCP ---------------------------------------------------------------------
@@ -447,23 +463,31 @@ class Statistical80211p:
         t = _check_t(t)
         if msgs.size == 0:
             return
-        self._due(t)
+        now = self._defer(SEND, msgs, t)
+        self._send(now, np.full(now.size, t))
+
+    def _send(self, msgs, at) -> None:
+        """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing)."""
+        if msgs.size == 0:
+            return
         self._stats.tcp_sent += msgs.size
         self._stats.tcp_bytes_sent_by_vehicles += int(msgs["size"][msgs["src"] >= VEHICLE_BASE].sum())
-        msgs = msgs[self._valid_sizes(msgs, "tcp")]
+        ok_size = self._valid_sizes(msgs, "tcp")
+        msgs, at = msgs[ok_size], at[ok_size]
         conn = msgs["conn"]
         valid = self.conns.valid(conn)
         c = np.where(valid, conn, 0)
         src = msgs["src"]
         usable = valid & (self.conns.state[c] == OPEN) & ((self.conns.src[c] == src) | (self.conns.dst[c] == src))
         self._stats.dropped += int((~usable).sum())
-        msgs, c = msgs[usable].copy(), c[usable]
+        msgs, c, at = msgs[usable].copy(), c[usable], at[usable]
         if msgs.size == 0:
             return
         direction = (msgs["src"] == self.conns.dst[c]).astype(np.int64)
         msgs["dst"] = self.conns.peer(c, msgs["src"])
         cd = 2 * c + direction
-        # Sequence numbers: per (connection, direction), in batch order.
+        # Sequence numbers: per (connection, direction), in batch order (the rows come sorted by
+        # hand-over time, so that is the order the application handed them to TCP).
         order = np.argsort(cd, kind="stable")
         scd = cd[order]
         start = np.concatenate([[0], np.flatnonzero(np.diff(scd)) + 1])
@@ -471,7 +495,7 @@ class Statistical80211p:
         seq = np.empty(cd.size, np.int64)
         seq[order] = self._next_seq.ravel()[scd].astype(np.int64) + rank
         np.add.at(self._next_seq.ravel(), cd, 1)
-        self._transmit(msgs, cd, seq, np.full(msgs.size, t), np.zeros(msgs.size, np.int64), np.zeros(msgs.size, bool))
+        self._transmit(msgs, cd, seq, at, np.zeros(msgs.size, np.int64), np.zeros(msgs.size, bool))
 
     def _transmit(self, msgs, cd, seq, at, tries, arrived) -> None:
         """One TCP transmission of each segment at time ``at``: data, then its TCP ACK back."""
@@ -551,7 +575,22 @@ class Statistical80211p:
                      t=np.full(int(live.sum()), t))
 
     # -- time ----------------------------------------------------------------------
+    def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
+        """Queue the rows of ``msgs`` handed over after ``t``; return those handed over now."""
+        self._due(t)
+        now, later, tau, invalid = split(msgs, t)
+        self._stats.dropped += invalid
+        self._app.add(op, later, tau)
+        return now
+
     def _due(self, until: float) -> None:
+        """Hand over the application rows due by ``until``, then draw the retransmissions due."""
+        if self._app.min_tau <= until:
+            for op, m, tau in self._app.take(until):
+                (self._broadcast, self._unicast, self._send)[op](m, tau)
+        self._retransmit(until)
+
+    def _retransmit(self, until: float) -> None:
         """Draw the handshake and segment retransmissions that are due by ``until``."""
         if min(self._hs.min_key, self._retx.min_key) > until:
             return

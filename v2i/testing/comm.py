@@ -63,31 +63,42 @@ def _run(factory: Callable[[], CommBackend], seed: int, duration: float) -> tupl
     t, dt = 0.0, 0.5
     step = 0
     seq = 0
+    # Independent application clocks: the RSU beacons at a fixed phase, each vehicle reports at its
+    # own phase within the tick; rows are given at the tick with their later send times.
+    beacon_phase = 0.1 * dt
+    report_phase = dt * (0.05 + 0.2 * np.arange(4))
     while t < duration:
         comm.update_positions(veh, xy, t)
-        comm.broadcast(messages(1, kind=Kind.BEACON, src=0, size=30, sent=t, x=0.0, y=0.0, value=step), t)
+        comm.broadcast(messages(1, kind=Kind.BEACON, src=0, size=30, sent=t + beacon_phase, x=0.0, y=0.0,
+                                value=step), t)
         obs["beacons"] += 1
         est = sorted(obs["established"] - obs["closed"])
         if est:
             k = len(est)
             idx = [int(np.flatnonzero(conns == c)[0]) for c in est]
-            m = messages(k, kind=Kind.REPORT, src=veh[idx], conn=np.array(est), size=30, sent=t, x=xy[idx, 0],
-                         y=xy[idx, 1], stamp=t, value=seq + np.arange(k))
+            sent = t + report_phase[idx]
+            m = messages(k, kind=Kind.REPORT, src=veh[idx], conn=np.array(est), size=30, sent=sent, x=xy[idx, 0],
+                         y=xy[idx, 1], stamp=sent, value=seq + np.arange(k))
             seq += k
             comm.send(m, t)
             obs["sent"] += k
+        # A look before the rows' send times: nothing handed over later may come back yet.
+        for until in (t + 0.02 * dt, round(t + dt, 9)):
+            d = comm.advance(until)
+            _check_delivered(d, f"advance({until})")
+            if d.messages.size and np.any(d.messages["recv"] > until + 1e-9):
+                _fail(f"advance({until}) returned a message with recv after {until}")
+            if d.messages.size and np.any(d.messages["sent"] > until + 1e-9):
+                _fail(f"advance({until}) returned a message sent (handed over) after {until}: a row must "
+                      "wait for max(t, sent)")
+            for ev in d.events:
+                c = int(ev["conn"])
+                if int(ev["src"]) != int(veh[np.flatnonzero(conns == c)[0]]) or int(ev["dst"]) != 0:
+                    _fail("an event's src/dst must be the connection's ends as passed to connect()")
+                {Event.ESTABLISHED: obs["established"], Event.FAILED: obs["failed"],
+                 Event.CLOSED: obs["closed"]}[Event(int(ev["event"]))].add(c)
+            out.append(d)
         t = round(t + dt, 9)
-        d = comm.advance(t)
-        _check_delivered(d, f"advance({t})")
-        if d.messages.size and np.any(d.messages["recv"] > t + 1e-9):
-            _fail(f"advance({t}) returned a message with recv after {t}")
-        for ev in d.events:
-            c = int(ev["conn"])
-            if int(ev["src"]) != int(veh[np.flatnonzero(conns == c)[0]]) or int(ev["dst"]) != 0:
-                _fail("an event's src/dst must be the connection's ends as passed to connect()")
-            {Event.ESTABLISHED: obs["established"], Event.FAILED: obs["failed"],
-             Event.CLOSED: obs["closed"]}[Event(int(ev["event"]))].add(c)
-        out.append(d)
         step += 1
     return out, comm, obs
 
@@ -96,9 +107,11 @@ def check_comm_backend(factory: Callable[[], CommBackend], *, seed: int = 0, dur
     """Run the CommBackend contract on backends made by ``factory``.
 
     Four vehicles 10 to 25 m from RSU 0 (RSU 1 is 2 km away) hear beacons,
-    open TCP connections and send position reports for ``duration`` s; then
-    bad input, a vehicle leaving and a close are checked, and a second run
-    with the same seed must give identical deliveries.
+    open TCP connections and send position reports for ``duration`` s, each
+    on its own clock (rows given at the 0.5 s tick with a later ``sent``,
+    which must not come back before it); then bad input, a vehicle leaving
+    and a close are checked, and a second run with the same seed must give
+    identical deliveries.
 
     Raises
     ------

@@ -51,11 +51,20 @@ class EdgeRouter:
         counts = np.bincount(self._src, minlength=self.n)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self._indices = self._dst.astype(np.int32)
+        self._graph: csr_matrix | None = None
 
     def graph(self, weights: np.ndarray) -> csr_matrix:
-        """The weighted edge graph for per-edge travel times ``weights`` (s, all > 0)."""
+        """The weighted edge graph for per-edge travel times ``weights`` (s, all > 0).
+
+        One matrix is kept and its ``data`` overwritten: building a
+        csr_matrix validates its structure, which costs more than the search.
+        """
         data = np.asarray(weights, dtype=float)[self._dst]
-        return csr_matrix((data, self._indices, self._indptr), shape=(self.n, self.n))
+        if self._graph is None:
+            self._graph = csr_matrix((data, self._indices, self._indptr), shape=(self.n, self.n))
+        else:
+            self._graph.data[:] = data
+        return self._graph
 
     def reachable(self, weights: np.ndarray, origins: np.ndarray, destinations: np.ndarray) -> np.ndarray:
         """Whether each ``destinations[k]`` can be reached from ``origins[k]``."""

@@ -221,7 +221,7 @@ class Simulation:
         vs = self._vs = self.traffic.vehicles()
         if self.v2i_active:
             eq = vs.equipped
-            self.vehicle_app.observe(vs.id[eq], vs.x[eq], vs.y[eq], vs.edge[eq])
+            self.vehicle_app.observe(vs.id[eq], vs.x[eq], vs.y[eq], vs.edge[eq], vs.speed[eq])
             self.comm.update_positions(vs.id[eq].astype(np.int64) + VEHICLE_BASE,
                                        np.column_stack([vs.x[eq], vs.y[eq]]), self.time)
         self.observer.update(vs, self.time)

@@ -54,3 +54,10 @@ def test_table_stays_sorted_and_unique(rows):
     assert len(m) == len({(o, k) for o, k, _ in rows})
     m.remove_owners(np.array([0, 1]))
     assert not np.isin(m.owner, [0, 1]).any()
+
+
+def test_reported_speed_is_kept():
+    m = DynamicMap()
+    m.upsert([0], [1], 0.0, [10.0], [0.0], speed=[12.5])
+    m.upsert([0], [2], 0.0, [10.0], [0.0])
+    assert m.speed[m.find([0], [1])[0]] == 12.5 and np.isnan(m.speed[m.find([0], [2])[0]])

@@ -42,7 +42,7 @@ class DynamicMap:
         Entries kept in each record's trajectory ``T``.
     """
 
-    _FIELDS = ("owner", "key", "conn", "fst", "lst", "x", "y", "r", "cos", "sin", "state")
+    _FIELDS = ("owner", "key", "conn", "fst", "lst", "x", "y", "r", "cos", "sin", "state", "speed")
 
     def __init__(self, depth: int = 11) -> None:
         self.depth = depth
@@ -58,6 +58,7 @@ class DynamicMap:
         self.cos = np.zeros(0)
         self.sin = np.zeros(0)
         self.state = np.zeros(0, np.int8)
+        self.speed = np.zeros(0)  # m/s, as reported (nan: not reported)
         self.traj_t = np.zeros((0, depth))
         self.traj_x = np.zeros((0, depth))
         self.traj_y = np.zeros((0, depth))
@@ -80,7 +81,7 @@ class DynamicMap:
         hit = (self.ck.size > 0) & (self.ck[i] == ck) if self.ck.size else np.zeros(ck.size, bool)
         return np.where(hit, i, -1)
 
-    def upsert(self, owner, key, t, x, y, heard=None, conn=None) -> None:
+    def upsert(self, owner, key, t, x, y, heard=None, conn=None, speed=None) -> None:
         """Insert or refresh records with a position at time ``t``.
 
         Parameters
@@ -94,6 +95,8 @@ class DynamicMap:
             s, reception time (``fst``/``lst``); defaults to ``t``.
         conn : array of int, optional
             Connection id to store in ``c``.
+        speed : array of float, optional
+            m/s, the speed the sender reported with the position.
         """
         owner = np.atleast_1d(np.asarray(owner, np.int64))
         if owner.size == 0:
@@ -107,10 +110,11 @@ class DynamicMap:
         key, t, x, y = col(key, np.int64), col(t, float), col(x, float), col(y, float)
         heard = t if heard is None else col(heard, float)
         conn = np.full(n, -1, np.int64) if conn is None else col(conn, np.int64)
+        speed = np.full(n, np.nan) if speed is None else col(speed, float)
         ck = self._combine(owner, key)
         sorted_ck = np.sort(ck)
         if n == 1 or not (sorted_ck[1:] == sorted_ck[:-1]).any():
-            self._upsert_unique(owner, key, t, x, y, heard, conn)
+            self._upsert_unique(owner, key, t, x, y, heard, conn, speed)
             return
         # A key repeated in the batch goes in successive passes, in time
         # order, so its trajectory keeps every entry.
@@ -119,9 +123,9 @@ class DynamicMap:
         rank = np.arange(n) - np.searchsorted(cks, cks, side="left")
         for p in range(int(rank.max()) + 1):
             sel = order[rank == p]
-            self._upsert_unique(owner[sel], key[sel], t[sel], x[sel], y[sel], heard[sel], conn[sel])
+            self._upsert_unique(owner[sel], key[sel], t[sel], x[sel], y[sel], heard[sel], conn[sel], speed[sel])
 
-    def _upsert_unique(self, owner, key, t, x, y, heard, conn) -> None:
+    def _upsert_unique(self, owner, key, t, x, y, heard, conn, speed) -> None:
         self.version += 1
         rows = self.find(owner, key)
         new = rows < 0
@@ -143,6 +147,7 @@ class DynamicMap:
         self.cos[rows] = np.where(r > 0, x / safe, self.cos[rows])
         self.sin[rows] = np.where(r > 0, y / safe, self.sin[rows])
         self.state[rows] = state
+        self.speed[rows] = speed
         has = conn >= 0
         self.conn[rows[has]] = conn[has]
         slot = self.traj_n[rows] % self.depth
@@ -156,7 +161,7 @@ class DynamicMap:
         add = {
             "owner": owner, "key": key, "conn": np.full(k, -1, np.int64), "fst": t.copy(), "lst": t.copy(),
             "x": np.zeros(k), "y": np.zeros(k), "r": np.zeros(k), "cos": np.ones(k), "sin": np.zeros(k),
-            "state": np.full(k, APPROACHING, np.int8),
+            "state": np.full(k, APPROACHING, np.int8), "speed": np.full(k, np.nan),
         }
         ck = np.concatenate([self.ck, self._combine(owner, key)])
         order = np.argsort(ck, kind="stable")

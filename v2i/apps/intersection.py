@@ -105,7 +105,8 @@ class IntersectionApp:
         if sel.size:
             j = dst[sel]
             self.map.upsert(j, msgs["src"][sel], msgs["stamp"][sel], msgs["x"][sel] - self._jx[j],
-                            msgs["y"][sel] - self._jy[j], heard=msgs["recv"][sel], conn=msgs["conn"][sel])
+                            msgs["y"][sel] - self._jy[j], heard=msgs["recv"][sel], conn=msgs["conn"][sel],
+                            speed=msgs["speed"][sel])
         sel = np.flatnonzero(to_rsu & (kind == _REQUEST))
         for j, edge, t in zip(dst[sel].tolist(), msgs["value"][sel].tolist(), msgs["recv"][sel].tolist()):
             self.requests.append((j, edge, t))
@@ -139,7 +140,7 @@ class IntersectionApp:
             approach = np.zeros(0, int)
         sync = self.map.synchronised(np.arange(n_j), t, self.p.map_timeout)
         lo, hi = m.bounds(np.arange(n_j))
-        self._snap = (sync, lo, hi, approach, self._speeds(slice(0, len(m))), t - m.lst)
+        self._snap = (sync, lo, hi, approach, self._speeds(), t - m.lst)
         self._snap_key = key
         return self._snap
 
@@ -161,18 +162,22 @@ class IntersectionApp:
             approaching=m.state[s] == APPROACHING, speed=speed[s], age=age[s],
         )
 
-    def _speeds(self, s: slice) -> np.ndarray:
-        """m/s, from the last two trajectory entries (nan with fewer)."""
+    def _speeds(self) -> np.ndarray:
+        """m/s per record: the reported speed, else from the trajectory (nan with one entry).
+
+        The trajectory estimate spans the record's whole window ``T``: two
+        reports may carry the same position (a GPS fix per traffic step).
+        """
         m = self.map
-        n = m.traj_n[s]
+        n = m.traj_n
         last = (n - 1) % m.depth
-        prev = (n - 2) % m.depth
-        rows = np.arange(s.start, s.stop)
-        dt = m.traj_t[rows, last] - m.traj_t[rows, prev]
-        dx = np.hypot(m.traj_x[rows, last] - m.traj_x[rows, prev], m.traj_y[rows, last] - m.traj_y[rows, prev])
+        first = np.where(n > m.depth, n % m.depth, 0)
+        rows = np.arange(len(m))
+        dt = m.traj_t[rows, last] - m.traj_t[rows, first]
+        dx = np.hypot(m.traj_x[rows, last] - m.traj_x[rows, first], m.traj_y[rows, last] - m.traj_y[rows, first])
         with np.errstate(invalid="ignore", divide="ignore"):
-            v = np.where((n >= 2) & (dt > 0), dx / dt, np.nan)
-        return v
+            est = np.where((n >= 2) & (dt > 0), dx / dt, np.nan)
+        return np.where(np.isnan(m.speed), est, m.speed)
 
     def send_elected(self, comm, junctions: np.ndarray, vehicles: np.ndarray, t: float) -> int:
         """Send "elected" to each ``vehicles[i]`` (trip row) from ``junctions[i]`` over its connection.

@@ -52,11 +52,13 @@ class VehicleApp:
         self.ids = np.zeros(0, np.int64)
         self.xy = np.zeros((0, 2))
         self.edge = np.zeros(0, np.int64)
+        self.speed = np.zeros(0)
         self.connections_opened = 0
 
     # -- inputs ----------------------------------------------------------------
-    def observe(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, edge: np.ndarray) -> None:
-        """Positions (GPS) of the equipped vehicles present now; forget those gone."""
+    def observe(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, edge: np.ndarray,
+                speed: np.ndarray | None = None) -> None:
+        """Positions and speeds (GPS) of the equipped vehicles present now; forget those gone."""
         gone = np.setdiff1d(self.ids, ids, assume_unique=True)
         if gone.size:
             self.state[gone] = IDLE
@@ -67,6 +69,7 @@ class VehicleApp:
         self.ids = np.asarray(ids, np.int64)[order]
         self.xy = np.column_stack([x, y])[order]
         self.edge = np.asarray(edge, np.int64)[order]
+        self.speed = (np.full(order.size, np.nan) if speed is None else np.asarray(speed, float))[order]
 
     def _row(self, trip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, index into ``self.ids``) of trip rows."""
@@ -164,7 +167,7 @@ class VehicleApp:
             sent = np.maximum(self.next_report[due], t)
             comm.send(messages(
                 due.size, kind=_REPORT, src=due + VEHICLE_BASE, conn=self.conn[due], size=p.payload_bytes,
-                sent=sent, x=self.xy[k, 0], y=self.xy[k, 1], stamp=sent, value=self.edge[k],
+                sent=sent, x=self.xy[k, 0], y=self.xy[k, 1], stamp=sent, value=self.edge[k], speed=self.speed[k],
             ), t)
             # A vehicle behind its schedule (a tick longer than the interval) skips, never bursts.
             self.next_report[due] = np.maximum(self.next_report[due] + p.position_send_interval,

@@ -73,6 +73,7 @@ MESSAGE_DTYPE = np.dtype(
         ("y", "f8"),  # m
         ("stamp", "f8"),  # s, payload: GPS time of the position
         ("value", "i8"),  # payload: e.g. the edge of a request
+        ("speed", "f8"),  # m/s, payload: the sender's speed (GPS), nan if not given
     ]
 )
 
@@ -100,12 +101,13 @@ def handover_times(msgs: np.ndarray, t: float) -> np.ndarray:
 def messages(n: int, **fields) -> np.ndarray:
     """A batch of ``n`` messages with the given fields (scalars broadcast).
 
-    Unset fields: ``dst = conn = -1``, ``recv = nan``, the rest zero.
+    Unset fields: ``dst = conn = -1``, ``recv = speed = nan``, the rest zero.
     """
     out = np.zeros(n, dtype=MESSAGE_DTYPE)
     out["dst"] = -1
     out["conn"] = -1
     out["recv"] = np.nan
+    out["speed"] = np.nan
     for k, val in fields.items():
         out[k] = val
     return out

@@ -17,9 +17,11 @@ writes the junction's state string with ``trafficlight.setRedYellowGreenState``
 "online" mode until the next call. The net also carries the open-loop program
 (same phases), which is what a bare SUMO run of the built net executes.
 
-Vehicle states are read in bulk: each vehicle is subscribed once, at
-insertion, to position, speed, lane and lane position, and
-``vehicle.getAllSubscriptionResults()`` returns them all in one call per step.
+Vehicle states are read only when the Simulation asks (an open-loop run
+reads none), at most once per step, with libsumo's getters for position,
+speed, lane and lane position: they are direct library calls, and four per
+vehicle cost less than a subscription, whose results come back as one Python
+dict per vehicle per step.
 
 Modelling choices (documented here, honoured by every run):
 
@@ -235,9 +237,6 @@ class SumoBackend:
         self._sumo = mod
         if not self.gui:
             _ACTIVE = self
-        tc = mod.constants
-        self._vars = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION)
-        self._subscribed = False
         # Lanes -> (edge index, a, b); the dict stays for the lookup of each reading.
         lanes = built.meta["lanes"]
         self._lane_info = {
@@ -328,16 +327,12 @@ class SumoBackend:
 
     def _sumo_steps(self, k: int) -> None:
         s = self._sumo
-        sub = self._vars
         for _ in range(k):
             try:
                 t = float(s.simulation.getTime())  # the label of the step about to run
                 s.simulationStep()
                 departed = s.simulation.getDepartedIDList()
                 arrived = s.simulation.getArrivedIDList()
-                if self._subscribed:
-                    for vid in departed:
-                        s.vehicle.subscribe(vid, sub)
             except Exception as e:
                 self.close()
                 raise SimulationError(f"SUMO failed at t={t:g} s: {_message(e)}") from e
@@ -354,28 +349,26 @@ class SumoBackend:
         self._cache = None
 
     def vehicles(self) -> VehicleStates:
-        """Vehicles in the network now, from one bulk read of the subscriptions."""
+        """Vehicles in the network now (read once per step, on demand)."""
         if self._cache is not None:
             return self._cache
         s = self._running()
-        if not self._subscribed:
-            # Subscriptions start with the first read: a run that never reads
-            # vehicle states (open-loop control) pays nothing for them.
-            for vid in s.vehicle.getIDList():
-                s.vehicle.subscribe(vid, self._vars)
-            self._subscribed = True
-        res = s.vehicle.getAllSubscriptionResults()
-        n = len(res)
+        veh = s.vehicle
+        names = veh.getIDList()
+        n = len(names)
         if n == 0:
             self._cache = VehicleStates.empty()
             return self._cache
-        P, S, L, LP = self._vars
+        # libsumo's getters are direct library calls: four per vehicle cost less
+        # than subscriptions, whose results come back as one dict per vehicle
+        # (measured on the grid: 1.1 ms against 2.2 ms for 460 vehicles).
         info = self._lane_info
-        # One pass over SUMO's dict builds one row per vehicle:
-        # x, y, speed, lane pos, edge, a, b, internal a (-1 on a normal lane).
-        table = np.array([(*r[P], r[S], r[LP], *info.get(r[L], _NO_LANE)) for r in res.values()],
-                         dtype=float).reshape(n, 8)
-        ids = np.fromiter(map(int, res.keys()), np.int64, n)
+        table = np.empty((n, 8))
+        table[:, 0:2] = np.array([veh.getPosition(v) for v in names], dtype=float).reshape(n, 2)
+        table[:, 2] = np.fromiter((veh.getSpeed(v) for v in names), float, n)
+        table[:, 3] = np.fromiter((veh.getLanePosition(v) for v in names), float, n)
+        table[:, 4:8] = np.array([info.get(veh.getLaneID(v), _NO_LANE) for v in names], dtype=float).reshape(n, 4)
+        ids = np.fromiter(map(int, names), np.int64, n)
         xy = table[:, 0:2]
         speed = table[:, 2]
         edge = table[:, 4].astype(np.int32)

@@ -37,8 +37,6 @@ import math
 
 import attrs
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 from .. import validate as v
 from ..errors import ConfigError
@@ -102,25 +100,19 @@ def webster_greens(y: np.ndarray, p: WebsterParams, clearance: float) -> np.ndar
 # -- flows from the demand ----------------------------------------------------------
 def _routes(network: Network, pairs: list[tuple[int, int]]) -> dict[tuple[int, int], list[int]]:
     """Free-flow fastest edge path of each (origin, destination) edge pair (unreachable pairs left out)."""
-    n = len(network.edges)
-    time = np.array([e.length / e.speed_limit for e in network.edges])
-    mv = np.array(sorted(set(network.movements)), dtype=np.int64).reshape(-1, 2)
-    g = csr_matrix((time[mv[:, 1]], (mv[:, 0], mv[:, 1])), shape=(n, n))
-    origins = sorted({o for o, _ in pairs})
+    from ..routing import EdgeRouter
+
     out: dict[tuple[int, int], list[int]] = {}
-    if not origins:
+    if not pairs:
         return out
-    _, pred = dijkstra(g, indices=origins, return_predecessors=True)
-    row = {o: k for k, o in enumerate(origins)}
-    for o, d in pairs:
-        path = [d]
-        while path[-1] != o:
-            prev = pred[row[o], path[-1]]
-            if prev < 0:
-                break
-            path.append(int(prev))
-        if path[-1] == o:
-            out[(o, d)] = path[::-1]
+    time = np.array([e.length / e.speed_limit for e in network.edges])
+    router = EdgeRouter(len(network.edges), network.movements)
+    o = np.array([a for a, _ in pairs], np.int64)
+    d = np.array([b for _, b in pairs], np.int64)
+    ok = router.reachable(time, o, d)
+    flat, lengths = router.routes(time, o[ok], d[ok])
+    for (a, b), path in zip(np.array(pairs)[ok].tolist(), np.split(flat, np.cumsum(lengths)[:-1])):
+        out[(a, b)] = path.tolist()
     return out
 
 

@@ -117,7 +117,7 @@ from .. import validate as v
 from ..errors import ConfigError, SimulationError
 from ..scenario import Scenario, Trips
 from .base import COLORS, GREEN, RED, YELLOW, TrafficCounts, TripLog, VehicleStates
-from .routing import EdgeRouter
+from ..routing import EdgeRouter
 
 _SIG = {GREEN: 0, YELLOW: 1, RED: 2}
 _BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells

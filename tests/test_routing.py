@@ -9,8 +9,8 @@ from hypothesis import strategies as st
 from scipy.sparse.csgraph import dijkstra
 
 from v2i.scenarios import manhattan_grid
-from v2i.traffic import routing
-from v2i.traffic.routing import EdgeRouter
+from v2i import routing
+from v2i.routing import EdgeRouter
 
 # 0 -> 1 -> 3 (short) and 0 -> 2 -> 3 (long); 4 is isolated
 MOVES = [(0, 1), (0, 2), (1, 3), (2, 3)]

@@ -18,8 +18,6 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import numpy as np
-from scipy.sparse import csr_matrix
-from scipy.sparse.csgraph import dijkstra
 
 #: Predecessor value scipy uses for "none" (the source itself, or unreachable).
 NO_PRED = -9999
@@ -51,14 +49,16 @@ class EdgeRouter:
         counts = np.bincount(self._src, minlength=self.n)
         self._indptr = np.concatenate([[0], np.cumsum(counts)]).astype(np.int64)
         self._indices = self._dst.astype(np.int32)
-        self._graph: csr_matrix | None = None
+        self._graph = None  # scipy.sparse.csr_matrix, built on first use
 
-    def graph(self, weights: np.ndarray) -> csr_matrix:
+    def graph(self, weights: np.ndarray):
         """The weighted edge graph for per-edge travel times ``weights`` (s, all > 0).
 
         One matrix is kept and its ``data`` overwritten: building a
         csr_matrix validates its structure, which costs more than the search.
         """
+        from scipy.sparse import csr_matrix  # imported here: `import v2i` stays light
+
         data = np.asarray(weights, dtype=float)[self._dst]
         if self._graph is None:
             self._graph = csr_matrix((data, self._indices, self._indptr), shape=(self.n, self.n))
@@ -73,7 +73,7 @@ class EdgeRouter:
         ok = np.ones(origins.size, dtype=bool)
         g = self.graph(weights)
         for sel, uniq, row in self._chunks(origins):
-            dist = dijkstra(g, directed=True, indices=uniq)
+            dist = _dijkstra()(g, directed=True, indices=uniq)
             ok[sel] = np.isfinite(dist[row, destinations[sel]])
         return ok
 
@@ -106,7 +106,7 @@ class EdgeRouter:
         hops = np.zeros(k, dtype=np.int64)
         parts: list[tuple[np.ndarray, np.ndarray]] = []
         for sel, uniq, row in self._chunks(origins):
-            _, pred = dijkstra(g, directed=True, indices=uniq, return_predecessors=True)
+            _, pred = _dijkstra()(g, directed=True, indices=uniq, return_predecessors=True)
             cur = destinations[sel].copy()
             orig = origins[sel]
             back = [cur.copy()]
@@ -148,3 +148,9 @@ class EdgeRouter:
             stop = min(start + per, uniq_all.size)
             sel = np.flatnonzero((inv >= start) & (inv < stop))
             yield sel, uniq_all[start:stop], inv[sel] - start
+
+
+def _dijkstra():
+    from scipy.sparse.csgraph import dijkstra
+
+    return dijkstra

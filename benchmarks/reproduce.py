@@ -50,17 +50,22 @@ def main() -> None:
         manifest = json.loads((out / "manifest.json").read_text()) if (out / "manifest.json").exists() else {}
         runs = manifest.get("runs", {})
         target = TARGETS_S.get(traffic)
+        ran = runs.get("run_now", 0)
+        # The targets are for the full 200 runs (20 seeds); a smaller --seeds is scaled up by runs.
+        full = wall * 200 / ran if ran else None
         figures[traffic] = {"wall_time_s": wall, "exit": proc.returncode, "runs": runs,
-                            "runs_per_min": 60 * runs.get("run_now", 0) / wall if wall else None,
-                            "target_s": target, "met": (target is not None and wall <= target and proc.returncode == 0),
+                            "runs_per_min": 60 * ran / wall if wall else None, "wall_time_200_runs_s": full,
+                            "target_s": target,
+                            "met": (target is not None and full is not None and full <= target and proc.returncode == 0),
                             "executor": manifest.get("executor"), "out": str(out)}
         print(proc.stdout)
         if proc.returncode != 0:
             print(proc.stderr[-3000:], file=sys.stderr)
-        print(f"== grid, traffic {traffic}, comm {a.comm}, {a.seeds} seeds: {wall:.1f} s wall "
-              f"({wall / 60:.2f} min; target {target / 60 if target else float('nan'):.0f} min: "
-              f"{'met' if figures[traffic]['met'] else 'NOT met'}), {runs.get('done', 0)} done, "
-              f"{runs.get('failed', 0)} failed, {figures[traffic]['runs_per_min'] or 0:.1f} runs/min\n", flush=True)
+        print(f"== grid, traffic {traffic}, comm {a.comm}, {a.seeds} seeds: {wall:.1f} s wall for {ran} runs "
+              f"({figures[traffic]['runs_per_min'] or 0:.1f} runs/min; {runs.get('done', 0)} done, "
+              f"{runs.get('failed', 0)} failed); 200 runs: {(full or float('nan')) / 60:.1f} min, target "
+              f"{target / 60 if target else float('nan'):.0f} min: {'met' if figures[traffic]['met'] else 'NOT met'}\n",
+              flush=True)
     if a.json:
         print(json.dumps(figures, indent=2))
 

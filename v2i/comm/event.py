@@ -64,17 +64,17 @@ _BCAST, _DATA, _ACK = range(3)
 # TCP segment kinds.
 _SYN, _SYNACK, _PACK, _SEG, _FIN = range(5)
 _EPS = 1e-9  # s, tolerance when comparing event times on the slot grid
+_TXING = -2  # rx_lock of a node that is transmitting (half duplex: it locks on nothing)
 
 
 class _Frame:
-    __slots__ = ("fid", "kind", "src", "dst_slot", "dst", "air", "sinr", "pkt", "rx", "cand", "ov", "edcaf", "seq")
+    __slots__ = ("fid", "kind", "src", "dst_slot", "dst", "air", "sinr", "pkt", "nb", "rx", "cand", "edcaf", "seq")
 
     def __init__(self, kind, src, dst_slot, dst, air, sinr, pkt, edcaf=None, seq=0):
         self.kind, self.src, self.dst_slot, self.dst, self.air, self.sinr = kind, src, dst_slot, dst, air, sinr
         self.pkt, self.edcaf, self.seq = pkt, edcaf, seq
         self.fid = -1
-        self.rx = self.cand = None
-        self.ov: list = []
+        self.nb = self.rx = self.cand = None
 
 
 class _Edcaf:
@@ -157,6 +157,13 @@ class EventLevel80211p:
         self.cs_mw = 10.0 ** (cs / 10.0)
         nf = m.noise_floor_dbm if m.noise_floor_dbm is not None else phy.noise_floor_dbm(p.sensitivity_dbm, self.rate)
         self.noise_mw = 10.0 ** (nf / 10.0)
+        # Near set: where a frame can be received or sensed (with its fading drawn); beyond it,
+        # down to the interference cutoff, it only interferes, at its mean power.
+        self.near_dbm = min(p.sensitivity_dbm, cs) - m.fade_margin_db
+        self.cut_dbm = min(nf - m.interference_margin_db, self.near_dbm)
+        self.near_m = max(self.prop.range_m(p.tx_power_dbm, self.near_dbm, tx_is_rsu=a, rx_is_rsu=b)
+                          for a in (False, True) for b in (False, True))
+        self._far_table()
         self.sinr_data = 10.0 ** (phy.MIN_SINR_DB[self.rate] / 10.0)
         self.sinr_ack = 10.0 ** (phy.MIN_SINR_DB[self.basic] / 10.0)
         self.t_ack = phy.ack_airtime_s(self.basic)
@@ -178,7 +185,7 @@ class EventLevel80211p:
         self._fid = 0
         self.active: dict[int, _Frame] = {}
         self.edcafs: dict[int, _Edcaf] = {}
-        self._rows: dict[int, tuple[np.ndarray, np.ndarray]] = {}
+        self._rows_ok = False
         self._mac_seq: dict[tuple[int, int], int] = {}
         self._out: list[np.ndarray] = []
         self._events: list[tuple] = []
@@ -202,6 +209,7 @@ class EventLevel80211p:
         g("present", bool, False)
         g("is_rsu", bool, False)
         g("sensed", float, 0.0)
+        g("intf", float, 0.0)
         g("txing", bool, False)
         g("busy", bool, False)
         g("rx_lock", np.int64, -1)
@@ -213,9 +221,7 @@ class EventLevel80211p:
         self.xy = xy
         self._free.extend(range(cap - 1, old - 1, -1))
         self.cap = cap
-        for f in getattr(self, "active", {}).values():
-            f.rx = np.concatenate([f.rx, np.zeros(cap - f.rx.size)])
-        self._rows = {}
+        self._rows_ok = False
 
     def _place(self, ids: np.ndarray, xy: np.ndarray) -> None:
         for i, (node, pos) in enumerate(zip(ids.tolist(), xy)):
@@ -232,8 +238,7 @@ class EventLevel80211p:
                 self.busy[s] = False
                 self.idle_since[s] = self.now
                 self.rx_lock[s] = -1
-                for f in self.active.values():
-                    f.rx[s] = 0.0
+                self.intf[s] = 0.0
             self.xy[s] = pos
 
     # -- positions -----------------------------------------------------------------
@@ -264,7 +269,7 @@ class EventLevel80211p:
             for c in self.tcps:
                 if c.state != CLOSED and (c.ends[0] in gset or c.ends[1] in gset):
                     self._tcp_break(c, t)
-        self._rows = {}
+        self._rows_ok = False
         self._place(ids, xy)
 
     def _slot(self, node: int) -> int:
@@ -359,18 +364,36 @@ class EventLevel80211p:
         e.count_start = math.inf
         e.token += 1
 
-    def _medium(self, t: float) -> None:
-        """Busy/idle transitions after a frame started or ended; freeze or resume backoffs."""
-        now_busy = (self.sensed >= self.cs_mw) | self.txing
-        changed = np.flatnonzero((now_busy != self.busy) & self.has_cont)
-        went_idle_all = ~now_busy & self.busy
-        self.idle_since[went_idle_all] = t
-        self.busy = now_busy
-        for s in changed.tolist():
-            e = self.edcafs.get(s)
+    def _medium(self, t: float, nb: np.ndarray, s: int) -> None:
+        """Busy/idle transitions after a frame of ``s`` started or ended; freeze or resume backoffs.
+
+        Only the sender and its near set ``nb`` can change state: the frame
+        adds nothing to carrier sense elsewhere.
+        """
+        busy_s = bool(self.txing[s] or self.sensed[s] >= self.cs_mw)
+        changed = []
+        if busy_s != self.busy[s]:
+            self.busy[s] = busy_s
+            if not busy_s:
+                self.idle_since[s] = t
+            if self.has_cont[s]:
+                changed.append(s)
+        if nb.size:
+            now_busy = (self.sensed[nb] >= self.cs_mw) | self.txing[nb]
+            flip = now_busy != self.busy[nb]
+            if flip.any():
+                idx = nb[flip]
+                nowb = now_busy[flip]
+                self.busy[idx] = nowb
+                self.idle_since[idx[~nowb]] = t
+                cont = self.has_cont[idx]
+                if cont.any():
+                    changed.extend(idx[cont].tolist())
+        for k in changed:
+            e = self.edcafs.get(k)
             if e is None:
                 continue
-            if now_busy[s]:
+            if self.busy[k]:
                 self._freeze(e, t)
             else:
                 self._resume(e, t)
@@ -416,16 +439,81 @@ class EventLevel80211p:
         self._retry(e, t)
 
     # -- PHY: frames on the air -------------------------------------------------------
-    def _row(self, s: int) -> tuple[np.ndarray, np.ndarray]:
-        r = self._rows.get(s)
-        if r is None:
-            d = np.hypot(self.xy[:, 0] - self.xy[s, 0], self.xy[:, 1] - self.xy[s, 1])
-            dbm = self.prop.mean_rx_dbm(self.params.tx_power_dbm, d, tx_is_rsu=bool(self.is_rsu[s]),
-                                        rx_is_rsu=self.is_rsu)
-            mw = 10.0 ** (dbm / 10.0) * self.present
-            mw[s] = 0.0
-            r = self._rows[s] = (mw, d)
-        return r
+    def _build_rows(self) -> None:
+        """Near sets of every node, from a spatial index over the positions of this update.
+
+        For each present node (the sender) the present nodes whose mean power
+        from it reaches :attr:`near_dbm`, as one CSR table: ``_nb_ptr[s]`` ..
+        ``_nb_ptr[s + 1]`` index ``_nb_idx`` (receiver slots, sorted),
+        ``_nb_mw`` (mW, mean received power) and ``_nb_d`` (m).
+        """
+        from scipy.spatial import cKDTree  # imported here: `import v2i` stays light
+
+        slots = np.flatnonzero(self.present)
+        if slots.size > 1:
+            pairs = cKDTree(self.xy[slots]).query_pairs(self.near_m, output_type="ndarray")
+        else:
+            pairs = np.zeros((0, 2), np.int64)
+        i = slots[np.concatenate([pairs[:, 0], pairs[:, 1]])]
+        j = slots[np.concatenate([pairs[:, 1], pairs[:, 0]])]
+        d = np.hypot(self.xy[i, 0] - self.xy[j, 0], self.xy[i, 1] - self.xy[j, 1])
+        dbm = self.prop.mean_rx_dbm(self.params.tx_power_dbm, d, tx_is_rsu=self.is_rsu[i], rx_is_rsu=self.is_rsu[j])
+        keep = dbm >= self.near_dbm  # the radius is the largest over antenna pairs; the budget decides
+        i, j, d, dbm = i[keep], j[keep], d[keep], dbm[keep]
+        order = np.lexsort((j, i))
+        self._nb_idx = j[order]
+        self._nb_mw = 10.0 ** (dbm[order] / 10.0)
+        self._nb_d = d[order]
+        self._nb_ptr = np.concatenate([[0], np.cumsum(np.bincount(i, minlength=self.cap))]).tolist()
+        self._rows_ok = True
+
+    def _row(self, s: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(receiver slots, mean mW, distances m) of the near set of sender ``s``."""
+        if not self._rows_ok:
+            self._build_rows()
+        a, b = self._nb_ptr[s], self._nb_ptr[s + 1]
+        return self._nb_idx[a:b], self._nb_mw[a:b], self._nb_d[a:b]
+
+    def _far_table(self) -> None:
+        """Far interference (mW) on a 0.5 m distance grid per (tx RSU?, rx RSU?) pair.
+
+        The mean power where a pair is beyond the near set and above the
+        interference cutoff, 0 elsewhere; far interference is interpolated
+        here (relative error below 1e-4 beyond 100 m) rather than running the
+        path-loss model per pair. One table when RSU and vehicle antennas
+        are alike (the default).
+        """
+        p = self.params
+        cut = self.cut_dbm if math.isfinite(self.cut_dbm) else None
+        reach = max(self.prop.range_m(p.tx_power_dbm, cut, tx_is_rsu=a, rx_is_rsu=b) if cut is not None else 20_000.0
+                    for a in (False, True) for b in (False, True))
+        step = 0.5
+        d = np.arange(0.0, reach + 2 * step, step)
+        tables = []
+        for a, b in ((False, False), (False, True), (True, False), (True, True)):
+            dbm = self.prop.mean_rx_dbm(p.tx_power_dbm, d, tx_is_rsu=a, rx_is_rsu=b)
+            tables.append(np.where((dbm < self.near_dbm) & (dbm >= self.cut_dbm), 10.0 ** (dbm / 10.0), 0.0))
+        tables[0][-1] = 0.0  # beyond the table: neglected (np.interp holds the last value)
+        self._far_one = all(np.array_equal(tables[0], x) for x in tables[1:])
+        self._far_span = d[-1] + 1.0  # m, offset between the four tables in one lookup
+        if self._far_one:
+            self._far_grid, self._far_tab = d, tables[0]
+        else:
+            for x in tables:
+                x[-1] = 0.0
+            self._far_grid = np.concatenate([d + k * self._far_span for k in range(4)])
+            self._far_tab = np.concatenate(tables)
+        self._far_reach = float(d[-1])
+
+    def _far_mw(self, src, dst) -> np.ndarray:
+        """mW, mean power of senders ``src`` at receivers ``dst`` (slots, broadcast together)
+        where the pair is beyond the near set and above the interference cutoff; 0 elsewhere."""
+        xy = self.xy
+        d = np.hypot(xy[src, 0] - xy[dst, 0], xy[src, 1] - xy[dst, 1])
+        if self._far_one:
+            return np.interp(d, self._far_grid, self._far_tab, right=0.0)
+        k = 2 * self.is_rsu[src] + self.is_rsu[dst].astype(np.int64)
+        return np.interp(np.minimum(d, self._far_reach) + k * self._far_span, self._far_grid, self._far_tab)
 
     def _gains(self, d: np.ndarray) -> np.ndarray:
         if self.prop_params.fading == "none":
@@ -443,54 +531,74 @@ class EventLevel80211p:
 
     def _tx_start(self, f: _Frame, t: float) -> None:
         s = f.src
-        mw, d = self._row(s)
+        nb, mw, d = self._row(s)
         rx = mw * self._gains(d)
         self._fid += 1
         f.fid = self._fid
+        f.nb = nb
         f.rx = rx
-        self.sensed += rx
+        # Interference bookkeeping of the receptions under way: this frame adds its faded power
+        # in its near set, and its mean power at the locked receivers beyond it.
+        locked = np.flatnonzero(self.rx_lock > 0)
+        if locked.size:
+            self.intf[locked] += self._far_mw(s, locked)
+        if nb.size:
+            self.sensed[nb] += rx
+            self.intf[nb] += rx
         self.txing[s] = True
-        self.rx_lock[s] = -1  # half duplex: a transmitting node loses what it was receiving
-        cand = np.flatnonzero((rx >= self.sens_mw) & (self.rx_lock < 0) & ~self.txing)
-        self.rx_lock[cand] = f.fid
-        f.cand = cand
-        for a in self.active.values():
-            a.ov.append(f)
-            f.ov.append(a)
+        # Half duplex: a transmitting node loses what it was receiving, and locks on nothing.
+        self.rx_lock[s] = _TXING
+        cpos = np.flatnonzero(rx >= self.sens_mw)
+        if cpos.size:
+            cpos = cpos[self.rx_lock[nb[cpos]] == -1]
+            cand = nb[cpos]
+            self.rx_lock[cand] = f.fid
+            # A new reception starts with the frames already on the air as its interference.
+            near = self.sensed[cand] - rx[cpos]
+            if self.active:
+                srcs = np.fromiter((a.src for a in self.active.values()), np.int64, len(self.active))
+                near += self._far_mw(srcs[:, None], cand[None, :]).sum(axis=0)
+            self.intf[cand] = near
+        f.cand = cpos
         self.active[f.fid] = f
         self._stats.extra["frames"] += 1
         self._push(t + f.air, _TX_END, f)
-        self._medium(t)
+        self._medium(t, nb, s)
 
     def _tx_end(self, f: _Frame, t: float) -> None:
         s = f.src
         del self.active[f.fid]
-        if self.active:
-            self.sensed -= f.rx
-        else:
-            self.sensed[:] = 0.0  # no frame on the air: clear rounding residue
+        nb = f.nb
+        if not self.active:
+            self.sensed[nb] = 0.0  # no frame on the air: clear rounding residue
+        elif nb.size:
+            self.sensed[nb] -= f.rx
         self.txing[s] = False
-        cand = f.cand
-        mine = cand[self.rx_lock[cand] == f.fid]
-        self.rx_lock[mine] = -1
-        sig = f.rx[mine]
-        if f.ov:
-            interference = np.sum([a.rx[mine] for a in f.ov], axis=0)
+        self.rx_lock[s] = -1
+        cpos = f.cand
+        if cpos.size:
+            mine_pos = cpos[self.rx_lock[nb[cpos]] == f.fid]
+            mine = nb[mine_pos]
+            self.rx_lock[mine] = -1
         else:
-            interference = 0.0
-        ok = sig >= f.sinr * (self.noise_mw + interference)
-        got = mine[ok]
+            mine_pos = mine = cpos
+        if mine.size:
+            # Interference: every frame that overlapped this one in time, summed (a conservative
+            # bound of the instantaneous sum).
+            ok = f.rx[mine_pos] >= f.sinr * (self.noise_mw + self.intf[mine])
+            got = mine[ok]
+        else:
+            ok, got = np.zeros(0, bool), mine
         if f.kind == _BCAST:
-            self._stats.extra["collisions"] += int((~ok).sum())
-        elif f.dst_slot in set(mine[~ok].tolist()):
+            self._stats.extra["collisions"] += int(ok.size - np.count_nonzero(ok))
+        elif f.dst_slot >= 0 and mine.size and bool(np.any(mine[~ok] == f.dst_slot)):
             self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
-        f.ov = []
-        self._medium(t)
+        self._medium(t, nb, s)
         if f.kind == _BCAST:
             self._deliver_bcast(f, got, t)
             self._done(f.edcaf, t)
         elif f.kind == _DATA:
-            if f.dst_slot >= 0 and f.dst_slot in set(got.tolist()) and self.ids[f.dst_slot] == f.dst:
+            if f.dst_slot >= 0 and got.size and bool(np.any(got == f.dst_slot)) and self.ids[f.dst_slot] == f.dst:
                 self._push(t + phy.SIFS_S, _ACK_TX, f)
                 self._receive(f, t)
             e = f.edcaf
@@ -499,7 +607,7 @@ class EventLevel80211p:
         else:  # MAC ACK
             data = f.pkt
             e = data.edcaf
-            if data.src in set(got.tolist()) and e.in_exchange and self.edcafs.get(e.slot) is e and e.queue and e.queue[0] is data:
+            if got.size and bool(np.any(got == data.src)) and e.in_exchange and self.edcafs.get(e.slot) is e and e.queue and e.queue[0] is data:
                 e.token += 1
                 self._stats.extra["acks"] += 1
                 self._done(e, t)

@@ -170,6 +170,20 @@ class MacParams:
         the data rate, :func:`noise_floor_dbm`).
     queue_limit : int
         Frames per access-category queue; a frame that does not fit is dropped.
+    fade_margin_db : float
+        dB (event-level model). A frame is received and sensed, with its
+        fading drawn, only at nodes where its mean power reaches the lower of
+        the sensitivity and the carrier-sense threshold minus this margin
+        (the *near set*; free space at 0 dBm: 360 m). Beyond it a Nakagami
+        gain (m >= 1) would have to exceed 10 dB to matter: probability below
+        5e-5; and a frame there adds less than a tenth of the carrier-sense
+        threshold.
+    interference_margin_db : float
+        dB (event-level model), the interference cutoff: beyond the near set, a
+        frame still interferes with receptions, at its mean power, wherever
+        that reaches the noise floor minus this margin (10 dB: a tenth of the
+        noise, 0.4 dB of SINR; free space at 0 dBm: 4 km); below it, it is
+        neglected. ``inf`` keeps every interferer.
     """
 
     access_category: str = attrs.field(default="AC_BE", validator=v.one_of(*EDCA))
@@ -178,6 +192,19 @@ class MacParams:
     cs_threshold_dbm: float | None = attrs.field(default=None)
     noise_floor_dbm: float | None = attrs.field(default=None)
     queue_limit: int = attrs.field(default=64, validator=v.positive_int)
+    fade_margin_db: float = attrs.field(default=10.0)  # dB
+    interference_margin_db: float = attrs.field(default=10.0)  # dB
+
+    @fade_margin_db.validator
+    def _fade_margin(self, attr, value) -> None:
+        v.finite(self, attr, value)
+        if value < 0:
+            raise ConfigError(f"{attr.name} must be >= 0 (dB), got {value!r}")
+
+    @interference_margin_db.validator
+    def _interference_margin(self, attr, value) -> None:
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or math.isnan(value) or value < 0:
+            raise ConfigError(f"{attr.name} must be >= 0 (dB; inf keeps every interferer), got {value!r}")
 
     @basic_rate_bps.validator
     def _rate(self, attr, value) -> None:

@@ -87,12 +87,15 @@ def test_worker_killed_mid_run_is_resubmitted(tmp_path, tiny_experiment):
         assert canonical_rows(a) == canonical_rows(b)
 
 
-def test_run_whose_worker_always_dies_is_failed_after_max_attempts(tmp_path, tiny_experiment):
+def test_run_whose_worker_always_dies_is_failed_and_only_it(tmp_path, tiny_experiment):
     runner = functools.partial(sweep_runners.always_killed, penetration=0.5)
     rep = run_sweep(tiny_experiment, tmp_path / "d.sqlite", runner=runner, workers=2, progress=False,
                     max_attempts=2)
+    # the two runs at penetration 0.5 kill every worker they get; the two others share those
+    # broken pools but are rerun alone and complete
     assert (rep.done, rep.failed) == (2, 2)
-    assert all("worker process died 2 times" in e for _, e in rep.failures)
+    assert {c.penetration for c, _ in rep.failures} == {0.5}
+    assert all("worker process died 2 times running this configuration alone" in e for _, e in rep.failures)
 
 
 def test_sigkill_of_the_sweep_then_rerun_completes_every_run_once(tmp_path):

@@ -84,8 +84,9 @@ class Sequential:
         fut.set_running_or_notify_cancel()
         try:
             fut.set_result(fn(arg))
-        except BaseException as e:  # noqa: BLE001 - handed to the sweep like any executor's error
+        except Exception as e:  # noqa: BLE001 - handed to the sweep like any executor's error
             fut.set_exception(e)
+        # KeyboardInterrupt / SystemExit propagate: an interrupted sweep stops, it records nothing
         return fut
 
     def is_worker_loss(self, exc: BaseException) -> bool:
@@ -227,7 +228,7 @@ class DaskExecutor:
             # so the sweep can wait on Dask and local futures alike.
             try:
                 fut.set_result(done.result())
-            except BaseException as e:  # noqa: BLE001
+            except Exception as e:  # noqa: BLE001 - e.g. KilledWorker, recorded as the run's failure
                 fut.set_exception(e)
 
         fut._dask_future = dfut  # keeps the Dask future (and so its task) alive until done

@@ -301,9 +301,9 @@ class Experiment:
             close = difflib.get_close_matches(unknown[0], _TOML_KEYS, n=1)
             hint = f"; did you mean {close[0]!r}?" if close else ""
             raise ConfigError(f"{source}: unknown key {unknown[0]!r} (valid: {', '.join(_TOML_KEYS)}){hint}")
-        base = dict(d.get("base") or {})
         if not isinstance(d.get("base", {}), Mapping):
             raise ConfigError(f"{source}: [base] must be a table")
+        base = dict(d.get("base") or {})
         if "seed" in base:
             raise ConfigError(f"{source}: [base] must not set 'seed'; give seeds = N (or a list) at the top level")
         params = base.pop("params", {}) or {}

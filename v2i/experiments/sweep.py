@@ -8,9 +8,11 @@ at most the runs in flight; the next call with the same experiment and store
 runs exactly those that are missing.
 
 A run that raises is recorded as ``failed`` with its error and the sweep goes
-on. A worker process that dies mid-run (killed, out of memory) is not the
-run's fault: its task is resubmitted on a fresh pool, up to
-``max_attempts`` times in all, then recorded as failed.
+on. A worker process that dies mid-run (killed, out of memory) breaks the
+local pool and every run in flight with it; the pool is restarted and those
+runs are rerun one at a time, so that a run that kills its worker again
+while alone is known to be the culprit: after ``max_attempts`` such deaths
+it is recorded as failed, and the innocent runs complete normally.
 """
 
 from __future__ import annotations
@@ -23,6 +25,7 @@ import subprocess
 import time
 import traceback
 from collections.abc import Callable, Mapping
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
@@ -190,7 +193,7 @@ def run_sweep(
     runner: Runner | None = None,
     progress: Progress | bool | None = None,
     retry_failed: bool = True,
-    max_attempts: int = 3,
+    max_attempts: int = 2,
 ) -> SweepReport:
     """Run every missing run of ``experiment`` and record it in ``store``.
 
@@ -214,7 +217,9 @@ def run_sweep(
         Run again the runs the store holds as failed (default). Done runs are
         always skipped.
     max_attempts : int
-        Attempts per run when its worker process dies under it.
+        Times a run may kill its worker process while running alone before
+        it is recorded as failed (runs in flight when a worker dies are
+        rerun one at a time, so the death is charged to the right run).
 
     Returns
     -------
@@ -248,24 +253,35 @@ def _drive(experiment, db, runs, todo, ex, runner, progress, max_attempts) -> Sw
     bar = progress if isinstance(progress, Progress) else Progress(len(runs), enabled=progress is not False)
     bar.start(total=len(runs), skipped=len(runs) - len(todo))
     pending = list(reversed(todo))  # pop() from the end keeps submission in experiment order
+    # Runs that were in flight when a worker died. Any of them may be the
+    # culprit, so each is rerun *alone*: a death then is charged to that run
+    # only, and innocent runs that shared the broken pool are never failed.
+    suspects: list[RunConfig] = []
     attempts: dict[tuple[str, int], int] = {}
-    in_flight: dict[cf.Future, RunConfig] = {}
+    deaths: dict[tuple[str, int], int] = {}
+    in_flight: dict[cf.Future, tuple[RunConfig, bool]] = {}  # future -> (run, submitted alone)
     done = failed = 0
     failures: list[tuple[RunConfig, str]] = []
 
-    def submit_more() -> None:
-        while pending and len(in_flight) < ex.capacity:
-            cfg = pending.pop()
-            k = (cfg.key(), cfg.seed)
-            attempts[k] = attempts.get(k, 0) + 1
-            in_flight[ex.submit(execute, Task(cfg, runner))] = cfg
+    def submit(cfg: RunConfig, alone: bool) -> None:
+        k = (cfg.key(), cfg.seed)
+        attempts[k] = attempts.get(k, 0) + 1
+        in_flight[ex.submit(execute, Task(cfg, runner))] = (cfg, alone)
 
-    def finish(cfg: RunConfig, outcome: Mapping[str, Any], n_attempts: int) -> None:
+    def submit_more() -> None:
+        if suspects:
+            if not in_flight:
+                submit(suspects.pop(0), alone=True)
+            return
+        while pending and len(in_flight) < ex.capacity:
+            submit(pending.pop(), alone=False)
+
+    def finish(cfg: RunConfig, outcome: Mapping[str, Any]) -> None:
         nonlocal done, failed
         db.record(
             cfg, status=outcome["status"], result=outcome.get("result"), error=outcome.get("error"),
             wall_time_s=outcome.get("wall_time_s"), provenance=outcome.get("provenance"),
-            params=outcome.get("params"), experiment=experiment.name, attempts=n_attempts,
+            params=outcome.get("params"), experiment=experiment.name, attempts=attempts[(cfg.key(), cfg.seed)],
         )
         if outcome["status"] == "done":
             done += 1
@@ -274,6 +290,18 @@ def _drive(experiment, db, runs, todo, ex, runner, progress, max_attempts) -> Sw
             failures.append((cfg, outcome.get("error") or "unknown error"))
             bar.note(f"failed: {describe_run(cfg)}: {outcome.get('error')}")
 
+    def lost(cfg: RunConfig, alone: bool, exc: BaseException) -> None:
+        k = (cfg.key(), cfg.seed)
+        if not alone:
+            suspects.append(cfg)
+            return
+        deaths[k] = deaths.get(k, 0) + 1
+        if deaths[k] < max_attempts:
+            suspects.insert(0, cfg)
+            return
+        finish(cfg, {"status": "failed", "result": None,
+                     "error": f"worker process died {deaths[k]} times running this configuration alone ({exc})"})
+
     try:
         submit_more()
         bar.update(done=done, failed=failed, running=len(in_flight))
@@ -281,35 +309,29 @@ def _drive(experiment, db, runs, todo, ex, runner, progress, max_attempts) -> Sw
             finished, _ = cf.wait(list(in_flight), return_when=cf.FIRST_COMPLETED)
             broken = False
             for fut in finished:
-                cfg = in_flight.pop(fut)
-                k = (cfg.key(), cfg.seed)
+                cfg, alone = in_flight.pop(fut)
                 try:
                     outcome = fut.result()
-                except BaseException as e:  # noqa: BLE001
+                except Exception as e:  # noqa: BLE001 - the executor's error becomes the run's outcome
                     if ex.is_worker_loss(e):
                         broken = True
-                        if attempts[k] < max_attempts:
-                            pending.append(cfg)  # resubmitted first, on the fresh pool
-                            continue
-                        error = f"worker process died {attempts[k]} times running this configuration ({e})"
-                    else:
-                        error = f"{type(e).__name__}: {e}"
-                    outcome = {"status": "failed", "error": error, "result": None}
-                finish(cfg, outcome, attempts[k])
+                        lost(cfg, alone, e)
+                        continue
+                    outcome = {"status": "failed", "error": f"{type(e).__name__}: {e}", "result": None}
+                finish(cfg, outcome)
             if broken:
-                # Every task in flight on a broken pool fails with it; they are
-                # requeued (not counted as the run's failure) and rerun fresh.
-                for fut, cfg in list(in_flight.items()):
+                # Every task in flight on a broken pool fails with it: those
+                # that had not finished become suspects, rerun alone.
+                for fut, (cfg, alone) in list(in_flight.items()):
                     in_flight.pop(fut)
                     if not fut.done() or _is_loss(ex, fut):
-                        pending.append(cfg)
+                        lost(cfg, alone, BrokenProcessPool("the pool broke while this run was in flight"))
                     elif fut.exception() is not None:
                         e = fut.exception()
-                        finish(cfg, {"status": "failed", "error": f"{type(e).__name__}: {e}"},
-                               attempts[(cfg.key(), cfg.seed)])
+                        finish(cfg, {"status": "failed", "error": f"{type(e).__name__}: {e}", "result": None})
                     else:
-                        finish(cfg, fut.result(), attempts[(cfg.key(), cfg.seed)])
-                bar.note("a worker process died; restarting the pool and resubmitting the runs in flight")
+                        finish(cfg, fut.result())
+                bar.note("a worker process died; restarting the pool, rerunning the runs in flight one by one")
                 ex.restart()
             submit_more()
             bar.update(done=done, failed=failed, running=len(in_flight))

@@ -231,6 +231,8 @@ class PairedTable:
     def _ci_text(self, cell: Cell | None) -> str:
         if cell is None or cell.is_baseline or not cell.change_n:
             return "—"
+        if cell.change_n < 2:
+            return "— (one pair: no interval, no test)"
         return f"[{_signed(cell.change_ci_low)}, {_signed(cell.change_ci_high)}] p={_p(cell.p_value)}"
 
     def _main_latex(self, cell: Cell | None) -> str:
@@ -243,7 +245,7 @@ class PairedTable:
         return text
 
     def _ci_latex(self, cell: Cell | None) -> str:
-        if cell is None or cell.is_baseline or not cell.change_n:
+        if cell is None or cell.is_baseline or cell.change_n < 2:
             return ""
         return (rf"\footnotesize $[{_signed(cell.change_ci_low)}, {_signed(cell.change_ci_high)}]$\,\%, "
                 rf"$p={_p(cell.p_value)}$")

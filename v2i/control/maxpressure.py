@@ -30,10 +30,8 @@ import attrs
 import numpy as np
 
 from .. import validate as v
-from ..errors import ConfigError
-from ..params import V2IParams
-from ..scenario import Junction
-from .base import Decision, JunctionView, Zones, approach_phases, green_timing
+from .actuated import ActuatedController, check_window
+from .base import Decision, JunctionView
 
 
 @attrs.frozen(kw_only=True)
@@ -63,10 +61,7 @@ class MaxPressureParams:
     interval: float = attrs.field(default=1.0, validator=v.positive)  # s
 
     def __attrs_post_init__(self) -> None:
-        if self.max_green < self.min_green:
-            raise ConfigError(f"max_green must be >= min_green ({self.min_green:g} s), got {self.max_green!r}")
-        if self.far < self.near:
-            raise ConfigError(f"far must be >= near ({self.near:g} m), got {self.far!r}")
+        check_window(self)
 
 
 def pressures(view: JunctionView, n_phases: int, phase_of: np.ndarray) -> np.ndarray:
@@ -78,7 +73,7 @@ def pressures(view: JunctionView, n_phases: int, phase_of: np.ndarray) -> np.nda
     return np.bincount(phase_of, weights=w, minlength=n_phases)
 
 
-class MaxPressure:
+class MaxPressure(ActuatedController):
     """Max-pressure control of one junction (see the module docstring).
 
     Parameters
@@ -94,15 +89,6 @@ class MaxPressure:
     sources = frozenset({"perfect", "detectors", "v2i"})
     default_source = "detectors"
 
-    def __init__(self, junction: Junction, params: V2IParams | None = None, **options) -> None:
-        params = params or V2IParams()
-        self.junction = junction
-        self.p = MaxPressureParams(**options)
-        self.interval = self.p.interval
-        self.timing = green_timing(junction, self.p.min_green, self.p.max_green, params.yellow_duration,
-                                   params.all_red_duration)
-        self.zones = Zones(near=self.p.near, far=self.p.far)
-        self._phase_of = approach_phases(junction)
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
         if view.in_clearance:

@@ -34,10 +34,10 @@ import attrs
 import numpy as np
 
 from .. import validate as v
-from ..errors import ConfigError
 from ..params import V2IParams
 from ..scenario import Junction
-from .base import Decision, JunctionView, Zones, approach_phases, green_timing
+from .actuated import ActuatedController, check_window
+from .base import Decision, JunctionView
 
 
 @attrs.frozen(kw_only=True)
@@ -72,13 +72,10 @@ class SOTLParams:
     interval: float = attrs.field(default=1.0, validator=v.positive)  # s
 
     def __attrs_post_init__(self) -> None:
-        if self.max_green < self.min_green:
-            raise ConfigError(f"max_green must be >= min_green ({self.min_green:g} s), got {self.max_green!r}")
-        if self.far < self.near:
-            raise ConfigError(f"far must be >= near ({self.near:g} m), got {self.far!r}")
+        check_window(self)
 
 
-class SOTL:
+class SOTL(ActuatedController):
     """Self-organising (sotl-platoon) control of one junction (see the module docstring).
 
     Parameters
@@ -95,14 +92,7 @@ class SOTL:
     default_source = "detectors"
 
     def __init__(self, junction: Junction, params: V2IParams | None = None, **options) -> None:
-        params = params or V2IParams()
-        self.junction = junction
-        self.p = SOTLParams(**options)
-        self.interval = self.p.interval
-        self.timing = green_timing(junction, self.p.min_green, self.p.max_green, params.yellow_duration,
-                                   params.all_red_duration)
-        self.zones = Zones(near=self.p.near, far=self.p.far)
-        self._phase_of = approach_phases(junction)
+        super().__init__(junction, params, **options)
         #: veh*s per phase, reset when the phase turns green.
         self.kappa = np.zeros(len(junction.phases))
         self._green = None

@@ -205,6 +205,8 @@ class DynamicMap:
         """Per owner: every record was heard within ``map_timeout`` (True if it has none)."""
         owners = np.asarray(owners, np.int64)
         stale = self.owner[self.lst < t - map_timeout - 1e-9]
+        if stale.size == 0:
+            return np.ones(owners.size, bool)
         return ~np.isin(owners, stale)
 
     def bounds(self, owners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -59,7 +59,10 @@ class VehicleApp:
     def observe(self, ids: np.ndarray, x: np.ndarray, y: np.ndarray, edge: np.ndarray,
                 speed: np.ndarray | None = None) -> None:
         """Positions and speeds (GPS) of the equipped vehicles present now; forget those gone."""
-        gone = np.setdiff1d(self.ids, ids, assume_unique=True)
+        ids = np.asarray(ids, np.int64)
+        present = np.zeros(self.state.size, bool)
+        present[ids] = True
+        gone = self.ids[~present[self.ids]]
         if gone.size:
             self.state[gone] = IDLE
             self.target[gone] = -1
@@ -145,7 +148,9 @@ class VehicleApp:
         # 2-3. Elect the closest approached RSU and connect to it.
         idle = self.state[ids] == IDLE
         m = self.map
-        cand = (m.state != LEAVING) & (m.r <= p.connect_distance) & np.isin(m.owner, ids[idle])
+        idle_now = np.zeros(self.state.size, bool)
+        idle_now[ids[idle]] = True
+        cand = (m.state != LEAVING) & (m.r <= p.connect_distance) & idle_now[m.owner]
         if cand.any():
             o, k, r = m.owner[cand], m.key[cand], m.r[cand]
             order = np.lexsort((k, r, o))

@@ -125,7 +125,7 @@ def mean_backoff_slots(p, w: int, m: int, attempts: int) -> np.ndarray:
 
 def finite_load_fixed_point(
     rate_hz: np.ndarray, pair_i: np.ndarray, pair_j: np.ndarray, *, w: int, m: int, t_busy_s: float,
-    attempts: int, iterations: int = 30,
+    attempts: int, iterations: int = 30, p0: np.ndarray | None = None,
 ) -> dict:
     """Finite-load Bianchi fixed point over a carrier-sense graph (see module docstring).
 
@@ -141,6 +141,12 @@ def finite_load_fixed_point(
         s, mean duration of a busy slot (a frame exchange plus AIFS).
     attempts : int
         Transmission attempts per frame (the retry limit).
+    iterations : int
+        Most damped iterations; the loop stops earlier once ``p`` moves by less than 1e-6.
+    p0 : (n,) array, optional
+        Starting collision probabilities (e.g. the solution at the previous
+        position update, which moves little between updates: a warm start
+        needs a few iterations instead of a dozen). Default: 0 (idle channel).
 
     Returns
     -------
@@ -151,25 +157,35 @@ def finite_load_fixed_point(
         of the successful attempt).
     """
     n = rate_hz.size
-    p = np.zeros(n)
-    tau = np.zeros(n)
-    b = np.zeros(n)
-    slot = np.full(n, phy.SLOT_S)
-    service = np.zeros(n)
-    rho = np.zeros(n)
+    k = np.arange(attempts)
+    # Mean backoff slots of attempt k (W_k - 1) / 2, as in mean_backoff_slots.
+    half_w = (np.minimum(2.0**k * w, 2.0**m * w) - 1.0) / 2.0
+
+    def respond(p):
+        # A station facing collision probability p: its slot, service time, load and attempt rate.
+        pw = p[:, None] ** k
+        slot = (1.0 - p) * phy.SLOT_S + p * t_busy_s
+        service = (pw @ half_w) * slot + pw.sum(axis=1) * t_busy_s
+        rho = np.minimum(1.0, rate_hz * service)
+        return slot, service, rho, rho * bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
+
+    if p0 is None:
+        p = np.zeros(n)
+        tau = np.zeros(n)
+        slot, service, rho = np.full(n, phy.SLOT_S), np.zeros(n), np.zeros(n)
+        warm = False
+    else:
+        p = np.clip(np.asarray(p0, float), 0.0, 1.0)
+        slot, service, rho, tau = respond(p)
+        warm = True
     for it in range(iterations):
         p_old = p
         log1m = np.log1p(-np.minimum(tau, 1 - 1e-12))
         s = np.bincount(pair_i, weights=log1m[pair_j], minlength=n) if pair_i.size else np.zeros(n)
-        p_new = 1.0 - np.exp(s)
-        p = 0.5 * p + 0.5 * p_new  # damping keeps the iteration from oscillating at high load
-        b = p  # a neighbour transmits in the slot: the same event as a collision for i
-        slot = (1.0 - b) * phy.SLOT_S + b * t_busy_s
-        tries = np.sum(p[:, None] ** np.arange(attempts), axis=1)
-        service = mean_backoff_slots(p, w, m, attempts) * slot + tries * t_busy_s
-        rho = np.minimum(1.0, rate_hz * service)
-        tau = rho * bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
-        if it > 1 and np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
+        p = 0.5 * p + 0.5 * (1.0 - np.exp(s))  # damping keeps the iteration from oscillating at high load
+        slot, service, rho, tau = respond(p)
+        if (warm or it > 1) and np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
             break
-    return {"tau": tau, "collision_probability": p, "busy_probability": b, "mean_slot_s": slot, "rho": rho,
+    # A neighbour transmits in the slot: the same event as a collision for i.
+    return {"tau": tau, "collision_probability": p, "busy_probability": p, "mean_slot_s": slot, "rho": rho,
             "service_time_s": service}

@@ -170,6 +170,11 @@ class Statistical80211p:
         self.t_busy = float(phy.data_airtime_s(p.payload_bytes, "tcp", self.rate)) + phy.SIFS_S + self.t_ack + self.aifs
         rsu_ids = np.asarray(rsu_ids, np.int64)
         self.nodes = NodePositions(rsu_ids, np.asarray(rsu_xy, float))
+        self._is_rsu = self.nodes.ids < VEHICLE_BASE
+        # Contention window + 1 per attempt (doubled per retry up to CWmax), and the attempt numbers.
+        stage = np.arange(m.retry_limit)
+        self._stage = stage
+        self._cw1 = np.minimum((self.cwmin + 1) * 2.0**stage - 1, self.cwmax) + 1.0
         self.conns = ConnectionTable()
         self._cap = 0
         self._grow(1024)
@@ -191,6 +196,9 @@ class Statistical80211p:
         self._hs = _Pool("due", conn=np.int64, due=float, tries=np.int64)
         self._ev = _Pool("t", conn=np.int64, event=np.int8, t=float)
         self._app = PendingRows()  # application rows waiting for their hand-over time
+        # Frame exchanges handed over but not drawn yet (see _flush), by kind, and their earliest time.
+        self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
+        self._q_min = math.inf
 
     def _grow(self, cap: int) -> None:
         """Per-connection arrays (both directions where it matters), grown with the table."""
@@ -218,24 +226,33 @@ class Statistical80211p:
         if xy.size and not np.all(np.isfinite(xy)):
             raise ConfigError("vehicle positions must be finite (m)")
         self._due(t)
-        old_ids, old_frames = self.nodes.ids, self._frames_now
+        # Everything handed over so far is drawn with the positions it was handed over under.
+        self._flush()
+        old_ids, old_frames, old_p = self.nodes.ids, self._frames_now, self._fp_p
         gone = self.nodes.update(ids, xy)
+        self._is_rsu = self.nodes.ids < VEHICLE_BASE
         if gone.size:
             n = self.conns.n
             hit = np.isin(self.conns.src[:n], gone) | np.isin(self.conns.dst[:n], gone)
             self._break(hit, t)
         # Offered frame rate per station over the last interval.
         dt = (t - self._last_update) if self._last_update is not None else 0.0
-        k = np.searchsorted(old_ids, self.nodes.ids)
-        k = np.minimum(k, max(old_ids.size - 1, 0))
-        keep = (old_ids.size > 0) & (old_ids[k] == self.nodes.ids) if old_ids.size else np.zeros(self.nodes.ids.size, bool)
-        frames = np.where(keep, old_frames[k] if old_ids.size else 0.0, 0.0)
-        rate = frames / dt if dt > 0 else np.zeros(self.nodes.ids.size)
-        self._frames_now = np.zeros(self.nodes.ids.size)
+        n = self.nodes.ids.size
+        if old_ids.size:
+            k = np.minimum(np.searchsorted(old_ids, self.nodes.ids), old_ids.size - 1)
+            keep = old_ids[k] == self.nodes.ids
+            frames = np.where(keep, old_frames[k], 0.0)
+            # Last solution of each station that stays: the warm start of the fixed point.
+            p0 = np.where(keep, old_p[k], 0.0) if old_p.size == old_ids.size else None
+        else:
+            frames, p0 = np.zeros(n), None
+        rate = frames / dt if dt > 0 else np.zeros(n)
+        self._frames_now = np.zeros(n)
         self._last_update = t
-        self._fixed_point(rate)
+        self._fixed_point(rate, p0)
 
-    def _fixed_point(self, rate: np.ndarray) -> None:
+    def _fixed_point(self, rate: np.ndarray, p0: np.ndarray | None = None) -> None:
+        """Solve the MAC fixed point once for this position update (``p0``: warm start)."""
         n = self.nodes.ids.size
         self._fp_rate = rate
         if n < 2 or not rate.any():
@@ -243,7 +260,6 @@ class Statistical80211p:
             self._fp_stretch = np.ones(n)
             self._fp_load = np.zeros(n)
             return
-        active = np.flatnonzero(rate > 0)
         from scipy.spatial import cKDTree  # imported here: `import v2i` stays light
 
         tree = cKDTree(self.nodes.xy)
@@ -251,17 +267,19 @@ class Statistical80211p:
         if pairs.size == 0:
             self._fp_p = np.zeros(n)
             self._fp_stretch = np.ones(n)
-            self._fp_load = rate.copy() * 0.0
+            self._fp_load = np.zeros(n)
             return
         i = np.concatenate([pairs[:, 0], pairs[:, 1]])
         j = np.concatenate([pairs[:, 1], pairs[:, 0]])
         fp = mac.finite_load_fixed_point(rate, i, j, w=self.w, m=self.m_stages, t_busy_s=self.t_busy,
-                                         attempts=self.mac_params.retry_limit)
-        self._fp_p = fp["collision_probability"]
+                                         attempts=self.mac_params.retry_limit, p0=p0)
+        p = fp["collision_probability"]
+        self._fp_p = p
         self._fp_stretch = fp["mean_slot_s"] / phy.SLOT_S
         self._fp_load = np.bincount(i, weights=rate[j], minlength=n)  # frames/s heard around each station
-        self._p_sum += float(fp["collision_probability"][active].sum())
-        self._p_samples += active.size
+        active = rate > 0
+        self._p_sum += float(p[active].sum())
+        self._p_samples += int(active.sum())
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = np.searchsorted(self.nodes.ids, ids)
@@ -269,74 +287,76 @@ class Statistical80211p:
         ok = (self.nodes.ids[k] == ids) if self.nodes.ids.size else np.zeros(ids.size, bool)
         return ok, k
 
-    def _count_frames(self, idx: np.ndarray, n: np.ndarray | int = 1) -> None:
-        np.add.at(self._frames_now, idx, n)
-
     # -- link draws --------------------------------------------------------------
-    def _mean_dbm(self, s_idx, r_idx) -> np.ndarray:
-        xy = self.nodes.xy
-        d = np.hypot(xy[s_idx, 0] - xy[r_idx, 0], xy[s_idx, 1] - xy[r_idx, 1])
-        ids = self.nodes.ids
-        return self.prop.mean_rx_dbm(self.tx_dbm, d, tx_is_rsu=ids[s_idx] < VEHICLE_BASE,
-                                     rx_is_rsu=ids[r_idx] < VEHICLE_BASE), d
+    def _threshold(self, s_idx, r_idx, d) -> np.ndarray:
+        """Linear fading gain a frame from ``s`` to ``r`` at ``d`` (m) needs to reach the sensitivity.
 
-    def _faded_ok(self, mean_dbm: np.ndarray, d: np.ndarray) -> np.ndarray:
-        g = self.prop.fading_gain(d, self.rng)
-        return mean_dbm + 10.0 * np.log10(np.maximum(g, 1e-300)) >= self.sens_dbm
+        Comparing the Gamma gain with ``10**((sens - mean) / 10)`` is the
+        same test as comparing the faded power in dBm, without a logarithm
+        per draw. Every path loss model is reciprocal (heights enter
+        symmetrically, gains add), so one threshold serves the frame and
+        the MAC ACK that comes back.
+        """
+        mean = self.prop.mean_rx_dbm(self.tx_dbm, d, tx_is_rsu=self._is_rsu[s_idx], rx_is_rsu=self._is_rsu[r_idx])
+        return 10.0 ** ((self.sens_dbm - mean) / 10.0)
 
     def _hidden(self, s_idx, r_idx, airtime) -> np.ndarray:
         # r's neighbours' frames minus those s hears too (and s's own): a crude set difference.
         lam = np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
         return 1.0 - np.exp(-lam * 2.0 * airtime)
 
-    def _unicast_link(self, s_idx, r_idx, airtime, defer_count=False) -> tuple[np.ndarray, np.ndarray]:
-        """(delivered mask, delay s) of unicast frames with MAC ACKs and retries (vectorised).
+    def _links(self, s_idx, r_idx, airtime) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Unicast frames with MAC ACKs and retries, all drawn at once.
 
-        With ``defer_count`` the attempts do not enter the counters now; the
-        caller counts those it knows were sent with
-        :meth:`_count_link` once it knows they were sent.
+        Parameters
+        ----------
+        s_idx, r_idx : int arrays
+            Sender and receiver rows (indices into the node table).
+        airtime : array
+            s, airtime of each frame.
+
+        Returns
+        -------
+        delivered : bool array
+            The frame and its MAC ACK got through within ``retry_limit`` attempts.
+        delay : array
+            s, from hand-over to the end of the last attempt (AIFS, backoff,
+            airtime, then SIFS + ACK or the ACK timeout per attempt).
+        tries, clashes : int arrays
+            Attempts made and how many of them collided.
         """
         n = s_idx.size
         a = self.mac_params.retry_limit
-        if n == 0:
-            return np.zeros(0, bool), np.zeros(0)
-        airtime = np.broadcast_to(np.asarray(airtime, float), (n,))
-        mean_f, d = self._mean_dbm(s_idx, r_idx)
-        mean_b, _ = self._mean_dbm(r_idx, s_idx)
-        dd = np.repeat(d[:, None], a, axis=1)
-        data_ok = self._faded_ok(np.repeat(mean_f[:, None], a, axis=1), dd)
-        ack_ok = self._faded_ok(np.repeat(mean_b[:, None], a, axis=1), dd)
-        p = self._fp_p[s_idx][:, None]
-        h = self._hidden(s_idx, r_idx, airtime)[:, None]
-        clash = self.rng.random((n, a)) < 1.0 - (1.0 - p) * (1.0 - h)
-        ok = data_ok & ack_ok & ~clash & (s_idx != r_idx)[:, None]
-        first = np.where(ok.any(axis=1), ok.argmax(axis=1), a)
-        delivered = first < a
-        k = np.arange(a)
-        cw = np.minimum((self.cwmin + 1) * 2.0**k - 1, self.cwmax)
-        backoff = np.floor(self.rng.random((n, a)) * (cw + 1)) * phy.SLOT_S * self._fp_stretch[s_idx][:, None]
-        per_try = self.aifs + backoff + airtime[:, None] + phy.SIFS_S + self.t_ack
-        failed_try = self.aifs + backoff + airtime[:, None] + self.ack_timeout
-        used = k[None, :] <= np.minimum(first, a - 1)[:, None]
-        cost = np.where(k[None, :] < first[:, None], failed_try, per_try)
-        delay = np.sum(np.where(used, cost, 0.0), axis=1)
-        tries = np.minimum(first + 1, a)
-        clashes = np.sum(clash & used, axis=1)
-        if not defer_count:
-            self._count_link(s_idx, r_idx, tries, delivered, clashes)
-        else:
-            self._last_tries, self._last_clash = tries, clashes
-        return delivered, delay
+        xy = self.nodes.xy
+        d = np.hypot(xy[s_idx, 0] - xy[r_idx, 0], xy[s_idx, 1] - xy[r_idx, 1])
+        thr = self._threshold(s_idx, r_idx, d)[:, None]
+        # Columns [0, a): the frame's fading per attempt; [a, 2a): its MAC ACK's.
+        g = self.prop.fading_gain(np.broadcast_to(d[:, None], (n, 2 * a)), self.rng)
+        # Columns [0, a): collision draws; [a, 2a): backoff draws.
+        u = self.rng.random((n, 2 * a))
+        pc = (1.0 - (1.0 - self._fp_p[s_idx]) * (1.0 - self._hidden(s_idx, r_idx, airtime)))[:, None]
+        clash = u[:, :a] < pc
+        ok = (g[:, :a] >= thr) & (g[:, a:] >= thr) & ~clash
+        ok &= (s_idx != r_idx)[:, None]
+        delivered = ok.any(axis=1)
+        tries = np.where(delivered, ok.argmax(axis=1) + 1, a)
+        slots = np.cumsum(np.floor(u[:, a:] * self._cw1), axis=1)[np.arange(n), tries - 1]
+        delay = (tries * (self.aifs + airtime) + slots * (phy.SLOT_S * self._fp_stretch[s_idx])
+                 + (tries - delivered) * self.ack_timeout + delivered * (phy.SIFS_S + self.t_ack))
+        clashes = np.sum(clash & (self._stage[None, :] < tries[:, None]), axis=1)
+        return delivered, delay, tries, clashes
 
     def _count_link(self, s_idx, r_idx, tries, delivered, clashes) -> None:
         ex = self._stats.extra
-        ex["mac_attempts"] += int(tries.sum())
-        ex["mac_retries"] += int((tries - 1).sum())
-        ex["mac_failures"] += int((~delivered).sum())
+        nt, nd = int(tries.sum()), int(delivered.sum())
+        ex["mac_attempts"] += nt
+        ex["mac_retries"] += nt - tries.size
+        ex["mac_failures"] += tries.size - nd
         ex["collisions"] += int(clashes.sum())
-        ex["frames"] += int(tries.sum() + delivered.sum())
-        self._count_frames(s_idx, tries)
-        self._count_frames(r_idx[delivered])
+        ex["frames"] += nt + nd
+        # Offered frames per station, the next fixed point's load: attempts, and the MAC ACKs.
+        self._frames_now += np.bincount(s_idx, weights=tries, minlength=self._frames_now.size)
+        self._frames_now += np.bincount(r_idx[delivered], minlength=self._frames_now.size)
 
     # -- UDP ---------------------------------------------------------------------
     def _valid_sizes(self, msgs: np.ndarray, transport: str) -> np.ndarray:
@@ -355,41 +375,52 @@ class Statistical80211p:
         self._broadcast(now, np.full(now.size, t))
 
     def _broadcast(self, msgs, at) -> None:
-        """Broadcasts handed to the stack at ``at`` (s, one time per row)."""
+        """Broadcasts handed to the stack at ``at`` (s, one time per row): queued for :meth:`_flush`."""
         if msgs.size == 0:
             return
         self._stats.udp_sent += msgs.size
-        ok_size = self._valid_sizes(msgs, "udp")
-        msgs, at = msgs[ok_size], at[ok_size]
+        ok = self._valid_sizes(msgs, "udp")
+        if not ok.all():
+            msgs, at = msgs[ok], at[ok]
+        self._queue("bc", (msgs, at), at)
+
+    def _draw_broadcasts(self, msgs, at) -> None:
+        """Receptions of broadcasts from the same node table (one attempt at CWmin, no ACK)."""
         s_ok, s_idx = self._index(msgs["src"])
         lost = int((~s_ok).sum())
-        msgs, s_idx, at = msgs[s_ok], s_idx[s_ok], at[s_ok]
-        if msgs.size == 0:
+        if lost:
+            msgs, s_idx, at = msgs[s_ok], s_idx[s_ok], at[s_ok]
+        nm = msgs.size
+        if nm == 0:
             self._stats.dropped += lost
             return
         xy = self.nodes.xy
         d = np.hypot(xy[s_idx, None, 0] - xy[None, :, 0], xy[s_idx, None, 1] - xy[None, :, 1])
         near = d <= self.cand_range
-        near[np.arange(s_idx.size), s_idx] = False
+        near[np.arange(nm), s_idx] = False
         mi, ri = np.nonzero(near)
-        air = phy.data_airtime_s(msgs["size"], "udp", self.rate)
-        mean, dist = self._mean_dbm(s_idx[mi], ri)
-        ok = self._faded_ok(mean, dist)
-        clash_tx = self.rng.random(msgs.size) < self._fp_p[s_idx]
-        hidden = self.rng.random(mi.size) < self._hidden(s_idx[mi], ri, air[mi])
-        ok &= ~clash_tx[mi] & ~hidden
-        self._stats.extra["frames"] += msgs.size
-        self._stats.extra["mac_attempts"] += msgs.size
-        self._stats.extra["collisions"] += int(clash_tx.sum())
-        self._count_frames(s_idx)
-        backoff = np.floor(self.rng.random(msgs.size) * (self.cwmin + 1)) * phy.SLOT_S * self._fp_stretch[s_idx]
-        delay = self.aifs + backoff + air
-        out = msgs[mi[ok]].copy()
+        dist = d[mi, ri]
+        size = msgs["size"]
+        air = phy.data_airtime_s(size, "udp", self.rate)
+        si = s_idx[mi]
+        ok = self.prop.fading_gain(dist, self.rng) >= self._threshold(si, ri, dist)
+        # One uniform block: [0, nm) collision, [nm, 2 nm) backoff, then one hidden-terminal draw per pair.
+        u = self.rng.random(2 * nm + mi.size)
+        clash_tx = u[:nm] < self._fp_p[s_idx]
+        ok &= ~clash_tx[mi] & ~(u[2 * nm:] < self._hidden(si, ri, air[mi]))
+        ex = self._stats.extra
+        ex["frames"] += nm
+        ex["mac_attempts"] += nm
+        ex["collisions"] += int(clash_tx.sum())
+        self._frames_now += np.bincount(s_idx, minlength=self._frames_now.size)
+        delay = self.aifs + np.floor(u[nm:2 * nm] * (self.cwmin + 1)) * phy.SLOT_S * self._fp_stretch[s_idx] + air
+        k = mi[ok]
+        out = msgs[k]
         out["dst"] = self.nodes.ids[ri[ok]]
-        out["recv"] = at[mi[ok]] + delay[mi[ok]]
-        heard = np.zeros(msgs.size, bool)
-        heard[mi[ok]] = True
-        self._stats.dropped += lost + int((~heard).sum())
+        out["recv"] = at[k] + delay[k]
+        heard = np.zeros(nm, bool)
+        heard[k] = True
+        self._stats.dropped += lost + nm - int(heard.sum())
         self._udp.add(msg=out)
 
     def unicast(self, msgs, t) -> None:
@@ -400,22 +431,14 @@ class Statistical80211p:
         self._unicast(now, np.full(now.size, t))
 
     def _unicast(self, msgs, at) -> None:
-        """Unicast datagrams handed to the stack at ``at`` (s, one time per row)."""
+        """Unicast datagrams handed to the stack at ``at`` (s, one time per row): queued for :meth:`_flush`."""
         if msgs.size == 0:
             return
         self._stats.udp_sent += msgs.size
-        ok_size = self._valid_sizes(msgs, "udp")
-        msgs, at = msgs[ok_size], at[ok_size]
-        s_ok, s_idx = self._index(msgs["src"])
-        d_ok, d_idx = self._index(msgs["dst"])
-        ok = s_ok & d_ok
-        self._stats.dropped += int((~ok).sum())
-        msgs, s_idx, d_idx, at = msgs[ok], s_idx[ok], d_idx[ok], at[ok]
-        delivered, delay = self._unicast_link(s_idx, d_idx, phy.data_airtime_s(msgs["size"], "udp", self.rate))
-        self._stats.dropped += int((~delivered).sum())
-        out = msgs[delivered].copy()
-        out["recv"] = at[delivered] + delay[delivered]
-        self._udp.add(msg=out)
+        ok = self._valid_sizes(msgs, "udp")
+        if not ok.all():
+            msgs, at = msgs[ok], at[ok]
+        self._queue("uc", (msgs, at), at)
 
     # -- TCP ---------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
@@ -429,35 +452,8 @@ class Statistical80211p:
         if self.conns.n > self._cap:
             self._grow(max(2 * self._cap, self.conns.n))
         self._stats.connections_opened += ids.size
-        self._handshake(ids, np.full(ids.size, t), np.zeros(ids.size, np.int64))
+        self._queue("hs", (ids, np.full(ids.size, t), np.zeros(ids.size, np.int64)), t)
         return ids
-
-    def _handshake(self, conns: np.ndarray, at: np.ndarray, tries: np.ndarray) -> None:
-        if conns.size == 0:
-            return
-        s_ok, s_idx = self._index(self.conns.src[conns])
-        d_ok, d_idx = self._index(self.conns.dst[conns])
-        ok = s_ok & d_ok
-        syn_air = self.t_tcp_ack
-        good = np.zeros(conns.size, bool)
-        delay = np.zeros(conns.size)
-        if ok.any():
-            f_ok, f_d = self._unicast_link(s_idx[ok], d_idx[ok], syn_air)
-            b_ok, b_d = self._unicast_link(d_idx[ok], s_idx[ok], syn_air)
-            good[ok] = f_ok & b_ok
-            delay[ok] = f_d + b_d
-        self._stats.extra["frames"] += int((~ok).sum())
-        done = good
-        self._ev.add(conn=conns[done], event=np.full(int(done.sum()), Event.ESTABLISHED, np.int8), t=at[done] + delay[done])
-        again = ~good
-        if again.any():
-            # SYN retransmitted after 1, 2, 4, ... s (RFC 6298 (2.1) initial RTO, doubled).
-            nxt = tries[again] + 1
-            wait = tcpm.backed_off(np.full(nxt.size, self.tcp_params.initial_rto_s), tries[again], self.tcp_params)
-            give_up = nxt > self.tcp_params.syn_retries
-            self._ev.add(conn=conns[again][give_up], event=np.full(int(give_up.sum()), Event.FAILED, np.int8),
-                         t=at[again][give_up] + wait[give_up])
-            self._hs.add(conn=conns[again][~give_up], due=at[again][~give_up] + wait[~give_up], tries=nxt[~give_up])
 
     def send(self, msgs, t) -> None:
         t = _check_t(t)
@@ -467,83 +463,202 @@ class Statistical80211p:
         self._send(now, np.full(now.size, t))
 
     def _send(self, msgs, at) -> None:
-        """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing)."""
+        """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing).
+
+        The connection checks and sequence numbers are settled now (the
+        state of the call); the segments are queued for :meth:`_flush`.
+        """
         if msgs.size == 0:
             return
         self._stats.tcp_sent += msgs.size
         self._stats.tcp_bytes_sent_by_vehicles += int(msgs["size"][msgs["src"] >= VEHICLE_BASE].sum())
         ok_size = self._valid_sizes(msgs, "tcp")
-        msgs, at = msgs[ok_size], at[ok_size]
+        if not ok_size.all():
+            msgs, at = msgs[ok_size], at[ok_size]
         conn = msgs["conn"]
         valid = self.conns.valid(conn)
         c = np.where(valid, conn, 0)
         src = msgs["src"]
-        usable = valid & (self.conns.state[c] == OPEN) & ((self.conns.src[c] == src) | (self.conns.dst[c] == src))
-        self._stats.dropped += int((~usable).sum())
-        msgs, c, at = msgs[usable].copy(), c[usable], at[usable]
+        csrc, cdst = self.conns.src[c], self.conns.dst[c]
+        usable = valid & (self.conns.state[c] == OPEN) & ((csrc == src) | (cdst == src))
+        if not usable.all():
+            self._stats.dropped += int((~usable).sum())
+            msgs, c, at, src, csrc, cdst = msgs[usable], c[usable], at[usable], src[usable], csrc[usable], cdst[usable]
         if msgs.size == 0:
             return
-        direction = (msgs["src"] == self.conns.dst[c]).astype(np.int64)
-        msgs["dst"] = self.conns.peer(c, msgs["src"])
-        cd = 2 * c + direction
+        msgs = msgs.copy()
+        back = src == cdst
+        msgs["dst"] = np.where(back, csrc, cdst)
+        cd = 2 * c + back
         # Sequence numbers: per (connection, direction), in batch order (the rows come sorted by
         # hand-over time, so that is the order the application handed them to TCP).
-        order = np.argsort(cd, kind="stable")
-        scd = cd[order]
-        start = np.concatenate([[0], np.flatnonzero(np.diff(scd)) + 1])
-        rank = np.arange(scd.size) - np.repeat(start, np.diff(np.append(start, scd.size)))
-        seq = np.empty(cd.size, np.int64)
-        seq[order] = self._next_seq.ravel()[scd].astype(np.int64) + rank
-        np.add.at(self._next_seq.ravel(), cd, 1)
-        self._transmit(msgs, cd, seq, at, np.zeros(msgs.size, np.int64), np.zeros(msgs.size, bool))
-
-    def _transmit(self, msgs, cd, seq, at, tries, arrived) -> None:
-        """One TCP transmission of each segment at time ``at``: data, then its TCP ACK back."""
-        c = cd // 2
-        s_ok, s_idx = self._index(msgs["src"])
-        d_ok, d_idx = self._index(msgs["dst"])
-        ok = s_ok & d_ok & ~self._broken[c]
+        nxt = self._next_seq.ravel()
+        if cd.size == 1 or np.unique(cd).size == cd.size:
+            seq = nxt[cd].astype(np.int64)
+            nxt[cd] += 1
+        else:
+            order = np.argsort(cd, kind="stable")
+            scd = cd[order]
+            start = np.concatenate([[0], np.flatnonzero(np.diff(scd)) + 1])
+            rank = np.arange(scd.size) - np.repeat(start, np.diff(np.append(start, scd.size)))
+            seq = np.empty(cd.size, np.int64)
+            seq[order] = nxt[scd].astype(np.int64) + rank
+            np.add.at(nxt, cd, 1)
         n = msgs.size
-        data = np.zeros(n, bool)
-        acked = np.zeros(n, bool)
-        d_data = np.zeros(n)
-        d_ack = np.zeros(n)
-        if ok.any():
-            # Segment and TCP ACK drawn in one batch; the ACK exists only where the segment arrived.
-            k = int(ok.sum())
-            air = np.concatenate([phy.data_airtime_s(msgs["size"][ok], "tcp", self.rate), np.full(k, self.t_tcp_ack)])
-            so, do = s_idx[ok], d_idx[ok]
-            cat = np.concatenate
-            both, dly = self._unicast_link(cat([so, do]), cat([do, so]), air, defer_count=True)
-            data[ok], d_data[ok] = both[:k], dly[:k]
-            back = np.flatnonzero(ok)[data[ok]]
-            acked[back], d_ack[back] = both[k:][data[ok]], dly[k:][data[ok]]
-            sent = cat([np.arange(k), k + np.flatnonzero(data[ok])])
-            self._count_link(cat([so, d_idx[back]]), cat([do, s_idx[back]]), self._last_tries[sent],
-                             both[sent], self._last_clash[sent])
+        self._queue("seg", (msgs, cd, seq, at, np.zeros(n, np.int64), np.zeros(n, bool)), at)
+
+    # -- the batch of one instant -------------------------------------------------
+    def _queue(self, kind: str, cols: tuple, at) -> None:
+        self._q[kind].append(cols)
+        self._q_min = min(self._q_min, float(np.min(at)))
+
+    def _flush(self) -> None:
+        """Draw every queued frame exchange in one batch, with the positions and MAC state of now.
+
+        Frames are handed to the stack by several calls at the same instant
+        (reports, requests, "elected" messages, handshakes, beacons); nothing
+        they cause can arrive before that instant, so they are queued until
+        the clock moves on or the positions change and drawn together: one
+        set of numpy operations per instant instead of one per call.
+        """
+        if self._q_min == math.inf:
+            return
+        q = self._q
+        self._q = {k: [] for k in q}
+        self._q_min = math.inf
+
+        def cols(kind, width):
+            parts = q[kind]
+            if not parts:
+                return None
+            if len(parts) == 1:
+                return parts[0]
+            return tuple(np.concatenate([p[i] for p in parts]) for i in range(width))
+
+        bc = cols("bc", 2)
+        if bc is not None:
+            self._draw_broadcasts(*bc)
+        hs, seg, uc = cols("hs", 3), cols("seg", 6), cols("uc", 2)
+        # One unicast batch: [SYN, SYN-ACK] per handshake, [segment, TCP ACK] per segment, datagrams.
+        s_parts, r_parts, air_parts = [], [], []
+        if hs is not None:
+            h_conn, h_at, h_tries = hs
+            hs_ok, hs_s = self._index(self.conns.src[h_conn])
+            d_ok, hs_d = self._index(self.conns.dst[h_conn])
+            hs_ok &= d_ok
+            hs_s, hs_d = hs_s[hs_ok], hs_d[hs_ok]
+            nh = hs_s.size
+            s_parts += [hs_s, hs_d]
+            r_parts += [hs_d, hs_s]
+            air_parts.append(np.full(2 * nh, self.t_tcp_ack))
+            self._stats.extra["frames"] += h_conn.size - nh  # a lone SYN to a node that is not there
+        else:
+            nh = 0
+        if seg is not None:
+            g_msg, g_cd, g_seq, g_at, g_tries, g_arr = seg
+            g_ok, g_s = self._index(g_msg["src"])
+            d_ok, g_d = self._index(g_msg["dst"])
+            g_ok &= d_ok & ~self._broken[g_cd // 2]
+            so, do = g_s[g_ok], g_d[g_ok]
+            ns = so.size
+            s_parts += [so, do]
+            r_parts += [do, so]
+            air_parts += [phy.data_airtime_s(g_msg["size"][g_ok], "tcp", self.rate), np.full(ns, self.t_tcp_ack)]
+        else:
+            ns = 0
+        if uc is not None:
+            u_msg, u_at = uc
+            u_ok, u_s = self._index(u_msg["src"])
+            d_ok, u_d = self._index(u_msg["dst"])
+            u_ok &= d_ok
+            self._stats.dropped += int((~u_ok).sum())
+            u_s, u_d = u_s[u_ok], u_d[u_ok]
+            nu = u_s.size
+            s_parts.append(u_s)
+            r_parts.append(u_d)
+            air_parts.append(phy.data_airtime_s(u_msg["size"][u_ok], "udp", self.rate))
+        else:
+            nu = 0
+        if not s_parts:
+            return
+        s_idx, r_idx = np.concatenate(s_parts), np.concatenate(r_parts)
+        if s_idx.size:
+            delivered, delay, tries, clashes = self._links(s_idx, r_idx, np.concatenate(air_parts))
+        else:
+            delivered, delay, tries, clashes = np.zeros(0, bool), np.zeros(0), np.zeros(0, np.int64), np.zeros(0, np.int64)
+        # What was sent: every handshake frame and datagram, each segment, and the TCP ACK of a segment that arrived.
+        sent = np.ones(s_idx.size, bool)
+        g0 = 2 * nh
+        if ns:
+            sent[g0 + ns:g0 + 2 * ns] = delivered[g0:g0 + ns]
+        self._count_link(s_idx[sent], r_idx[sent], tries[sent], delivered[sent], clashes[sent])
+        if hs is not None:
+            good = np.zeros(h_conn.size, bool)
+            dly = np.zeros(h_conn.size)
+            good[hs_ok] = delivered[:nh] & delivered[nh:g0]
+            dly[hs_ok] = delay[:nh] + delay[nh:g0]
+            self._handshake_done(h_conn, h_at, h_tries, good, dly)
+        if seg is not None:
+            n = g_msg.size
+            data, acked = np.zeros(n, bool), np.zeros(n, bool)
+            d_data, d_ack = np.zeros(n), np.zeros(n)
+            data[g_ok], d_data[g_ok] = delivered[g0:g0 + ns], delay[g0:g0 + ns]
+            ack_ok = delivered[g0 + ns:g0 + 2 * ns] & data[g_ok]
+            acked[g_ok], d_ack[g_ok] = ack_ok, delay[g0 + ns:g0 + 2 * ns]
+            self._segments_done(g_msg, g_cd, g_seq, g_at, g_tries, g_arr, g_ok, data, acked, d_data, d_ack)
+        if nu:
+            k = g0 + 2 * ns
+            got = delivered[k:]
+            self._stats.dropped += nu - int(got.sum())
+            keep = np.flatnonzero(u_ok)[got]
+            out = u_msg[keep]
+            out["recv"] = u_at[keep] + delay[k:][got]
+            self._udp.add(msg=out)
+
+    def _handshake_done(self, conns, at, tries, good, delay) -> None:
+        """Outcome of SYN + SYN-ACK exchanges: established, or the SYN retransmitted or given up."""
+        self._ev.add(conn=conns[good], event=np.full(int(good.sum()), Event.ESTABLISHED, np.int8), t=at[good] + delay[good])
+        again = ~good
+        if again.any():
+            # SYN retransmitted after 1, 2, 4, ... s (RFC 6298 (2.1) initial RTO, doubled).
+            c, a, tr = conns[again], at[again], tries[again]
+            nxt = tr + 1
+            wait = tcpm.backed_off(np.full(nxt.size, self.tcp_params.initial_rto_s), tr, self.tcp_params)
+            give_up = nxt > self.tcp_params.syn_retries
+            if give_up.any():
+                self._ev.add(conn=c[give_up], event=np.full(int(give_up.sum()), Event.FAILED, np.int8),
+                             t=a[give_up] + wait[give_up])
+            stay = ~give_up
+            self._hs.add(conn=c[stay], due=a[stay] + wait[stay], tries=nxt[stay])
+
+    def _segments_done(self, msgs, cd, seq, at, tries, arrived, ok, data, acked, d_data, d_ack) -> None:
+        """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission."""
         first = data & ~arrived
-        self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=at[first] + d_data[first])
+        if first.any():
+            self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=at[first] + d_data[first])
         arrived = arrived | data
         # RTT sample only from segments sent once (Karn's rule).
         sample = acked & (tries == 0)
         if sample.any():
             cs = cd[sample]
-            s_new, v_new = tcpm.rtt_update(self._srtt.ravel()[cs], self._rttvar.ravel()[cs], d_data[sample] + d_ack[sample])
-            self._srtt.ravel()[cs] = s_new
-            self._rttvar.ravel()[cs] = v_new
+            srtt, rttvar = self._srtt.ravel(), self._rttvar.ravel()
+            s_new, v_new = tcpm.rtt_update(srtt[cs], rttvar[cs], d_data[sample] + d_ack[sample])
+            srtt[cs] = s_new
+            rttvar[cs] = v_new
         lost = ok & ~acked
         if lost.any():
             cs = cd[lost]
             base = tcpm.rto(self._srtt.ravel()[cs], self._rttvar.ravel()[cs], self.tcp_params)
             wait = tcpm.backed_off(base, tries[lost], self.tcp_params)
             nxt = tries[lost] + 1
+            due = at[lost] + wait
             give_up = nxt > self.tcp_params.max_retransmissions
             if give_up.any():
                 broken = np.zeros(self.conns.n, bool)
-                broken[(cd[lost][give_up] // 2)] = True
-                self._break_at(np.flatnonzero(broken), float(np.min(at[lost][give_up] + wait[give_up])))
+                broken[cs[give_up] // 2] = True
+                self._break_at(np.flatnonzero(broken), float(np.min(due[give_up])))
             keep = ~give_up
-            self._retx.add(msg=msgs[lost][keep], cd=cs[keep], seq=seq[lost][keep], due=at[lost][keep] + wait[keep],
+            self._retx.add(msg=msgs[lost][keep], cd=cs[keep], seq=seq[lost][keep], due=due[keep],
                            tries=nxt[keep], arrived=arrived[lost][keep])
         self._stats.dropped += int((~ok).sum())
 
@@ -584,10 +699,13 @@ class Statistical80211p:
         return now
 
     def _due(self, until: float) -> None:
-        """Hand over the application rows due by ``until``, then draw the retransmissions due."""
+        """Hand over the application rows due by ``until``, draw what was handed over before it, then the retransmissions due."""
         if self._app.min_tau <= until:
             for op, m, tau in self._app.take(until):
                 (self._broadcast, self._unicast, self._send)[op](m, tau)
+        # Rows handed over before ``until`` may arrive by then; those handed over at ``until`` cannot.
+        if self._q_min < until:
+            self._flush()
         self._retransmit(until)
 
     def _retransmit(self, until: float) -> None:
@@ -603,7 +721,7 @@ class Statistical80211p:
                 alive = now & (self.conns.state[h["conn"]] == OPENING) & ~self._broken[h["conn"]]
                 if alive.any():
                     busy = True
-                    self._handshake(h["conn"][alive], h["due"][alive], h["tries"][alive])
+                    self._queue("hs", (h["conn"][alive], h["due"][alive], h["tries"][alive]), h["due"][alive])
             if self._retx.min_key <= until:
                 r = self._retx.take()
                 now = r["due"] <= until
@@ -612,10 +730,12 @@ class Statistical80211p:
                 if alive.any():
                     busy = True
                     self._stats.extra["tcp_retransmissions"] += int(alive.sum())
-                    self._transmit(r["msg"][alive], r["cd"][alive], r["seq"][alive], r["due"][alive],
-                                   r["tries"][alive], r["arrived"][alive])
+                    self._queue("seg", (r["msg"][alive], r["cd"][alive], r["seq"][alive], r["due"][alive],
+                                        r["tries"][alive], r["arrived"][alive]), r["due"][alive])
             if not busy:
                 return
+            # Drawn now: a retransmission that fails again may fall due by ``until`` too.
+            self._flush()
 
     def advance(self, until) -> Delivered:
         until = _check_t(until)
@@ -700,6 +820,7 @@ class Statistical80211p:
         return out
 
     def stats(self) -> CommStats:
+        self._flush()
         if self._p_samples:
             self._stats.extra["mean_collision_probability"] = self._p_sum / self._p_samples
         return self._stats

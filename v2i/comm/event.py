@@ -68,13 +68,17 @@ _TXING = -2  # rx_lock of a node that is transmitting (half duplex: it locks on 
 
 
 class _Frame:
-    __slots__ = ("fid", "kind", "src", "dst_slot", "dst", "air", "sinr", "pkt", "nb", "rx", "cand", "edcaf", "seq")
+    __slots__ = ("fid", "kind", "src", "dst_slot", "dst", "air", "sinr", "pkt", "nb", "rx", "cand", "edcaf", "seq",
+                 "over", "t_end", "token")
 
     def __init__(self, kind, src, dst_slot, dst, air, sinr, pkt, edcaf=None, seq=0):
         self.kind, self.src, self.dst_slot, self.dst, self.air, self.sinr = kind, src, dst_slot, dst, air, sinr
         self.pkt, self.edcaf, self.seq = pkt, edcaf, seq
         self.fid = -1
         self.nb = self.rx = self.cand = None
+        self.over = None  # slots of the senders of the frames on the air when this one started
+        self.t_end = math.inf  # s, end of this frame on the air
+        self.token = 0  # exchange token of a data frame at its end (its ACK timeout carries it)
 
 
 class _Edcaf:
@@ -171,6 +175,7 @@ class EventLevel80211p:
         self.ac = m.access_category
         self._const_m = self.prop_params.fading == "none" or self.prop_params.nakagami_m_far in (
             None, self.prop_params.nakagami_m)
+        self._fade = self.prop_params.fading != "none"
         self._gbuf = np.zeros(0)
         self._gpos = 0
         # Node slots: stable indices into the per-node arrays while a node exists.
@@ -184,6 +189,8 @@ class EventLevel80211p:
         self._seq = 0
         self._fid = 0
         self.active: dict[int, _Frame] = {}
+        self._log: list[int] = []  # senders of the frames started since the medium was last empty
+        self._log_base = 0
         self.edcafs: dict[int, _Edcaf] = {}
         self._rows_ok = False
         self._mac_seq: dict[tuple[int, int], int] = {}
@@ -213,6 +220,7 @@ class EventLevel80211p:
         g("txing", bool, False)
         g("busy", bool, False)
         g("rx_lock", np.int64, -1)
+        g("rxpow", float, 0.0)  # mW, received power of the frame a node is locked on
         g("idle_since", float, 0.0)
         g("has_cont", bool, False)
         xy = np.zeros((cap, 2))
@@ -364,40 +372,6 @@ class EventLevel80211p:
         e.count_start = math.inf
         e.token += 1
 
-    def _medium(self, t: float, nb: np.ndarray, s: int) -> None:
-        """Busy/idle transitions after a frame of ``s`` started or ended; freeze or resume backoffs.
-
-        Only the sender and its near set ``nb`` can change state: the frame
-        adds nothing to carrier sense elsewhere.
-        """
-        busy_s = bool(self.txing[s] or self.sensed[s] >= self.cs_mw)
-        changed = []
-        if busy_s != self.busy[s]:
-            self.busy[s] = busy_s
-            if not busy_s:
-                self.idle_since[s] = t
-            if self.has_cont[s]:
-                changed.append(s)
-        if nb.size:
-            now_busy = (self.sensed[nb] >= self.cs_mw) | self.txing[nb]
-            flip = now_busy != self.busy[nb]
-            if flip.any():
-                idx = nb[flip]
-                nowb = now_busy[flip]
-                self.busy[idx] = nowb
-                self.idle_since[idx[~nowb]] = t
-                cont = self.has_cont[idx]
-                if cont.any():
-                    changed.extend(idx[cont].tolist())
-        for k in changed:
-            e = self.edcafs.get(k)
-            if e is None:
-                continue
-            if self.busy[k]:
-                self._freeze(e, t)
-            else:
-                self._resume(e, t)
-
     def _access(self, e: _Edcaf, t: float) -> None:
         if self.txing[e.slot]:
             # Its node is sending an ACK: a busy medium, counted as a collision.
@@ -530,91 +504,204 @@ class EventLevel80211p:
         return g
 
     def _tx_start(self, f: _Frame, t: float) -> None:
+        """Put ``f`` on the air at ``t`` (s): carrier sense, locks and interference in its near set.
+
+        The frame adds its faded power (mW) to the sensed power of its near
+        set and to the interference of the receptions under way there; the
+        idle receivers that hear it at or above the sensitivity lock on it.
+        Its mean power at receivers beyond the near set is accounted for at
+        the end of each reception it overlapped (:meth:`_far_sum`), not here:
+        only the receivers still locked then need it.
+        """
         s = f.src
-        nb, mw, d = self._row(s)
-        rx = mw * self._gains(d)
+        if not self._rows_ok:
+            self._build_rows()
+        a, b = self._nb_ptr[s], self._nb_ptr[s + 1]
+        nb = self._nb_idx[a:b]
+        rx = self._nb_mw[a:b]
+        if self._fade:
+            rx = rx * self._gains(self._nb_d[a:b])
         self._fid += 1
-        f.fid = self._fid
+        fid = f.fid = self._fid
         f.nb = nb
         f.rx = rx
-        # Interference bookkeeping of the receptions under way: this frame adds its faded power
-        # in its near set, and its mean power at the locked receivers beyond it.
-        locked = np.flatnonzero(self.rx_lock > 0)
-        if locked.size:
-            self.intf[locked] += self._far_mw(s, locked)
-        if nb.size:
-            self.sensed[nb] += rx
-            self.intf[nb] += rx
+        f.t_end = t + f.air
+        active = self.active
+        # Overlap bookkeeping: the senders on the air now; those that start before f ends are logged.
+        f.over = [g.src for g in active.values()] if active else None
+        # The log holds the sender of frame k at index k - 1 - _log_base: frames started after f are
+        # the entries from index fid - _log_base on.
+        self._log.append(s)
         self.txing[s] = True
         # Half duplex: a transmitting node loses what it was receiving, and locks on nothing.
         self.rx_lock[s] = _TXING
-        cpos = np.flatnonzero(rx >= self.sens_mw)
-        if cpos.size:
-            cpos = cpos[self.rx_lock[nb[cpos]] == -1]
-            cand = nb[cpos]
-            self.rx_lock[cand] = f.fid
-            # A new reception starts with the frames already on the air as its interference.
-            near = self.sensed[cand] - rx[cpos]
-            if self.active:
-                srcs = np.fromiter((a.src for a in self.active.values()), np.int64, len(self.active))
-                near += self._far_mw(srcs[:, None], cand[None, :]).sum(axis=0)
-            self.intf[cand] = near
-        f.cand = cpos
-        self.active[f.fid] = f
+        busy = self.busy
+        changed = None
+        if not busy[s]:
+            busy[s] = True
+            if self.has_cont[s]:
+                changed = [s]
+        if nb.size:
+            sn = self.sensed[nb] + rx
+            self.sensed[nb] = sn
+            self.intf[nb] += rx
+            lock = (rx >= self.sens_mw) & (self.rx_lock[nb] == -1)
+            cand = nb[lock]
+            if cand.size:
+                rc = rx[lock]
+                self.rx_lock[cand] = fid
+                self.rxpow[cand] = rc
+                # A new reception starts with the frames already on the air in the near set as its
+                # interference (the far ones are added at its end).
+                self.intf[cand] = sn[lock] - rc
+            f.cand = cand
+            # The frame only adds power: near nodes can only turn busy.
+            newly = nb[(sn >= self.cs_mw) > busy[nb]]
+            if newly.size:
+                busy[newly] = True
+                hc = newly[self.has_cont[newly]]
+                if hc.size:
+                    changed = hc.tolist() if changed is None else changed + hc.tolist()
+        else:
+            f.cand = nb
+        active[fid] = f
         self._stats.extra["frames"] += 1
-        self._push(t + f.air, _TX_END, f)
-        self._medium(t, nb, s)
+        self._seq += 1
+        heapq.heappush(self.heap, (f.t_end, self._seq, _TX_END, f, 0))
+        if changed is not None:
+            edcafs = self.edcafs
+            for k in changed:
+                e = edcafs.get(k)
+                if e is not None:
+                    self._freeze(e, t)
+
+    def _far_sum(self, f: _Frame, rcv) -> np.ndarray | float:
+        """mW, summed mean power at receivers ``rcv`` (slots) of the far senders of every frame that
+        overlapped ``f`` in time (on the air at its start, or started before its end); 0 without any."""
+        base = self._log_base
+        later = self._log[f.fid - base:]
+        srcs = f.over + later if f.over is not None else later
+        if not srcs:
+            return 0.0
+        src = np.array(srcs, np.int64)
+        if np.ndim(rcv):
+            return self._far_mw(src[:, None], rcv[None, :]).sum(axis=0)
+        return float(self._far_mw(src, rcv).sum())
 
     def _tx_end(self, f: _Frame, t: float) -> None:
         s = f.src
-        del self.active[f.fid]
+        fid = f.fid
         nb = f.nb
-        if not self.active:
-            self.sensed[nb] = 0.0  # no frame on the air: clear rounding residue
-        elif nb.size:
-            self.sensed[nb] -= f.rx
+        cand = f.cand
+        # Receptions of this frame: the candidates still locked on it (not lost to their own sending).
+        if cand.size:
+            still = self.rx_lock[cand] == fid
+            mine = cand[still]
+        else:
+            mine = cand
+        d = f.dst_slot
+        if f.kind == _BCAST:
+            if mine.size:
+                self.rx_lock[mine] = -1
+                intf = self.intf[mine] + self._far_sum(f, mine)
+                # Interference: every frame that overlapped this one in time, summed (a conservative
+                # bound of the instantaneous sum).
+                ok = self.rxpow[mine] >= f.sinr * (self.noise_mw + intf)
+                got = mine[ok]
+                self._stats.extra["collisions"] += int(ok.size - np.count_nonzero(ok))
+            else:
+                got = mine
+            decoded = False
+        else:
+            # Unicast (data or MAC ACK): only the addressee's reception matters.
+            decoded = False
+            if d >= 0 and self.rx_lock[d] == fid:
+                decoded = bool(self.rxpow[d] >= f.sinr * (self.noise_mw + self.intf[d] + self._far_sum(f, d)))
+                if not decoded:
+                    self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
+            if mine.size:
+                self.rx_lock[mine] = -1
+        active = self.active
+        del active[fid]
+        sn = None
+        if not active:
+            # No frame on the air: clear rounding residue, and the overlap log has no reader left.
+            if nb.size:
+                self.sensed[nb] = 0.0
+            self._log.clear()
+            self._log_base = self._fid
+        else:
+            if nb.size:
+                sn = self.sensed[nb] - f.rx
+                self.sensed[nb] = sn
+            if len(self._log) > 4096:
+                self._trim_log()
         self.txing[s] = False
         self.rx_lock[s] = -1
-        cpos = f.cand
-        if cpos.size:
-            mine_pos = cpos[self.rx_lock[nb[cpos]] == f.fid]
-            mine = nb[mine_pos]
-            self.rx_lock[mine] = -1
-        else:
-            mine_pos = mine = cpos
-        if mine.size:
-            # Interference: every frame that overlapped this one in time, summed (a conservative
-            # bound of the instantaneous sum).
-            ok = f.rx[mine_pos] >= f.sinr * (self.noise_mw + self.intf[mine])
-            got = mine[ok]
-        else:
-            ok, got = np.zeros(0, bool), mine
-        if f.kind == _BCAST:
-            self._stats.extra["collisions"] += int(ok.size - np.count_nonzero(ok))
-        elif f.dst_slot >= 0 and mine.size and bool(np.any(mine[~ok] == f.dst_slot)):
-            self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
-        self._medium(t, nb, s)
-        if f.kind == _BCAST:
+        # Busy -> idle transitions: the frame only removed power, so only busy nodes can turn idle.
+        busy = self.busy
+        changed = None
+        if busy[s] and self.sensed[s] < self.cs_mw:
+            busy[s] = False
+            self.idle_since[s] = t
+            if self.has_cont[s]:
+                changed = [s]
+        if nb.size:
+            quiet = busy[nb] if sn is None else busy[nb] & (sn < self.cs_mw)
+            freed = nb[quiet > self.txing[nb]]
+            if freed.size:
+                busy[freed] = False
+                self.idle_since[freed] = t
+                hc = freed[self.has_cont[freed]]
+                if hc.size:
+                    changed = hc.tolist() if changed is None else changed + hc.tolist()
+        if changed is not None:
+            edcafs = self.edcafs
+            for k in changed:
+                e = edcafs.get(k)
+                if e is not None:
+                    self._resume(e, t)
+        kind = f.kind
+        if kind == _BCAST:
             self._deliver_bcast(f, got, t)
             self._done(f.edcaf, t)
-        elif f.kind == _DATA:
-            if f.dst_slot >= 0 and got.size and bool(np.any(got == f.dst_slot)) and self.ids[f.dst_slot] == f.dst:
-                self._push(t + phy.SIFS_S, _ACK_TX, f)
-                self._receive(f, t)
+        elif kind == _DATA:
             e = f.edcaf
             e.token += 1
-            self._push(t + self.ack_timeout, _ACK_TIMEOUT, e, e.token)
+            f.token = e.token
+            if decoded and self.ids[d] == f.dst:
+                # The ACK's end decides the exchange; the ACK timeout is scheduled only when no ACK
+                # comes (one event less per acknowledged frame).
+                self._seq += 1
+                heapq.heappush(self.heap, (t + phy.SIFS_S, self._seq, _ACK_TX, f, 0))
+                self._receive(f, t)
+            else:
+                self._ack_timeout_at(f)
         else:  # MAC ACK
             data = f.pkt
             e = data.edcaf
-            if got.size and bool(np.any(got == data.src)) and e.in_exchange and self.edcafs.get(e.slot) is e and e.queue and e.queue[0] is data:
+            if decoded and e.in_exchange and self.edcafs.get(e.slot) is e and e.queue and e.queue[0] is data:
                 e.token += 1
                 self._stats.extra["acks"] += 1
                 self._done(e, t)
+            else:
+                self._ack_timeout_at(data)
+
+    def _ack_timeout_at(self, data: _Frame) -> None:
+        """Schedule the ACK timeout of a data frame (ACK timeout after its end)."""
+        self._seq += 1
+        heapq.heappush(self.heap, (data.t_end + self.ack_timeout, self._seq, _ACK_TIMEOUT, data.edcaf, data.token))
+
+    def _trim_log(self) -> None:
+        """Drop the head of the overlap log that no frame on the air reads any more."""
+        keep = min(self.active) - 1
+        del self._log[:keep - self._log_base]
+        self._log_base = keep
 
     def _ack_tx(self, data: _Frame, t: float) -> None:
         r = data.dst_slot
         if self.ids[r] != data.dst or self.txing[r]:
+            self._ack_timeout_at(data)
             return
         ack = _Frame(_ACK, r, data.src, int(self.ids[data.src]), self.t_ack, self.sinr_ack, data)
         self._tx_start(ack, t)

@@ -33,7 +33,8 @@ tau_Bianchi(p_i)``; ``p_i = 1 - prod_{j in CS(i)} (1 - tau_j)`` over the
 stations ``j`` within carrier-sense range of ``i``; the mean slot seen by
 ``i`` is ``(1 - b_i) sigma + b_i T_busy`` with ``b_i`` the probability that
 some neighbour transmits. :func:`finite_load_fixed_point` iterates these
-equations (damped) over all stations at once.
+equations over all stations at once (plainly while they contract, damped once
+they stop doing so).
 """
 
 from __future__ import annotations
@@ -142,7 +143,7 @@ def finite_load_fixed_point(
     attempts : int
         Transmission attempts per frame (the retry limit).
     iterations : int
-        Most damped iterations; the loop stops earlier once ``p`` moves by less than 1e-6.
+        Most iterations; the loop stops earlier once ``p`` moves by less than 1e-6.
     p0 : (n,) array, optional
         Starting collision probabilities (e.g. the solution at the previous
         position update, which moves little between updates: a warm start
@@ -169,22 +170,24 @@ def finite_load_fixed_point(
         rho = np.minimum(1.0, rate_hz * service)
         return slot, service, rho, rho * bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
 
-    if p0 is None:
-        p = np.zeros(n)
-        tau = np.zeros(n)
-        slot, service, rho = np.full(n, phy.SLOT_S), np.zeros(n), np.zeros(n)
-        warm = False
-    else:
-        p = np.clip(np.asarray(p0, float), 0.0, 1.0)
-        slot, service, rho, tau = respond(p)
-        warm = True
-    for it in range(iterations):
+    p = np.zeros(n) if p0 is None else np.clip(np.asarray(p0, float), 0.0, 1.0)
+    slot, service, rho, tau = respond(p)
+    # Plain iteration while it moves p steadily one way (light load: a few steps); damped by half
+    # from the first step that turns back or grows, which keeps it from oscillating at high load.
+    damped, last = False, None
+    for _ in range(iterations):
         p_old = p
         log1m = np.log1p(-np.minimum(tau, 1 - 1e-12))
         s = np.bincount(pair_i, weights=log1m[pair_j], minlength=n) if pair_i.size else np.zeros(n)
-        p = 0.5 * p + 0.5 * (1.0 - np.exp(s))  # damping keeps the iteration from oscillating at high load
+        p_new = 1.0 - np.exp(s)
+        if not damped:
+            move = p_new - p_old
+            if last is not None and (np.dot(move, last) < 0 or np.dot(move, move) > np.dot(last, last)):
+                damped = True
+            last = move
+        p = 0.5 * p + 0.5 * p_new if damped else p_new
         slot, service, rho, tau = respond(p)
-        if (warm or it > 1) and np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
+        if np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
             break
     # A neighbour transmits in the slot: the same event as a collision for i.
     return {"tau": tau, "collision_probability": p, "busy_probability": p, "mean_slot_s": slot, "rho": rho,

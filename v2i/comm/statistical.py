@@ -199,6 +199,7 @@ class Statistical80211p:
         # Frame exchanges handed over but not drawn yet (see _flush), by kind, and their earliest time.
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
         self._q_min = math.inf
+        self._pool_wake = math.inf  # s, see _release
 
     def _grow(self, cap: int) -> None:
         """Per-connection arrays (both directions where it matters), grown with the table."""
@@ -225,9 +226,8 @@ class Statistical80211p:
         xy = np.asarray(xy, float).reshape(-1, 2)
         if xy.size and not np.all(np.isfinite(xy)):
             raise ConfigError("vehicle positions must be finite (m)")
-        self._due(t)
         # Everything handed over so far is drawn with the positions it was handed over under.
-        self._flush()
+        self._due(t, drain=True)
         old_ids, old_frames, old_p = self.nodes.ids, self._frames_now, self._fp_p
         gone = self.nodes.update(ids, xy)
         self._is_rsu = self.nodes.ids < VEHICLE_BASE
@@ -635,7 +635,9 @@ class Statistical80211p:
         """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission."""
         first = data & ~arrived
         if first.any():
-            self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=at[first] + d_data[first])
+            arr = at[first] + d_data[first]
+            self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=arr)
+            self._pool_wake = min(self._pool_wake, float(arr.min()))
         arrived = arrived | data
         # RTT sample only from segments sent once (Karn's rule).
         sample = acked & (tries == 0)
@@ -685,6 +687,7 @@ class Statistical80211p:
         was_open = self.conns.state[ids] == OPEN
         self._broken[ids] = True
         self.conns.state[ids] = CLOSED
+        self._pool_wake = -math.inf  # its held segments are dropped at the next release
         live = was_opening | was_open
         self._ev.add(conn=ids[live], event=np.where(was_opening[live], Event.FAILED, Event.CLOSED).astype(np.int8),
                      t=np.full(int(live.sum()), t))
@@ -698,49 +701,54 @@ class Statistical80211p:
         self._app.add(op, later, tau)
         return now
 
-    def _due(self, until: float) -> None:
-        """Hand over the application rows due by ``until``, draw what was handed over before it, then the retransmissions due."""
+    def _due(self, until: float, drain: bool = False) -> None:
+        """Hand over the application rows and retransmissions due by ``until``; draw what must be drawn.
+
+        Rows handed over before ``until`` may arrive by then and are drawn
+        now; those handed over at ``until`` cannot (every exchange takes
+        time) and wait in the queue for the other calls of the same instant,
+        unless ``drain`` (the positions are about to change).
+        """
         if self._app.min_tau <= until:
             for op, m, tau in self._app.take(until):
                 (self._broadcast, self._unicast, self._send)[op](m, tau)
-        # Rows handed over before ``until`` may arrive by then; those handed over at ``until`` cannot.
-        if self._q_min < until:
-            self._flush()
-        self._retransmit(until)
-
-    def _retransmit(self, until: float) -> None:
-        """Draw the handshake and segment retransmissions that are due by ``until``."""
-        if min(self._hs.min_key, self._retx.min_key) > until:
-            return
         for _ in range(64):
-            busy = False
-            if self._hs.min_key <= until:
-                h = self._hs.take()
-                now = h["due"] <= until
-                self._hs.put_back(h, ~now)
-                alive = now & (self.conns.state[h["conn"]] == OPENING) & ~self._broken[h["conn"]]
-                if alive.any():
-                    busy = True
-                    self._queue("hs", (h["conn"][alive], h["due"][alive], h["tries"][alive]), h["due"][alive])
-            if self._retx.min_key <= until:
-                r = self._retx.take()
-                now = r["due"] <= until
-                self._retx.put_back(r, ~now)
-                alive = now & ~self._broken[r["cd"] // 2]
-                if alive.any():
-                    busy = True
-                    self._stats.extra["tcp_retransmissions"] += int(alive.sum())
-                    self._queue("seg", (r["msg"][alive], r["cd"][alive], r["seq"][alive], r["due"][alive],
-                                        r["tries"][alive], r["arrived"][alive]), r["due"][alive])
-            if not busy:
+            again = self._take_retransmissions(until)
+            if again or self._q_min < until or (drain and self._q_min <= until):
+                self._flush()
+            # A retransmission that failed again may fall due by ``until`` too.
+            if not again or min(self._hs.min_key, self._retx.min_key) > until:
                 return
-            # Drawn now: a retransmission that fails again may fall due by ``until`` too.
-            self._flush()
+
+    def _take_retransmissions(self, until: float) -> bool:
+        """Queue the handshake and segment retransmissions due by ``until``; whether there were any."""
+        if min(self._hs.min_key, self._retx.min_key) > until:
+            return False
+        busy = False
+        if self._hs.min_key <= until:
+            h = self._hs.take()
+            now = h["due"] <= until
+            self._hs.put_back(h, ~now)
+            alive = now & (self.conns.state[h["conn"]] == OPENING) & ~self._broken[h["conn"]]
+            if alive.any():
+                busy = True
+                self._queue("hs", (h["conn"][alive], h["due"][alive], h["tries"][alive]), h["due"][alive])
+        if self._retx.min_key <= until:
+            r = self._retx.take()
+            now = r["due"] <= until
+            self._retx.put_back(r, ~now)
+            alive = now & ~self._broken[r["cd"] // 2]
+            if alive.any():
+                busy = True
+                self._stats.extra["tcp_retransmissions"] += int(alive.sum())
+                self._queue("seg", (r["msg"][alive], r["cd"][alive], r["seq"][alive], r["due"][alive],
+                                    r["tries"][alive], r["arrived"][alive]), r["due"][alive])
+        return busy
 
     def advance(self, until) -> Delivered:
         until = _check_t(until)
         self._due(until)
-        if min(self._ev.min_key, self._udp.min_key, self._pool.min_key) > until:
+        if min(self._ev.min_key, self._udp.min_key, self._pool_wake) > until:
             return Delivered(np.zeros(0, MESSAGE_DTYPE), np.zeros(0, EVENT_DTYPE))
         # Connection events whose time has come.
         ev = self._ev.take()
@@ -776,7 +784,9 @@ class Statistical80211p:
         return Delivered(msgs[np.argsort(msgs["recv"], kind="stable")], events[np.argsort(events["t"], kind="stable")])
 
     def _release(self, until: float) -> np.ndarray:
-        if self._pool.min_key > until:
+        # Segments held behind a missing one stay held until a new segment arrives (or a connection
+        # breaks): _pool_wake is the earliest time anything in the pool can change.
+        if self._pool_wake > until:
             return np.zeros(0, MESSAGE_DTYPE)
         pool = self._pool.take()
         cd, seq, arr = pool["cd"], pool["seq"], pool["arr"]
@@ -810,6 +820,9 @@ class Statistical80211p:
             np.add.at(self._next_exp.ravel(), gcd, 1)
             np.maximum.at(self._last_rel.ravel(), gcd, rel[go])
         self._pool.put_back({"msg": msg, "cd": cd, "seq": seq, "arr": arr}, ~go)
+        later = arr[~go]
+        later = later[later > until]
+        self._pool_wake = float(later.min()) if later.size else math.inf
         present, _ = self._index(out["dst"])
         self._stats.dropped += int((~present).sum())
         out = out[present]

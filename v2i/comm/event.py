@@ -478,6 +478,7 @@ class EventLevel80211p:
             self._far_grid = np.concatenate([d + k * self._far_span for k in range(4)])
             self._far_tab = np.concatenate(tables)
         self._far_reach = float(d[-1])
+        self._far_max = float(self._far_tab.max())  # mW, the most a far sender adds at one receiver
 
     def _far_mw(self, src, dst) -> np.ndarray:
         """mW, mean power of senders ``src`` at receivers ``dst`` (slots, broadcast together)
@@ -575,18 +576,38 @@ class EventLevel80211p:
                 if e is not None:
                     self._freeze(e, t)
 
-    def _far_sum(self, f: _Frame, rcv) -> np.ndarray | float:
-        """mW, summed mean power at receivers ``rcv`` (slots) of the far senders of every frame that
-        overlapped ``f`` in time (on the air at its start, or started before its end); 0 without any."""
-        base = self._log_base
-        later = self._log[f.fid - base:]
-        srcs = f.over + later if f.over is not None else later
+    def _overlapping(self, f: _Frame) -> list[int]:
+        """Slots of the senders of every frame that overlapped ``f`` in time (on the air at its
+        start, or started before its end), once per frame."""
+        later = self._log[f.fid - self._log_base:]
+        return f.over + later if f.over is not None else later
+
+    def _decoded(self, f: _Frame, rcv):
+        """Whether receivers ``rcv`` (slots locked on ``f``, an array or one slot) decode it at its end.
+
+        The SINR counts the noise, the near interference cumulated in
+        :attr:`intf` and the mean power of the far senders of the overlapping
+        frames. Each far sender adds at most :attr:`_far_max` (mW), so the far
+        sum is looked up only for the receivers whose decision that bound
+        leaves open: the decisions are those of the full sum.
+        """
+        srcs = self._overlapping(f)
+        sig = self.rxpow[rcv]
+        need = f.sinr * (self.noise_mw + self.intf[rcv])
         if not srcs:
-            return 0.0
-        src = np.array(srcs, np.int64)
-        if np.ndim(rcv):
-            return self._far_mw(src[:, None], rcv[None, :]).sum(axis=0)
-        return float(self._far_mw(src, rcv).sum())
+            return sig >= need
+        ok = sig >= need + f.sinr * self._far_max * len(srcs)
+        open_ = (sig >= need) & ~ok
+        if np.ndim(rcv) == 0:
+            if not open_:
+                return ok
+            far = self._far_mw(np.array(srcs, np.int64), rcv).sum()
+            return sig >= need + f.sinr * far
+        if open_.any():
+            r = rcv[open_]
+            far = self._far_mw(np.array(srcs, np.int64)[:, None], r[None, :]).sum(axis=0)
+            ok[open_] = sig[open_] >= need[open_] + f.sinr * far
+        return ok
 
     def _tx_end(self, f: _Frame, t: float) -> None:
         s = f.src
@@ -603,10 +624,9 @@ class EventLevel80211p:
         if f.kind == _BCAST:
             if mine.size:
                 self.rx_lock[mine] = -1
-                intf = self.intf[mine] + self._far_sum(f, mine)
                 # Interference: every frame that overlapped this one in time, summed (a conservative
                 # bound of the instantaneous sum).
-                ok = self.rxpow[mine] >= f.sinr * (self.noise_mw + intf)
+                ok = self._decoded(f, mine)
                 got = mine[ok]
                 self._stats.extra["collisions"] += int(ok.size - np.count_nonzero(ok))
             else:
@@ -616,7 +636,7 @@ class EventLevel80211p:
             # Unicast (data or MAC ACK): only the addressee's reception matters.
             decoded = False
             if d >= 0 and self.rx_lock[d] == fid:
-                decoded = bool(self.rxpow[d] >= f.sinr * (self.noise_mw + self.intf[d] + self._far_sum(f, d)))
+                decoded = bool(self._decoded(f, d))
                 if not decoded:
                     self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
             if mine.size:

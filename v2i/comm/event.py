@@ -67,6 +67,20 @@ _EPS = 1e-9  # s, tolerance when comparing event times on the slot grid
 _TXING = -2  # rx_lock of a node that is transmitting (half duplex: it locks on nothing)
 
 
+def _join(parts: list[np.ndarray]) -> np.ndarray:
+    """The rows of ``parts`` (message arrays) in one array, in order.
+
+    Many one-row parts arrive per step; ``np.concatenate`` promotes the
+    structured dtype field by field for each of them (hundreds of us per
+    call), while joining their bytes costs a few us.
+    """
+    if not parts:
+        return np.zeros(0, MESSAGE_DTYPE)
+    if all(p.dtype == MESSAGE_DTYPE for p in parts):
+        return np.frombuffer(bytearray(b"".join([p.tobytes() for p in parts])), MESSAGE_DTYPE)
+    return np.concatenate(parts)
+
+
 class _Frame:
     __slots__ = ("fid", "kind", "src", "dst_slot", "dst", "air", "sinr", "pkt", "nb", "rx", "cand", "edcaf", "seq",
                  "over", "t_end", "token")
@@ -315,7 +329,7 @@ class EventLevel80211p:
     def advance(self, until) -> Delivered:
         until = _check_t(until)
         self._run(until)
-        msgs = np.concatenate(self._out) if self._out else np.zeros(0, MESSAGE_DTYPE)
+        msgs = _join(self._out)
         self._out = []
         ev = np.zeros(len(self._events), EVENT_DTYPE)
         for i, (cid, kind, t) in enumerate(self._events):
@@ -885,8 +899,13 @@ class EventLevel80211p:
             self._arm(c, d, t)
 
     def _rto(self, c: _Tcp, d: int) -> float:
-        r = float(tcpm.rto(np.array(c.srtt[d]), np.array(c.rttvar[d]), self.tcp_params))
-        return min(r * 2.0 ** c.backoff[d], self.tcp_params.max_rto_s)
+        # The scalar form of tcpm.rto (RFC 6298 (2.2)-(2.5)): numpy on 0-d arrays costs more than the
+        # arithmetic, once per segment and ACK.
+        p = self.tcp_params
+        srtt = c.srtt[d]
+        raw = p.initial_rto_s if math.isnan(srtt) else srtt + max(1e-3, tcpm.K * c.rttvar[d])
+        r = min(max(raw, p.min_rto_s), p.max_rto_s)
+        return min(r * 2.0 ** c.backoff[d], p.max_rto_s)
 
     def _arm(self, c: _Tcp, d: int, t: float) -> None:
         c.timer[d] += 1
@@ -955,8 +974,13 @@ class EventLevel80211p:
             for s in acked:
                 del una[s]
             if not retx:  # Karn's rule
-                srtt, var = tcpm.rtt_update(np.array(c.srtt[r]), np.array(c.rttvar[r]), np.array(t - sent))
-                c.srtt[r], c.rttvar[r] = float(srtt), float(var)
+                # The scalar form of tcpm.rtt_update (RFC 6298 (2.2)/(2.3)).
+                sample, srtt = t - sent, c.srtt[r]
+                if math.isnan(srtt):
+                    c.srtt[r], c.rttvar[r] = sample, sample / 2.0
+                else:
+                    c.rttvar[r] = (1 - tcpm.BETA) * c.rttvar[r] + tcpm.BETA * abs(srtt - sample)
+                    c.srtt[r] = (1 - tcpm.ALPHA) * srtt + tcpm.ALPHA * sample
             c.backoff[r] = 0
             if una:
                 self._arm(c, r, t)

@@ -55,6 +55,23 @@ from .propagation import Propagation, PropagationParams
 #: P(Gamma(m, 1/m) > 10) < 5e-5 for every m >= 1.
 FADE_MARGIN_DB = 10.0
 
+_EMPTY = Delivered.empty()
+
+
+def _cat(parts: list[np.ndarray]) -> np.ndarray:
+    """Concatenate arrays of one dtype; structured rows are copied into one buffer by slices
+    (``np.concatenate`` promotes structured dtypes field by field, in Python)."""
+    if len(parts) == 1:
+        return parts[0]
+    if parts[0].dtype.names is None:
+        return np.concatenate(parts)
+    out = np.empty(sum(p.size for p in parts), parts[0].dtype)
+    i = 0
+    for p in parts:
+        out[i:i + p.size] = p
+        i += p.size
+    return out
+
 
 def _check_t(t) -> float:
     t = float(t)
@@ -64,42 +81,48 @@ def _check_t(t) -> float:
 
 
 class _Pool:
-    """Column store of pending rows (a dict of arrays), appended in batches."""
+    """Column store of pending rows (a dict of arrays), appended in batches.
+
+    Parameters
+    ----------
+    key : str
+        The time column (s) the pool is queried by: a column name, or
+        ``"column.field"`` for a field of a structured column.
+    **dtypes
+        Column name -> dtype.
+    """
 
     def __init__(self, key: str, **dtypes) -> None:
-        self._dtypes = dtypes
+        self._dtypes = {k: np.dtype(dt) for k, dt in dtypes.items()}
         self._parts: dict[str, list[np.ndarray]] = {k: [] for k in dtypes}
-        self._cache: dict[str, np.ndarray] | None = None
-        self._key = key
+        col, _, field = key.partition(".")
+        self._key_col, self._key_field = col, field or None
         #: Smallest value of the key column (a time) among the pending rows: lets callers skip the pool.
         self.min_key = math.inf
 
     def _key_of(self, cols) -> np.ndarray:
-        k = self._key.split(".")
-        a = cols[k[0]]
-        return a[k[1]] if len(k) > 1 else a
+        a = cols[self._key_col]
+        return a[self._key_field] if self._key_field else a
 
     def add(self, **cols) -> None:
-        n = None
-        for k, val in cols.items():
-            a = np.asarray(val)
-            n = a.size if a.ndim else n
+        """Append rows: every column an array of the same length (a scalar is repeated)."""
+        n = max((np.size(v) for v in cols.values() if np.ndim(v)), default=0)
         if not n:
             return
         for k, dt in self._dtypes.items():
             a = cols[k]
-            if isinstance(dt, np.dtype) and dt.names:
-                self._parts[k].append(np.asarray(a))
-            else:
-                self._parts[k].append(np.broadcast_to(np.asarray(a, dt), (n,)).copy())
-        self._cache = None
-        key = self._key_of({k: p[-1] for k, p in self._parts.items()})
-        if key.size:
-            self.min_key = min(self.min_key, float(key.min()))
+            if dt.names is None:
+                a = np.asarray(a, dt)
+                if a.ndim == 0:
+                    a = np.full(n, a)
+            self._parts[k].append(a)
+        key = self._key_of(cols)
+        self.min_key = min(self.min_key, float(np.min(key)))
 
     def take(self) -> dict[str, np.ndarray]:
-        out = {k: (np.concatenate(p) if p else np.zeros(0, self._dtypes[k])) for k, p in self._parts.items()}
-        for k in self._parts:
+        out = {}
+        for k, p in self._parts.items():
+            out[k] = _cat(p) if p else np.zeros(0, self._dtypes[k])
             self._parts[k] = []
         self.min_key = math.inf
         return out
@@ -165,6 +188,13 @@ class Statistical80211p:
         self.w, self.m_stages = mac.backoff_stages(m.access_category)
         self.t_ack = phy.ack_airtime_s(m.basic_rate_bps)
         self.t_tcp_ack = float(phy.data_airtime_s(0, "tcp", self.rate))
+        # s, airtime per payload size (0 .. the MTU's payload): one lookup per frame instead of the PHY arithmetic.
+        self._air = {tr: phy.data_airtime_s(np.arange(phy.MAX_PAYLOAD_B[tr] + 1), tr, self.rate) for tr in ("udp", "tcp")}
+        # Free space with equal antenna gains: the threshold of _threshold in closed form.
+        pp = self.prop_params
+        self._fs_k = None
+        if pp.model == "free_space" and pp.vehicle_antenna_gain_dbi == pp.rsu_antenna_gain_dbi:
+            self._fs_k = (4.0 * math.pi / self.prop.wavelength_m, 10.0 ** ((self.sens_dbm - self.tx_dbm - 2.0 * pp.vehicle_antenna_gain_dbi) / 10.0))
         # An unanswered unicast waits SIFS + slot + the ACK's PLCP header before it is retried.
         self.ack_timeout = phy.SIFS_S + phy.SLOT_S + phy.PREAMBLE_S + phy.SIGNAL_S
         self.t_busy = float(phy.data_airtime_s(p.payload_bytes, "tcp", self.rate)) + phy.SIFS_S + self.t_ack + self.aifs
@@ -200,6 +230,7 @@ class Statistical80211p:
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
         self._q_min = math.inf
         self._pool_wake = math.inf  # s, see _release
+        self._heard_cache = {}  # see _heard_by
 
     def _grow(self, cap: int) -> None:
         """Per-connection arrays (both directions where it matters), grown with the table."""
@@ -250,6 +281,7 @@ class Statistical80211p:
         self._frames_now = np.zeros(n)
         self._last_update = t
         self._fixed_point(rate, p0)
+        self._heard_cache: dict[bytes, tuple] = {}
 
     def _fixed_point(self, rate: np.ndarray, p0: np.ndarray | None = None) -> None:
         """Solve the MAC fixed point once for this position update (``p0``: warm start)."""
@@ -297,6 +329,11 @@ class Statistical80211p:
         symmetrically, gains add), so one threshold serves the frame and
         the MAC ACK that comes back.
         """
+        if self._fs_k is not None:
+            # Friis: 10**((sens - tx - 2 G + 20 log10(4 pi d / lambda)) / 10), without the logarithm.
+            k, c = self._fs_k
+            x = k * np.maximum(d, 1e-3)
+            return c * x * x
         mean = self.prop.mean_rx_dbm(self.tx_dbm, d, tx_is_rsu=self._is_rsu[s_idx], rx_is_rsu=self._is_rsu[r_idx])
         return 10.0 ** ((self.sens_dbm - mean) / 10.0)
 
@@ -382,7 +419,8 @@ class Statistical80211p:
         ok = self._valid_sizes(msgs, "udp")
         if not ok.all():
             msgs, at = msgs[ok], at[ok]
-        self._queue("bc", (msgs, at), at)
+        if msgs.size:
+            self._queue("bc", (msgs, at), float(at[0]))  # rows come in hand-over order
 
     def _draw_broadcasts(self, msgs, at) -> None:
         """Receptions of broadcasts from the same node table (one attempt at CWmin, no ACK)."""
@@ -394,20 +432,13 @@ class Statistical80211p:
         if nm == 0:
             self._stats.dropped += lost
             return
-        xy = self.nodes.xy
-        d = np.hypot(xy[s_idx, None, 0] - xy[None, :, 0], xy[s_idx, None, 1] - xy[None, :, 1])
-        near = d <= self.cand_range
-        near[np.arange(nm), s_idx] = False
-        mi, ri = np.nonzero(near)
-        dist = d[mi, ri]
-        size = msgs["size"]
-        air = phy.data_airtime_s(size, "udp", self.rate)
-        si = s_idx[mi]
-        ok = self.prop.fading_gain(dist, self.rng) >= self._threshold(si, ri, dist)
+        mi, ri, lam, thr, dist = self._heard_by(s_idx)
+        air = self._air["udp"][msgs["size"]]
+        ok = self.prop.fading_gain(dist, self.rng) >= thr
         # One uniform block: [0, nm) collision, [nm, 2 nm) backoff, then one hidden-terminal draw per pair.
         u = self.rng.random(2 * nm + mi.size)
         clash_tx = u[:nm] < self._fp_p[s_idx]
-        ok &= ~clash_tx[mi] & ~(u[2 * nm:] < self._hidden(si, ri, air[mi]))
+        ok &= ~clash_tx[mi] & ~(u[2 * nm:] < 1.0 - np.exp(-lam * 2.0 * air[mi]))
         ex = self._stats.extra
         ex["frames"] += nm
         ex["mac_attempts"] += nm
@@ -422,6 +453,34 @@ class Statistical80211p:
         heard[k] = True
         self._stats.dropped += lost + nm - int(heard.sum())
         self._udp.add(msg=out)
+
+    def _heard_by(self, s_idx: np.ndarray) -> tuple[np.ndarray, ...]:
+        """Candidate receptions of one broadcast from each of ``s_idx`` (node rows), from the positions now.
+
+        Returns ``(message row, receiver row, hidden-terminal rate (frames/s),
+        fading gain needed, distance (m))`` per candidate pair: every node
+        within :data:`FADE_MARGIN_DB` of the sensitivity but the sender.
+        They depend only on the positions and the MAC state, so they are kept
+        until the next position update: the RSUs beacon from the same rows
+        at every instant.
+        """
+        key = s_idx.tobytes()
+        hit = self._heard_cache.get(key)
+        if hit is not None:
+            return hit
+        xy = self.nodes.xy
+        d = np.hypot(xy[s_idx, None, 0] - xy[None, :, 0], xy[s_idx, None, 1] - xy[None, :, 1])
+        near = d <= self.cand_range
+        near[np.arange(s_idx.size), s_idx] = False
+        mi, ri = np.nonzero(near)
+        dist = d[mi, ri]
+        si = s_idx[mi]
+        # r's neighbours' frames minus those s hears too (and s's own), as in _hidden.
+        lam = np.maximum(self._fp_load[ri] - self._fp_load[si] - self._fp_rate[si], 0.0)
+        hit = (mi, ri, lam, self._threshold(si, ri, dist), dist)
+        if len(self._heard_cache) < 16:
+            self._heard_cache[key] = hit
+        return hit
 
     def unicast(self, msgs, t) -> None:
         t = _check_t(t)
@@ -438,7 +497,8 @@ class Statistical80211p:
         ok = self._valid_sizes(msgs, "udp")
         if not ok.all():
             msgs, at = msgs[ok], at[ok]
-        self._queue("uc", (msgs, at), at)
+        if msgs.size:
+            self._queue("uc", (msgs, at), float(at[0]))
 
     # -- TCP ---------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
@@ -452,7 +512,8 @@ class Statistical80211p:
         if self.conns.n > self._cap:
             self._grow(max(2 * self._cap, self.conns.n))
         self._stats.connections_opened += ids.size
-        self._queue("hs", (ids, np.full(ids.size, t), np.zeros(ids.size, np.int64)), t)
+        if ids.size:
+            self._queue("hs", (ids, np.full(ids.size, t), np.zeros(ids.size, np.int64)), t)
         return ids
 
     def send(self, msgs, t) -> None:
@@ -493,24 +554,25 @@ class Statistical80211p:
         # Sequence numbers: per (connection, direction), in batch order (the rows come sorted by
         # hand-over time, so that is the order the application handed them to TCP).
         nxt = self._next_seq.ravel()
-        if cd.size == 1 or np.unique(cd).size == cd.size:
+        order = np.argsort(cd, kind="stable")
+        scd = cd[order]
+        if not (scd[1:] == scd[:-1]).any():  # one row per (connection, direction): the usual case
             seq = nxt[cd].astype(np.int64)
             nxt[cd] += 1
         else:
-            order = np.argsort(cd, kind="stable")
-            scd = cd[order]
             start = np.concatenate([[0], np.flatnonzero(np.diff(scd)) + 1])
             rank = np.arange(scd.size) - np.repeat(start, np.diff(np.append(start, scd.size)))
             seq = np.empty(cd.size, np.int64)
             seq[order] = nxt[scd].astype(np.int64) + rank
             np.add.at(nxt, cd, 1)
         n = msgs.size
-        self._queue("seg", (msgs, cd, seq, at, np.zeros(n, np.int64), np.zeros(n, bool)), at)
+        self._queue("seg", (msgs, cd, seq, at, np.zeros(n, np.int64), np.zeros(n, bool)), float(at[0]))
 
     # -- the batch of one instant -------------------------------------------------
-    def _queue(self, kind: str, cols: tuple, at) -> None:
+    def _queue(self, kind: str, cols: tuple, at_min: float) -> None:
+        """Queue rows (columns ``cols``) for :meth:`_flush`; ``at_min`` (s) is their earliest hand-over time."""
         self._q[kind].append(cols)
-        self._q_min = min(self._q_min, float(np.min(at)))
+        self._q_min = min(self._q_min, at_min)
 
     def _flush(self) -> None:
         """Draw every queued frame exchange in one batch, with the positions and MAC state of now.
@@ -533,7 +595,7 @@ class Statistical80211p:
                 return None
             if len(parts) == 1:
                 return parts[0]
-            return tuple(np.concatenate([p[i] for p in parts]) for i in range(width))
+            return tuple(_cat([p[i] for p in parts]) for i in range(width))
 
         bc = cols("bc", 2)
         if bc is not None:
@@ -563,7 +625,7 @@ class Statistical80211p:
             ns = so.size
             s_parts += [so, do]
             r_parts += [do, so]
-            air_parts += [phy.data_airtime_s(g_msg["size"][g_ok], "tcp", self.rate), np.full(ns, self.t_tcp_ack)]
+            air_parts += [self._air["tcp"][g_msg["size"][g_ok]], np.full(ns, self.t_tcp_ack)]
         else:
             ns = 0
         if uc is not None:
@@ -576,7 +638,7 @@ class Statistical80211p:
             nu = u_s.size
             s_parts.append(u_s)
             r_parts.append(u_d)
-            air_parts.append(phy.data_airtime_s(u_msg["size"][u_ok], "udp", self.rate))
+            air_parts.append(self._air["udp"][u_msg["size"][u_ok]])
         else:
             nu = 0
         if not s_parts:
@@ -732,7 +794,7 @@ class Statistical80211p:
             alive = now & (self.conns.state[h["conn"]] == OPENING) & ~self._broken[h["conn"]]
             if alive.any():
                 busy = True
-                self._queue("hs", (h["conn"][alive], h["due"][alive], h["tries"][alive]), h["due"][alive])
+                self._queue("hs", (h["conn"][alive], h["due"][alive], h["tries"][alive]), float(h["due"][alive].min()))
         if self._retx.min_key <= until:
             r = self._retx.take()
             now = r["due"] <= until
@@ -742,15 +804,44 @@ class Statistical80211p:
                 busy = True
                 self._stats.extra["tcp_retransmissions"] += int(alive.sum())
                 self._queue("seg", (r["msg"][alive], r["cd"][alive], r["seq"][alive], r["due"][alive],
-                                    r["tries"][alive], r["arrived"][alive]), r["due"][alive])
+                                    r["tries"][alive], r["arrived"][alive]), float(r["due"][alive].min()))
         return busy
 
     def advance(self, until) -> Delivered:
         until = _check_t(until)
         self._due(until)
         if min(self._ev.min_key, self._udp.min_key, self._pool_wake) > until:
-            return Delivered(np.zeros(0, MESSAGE_DTYPE), np.zeros(0, EVENT_DTYPE))
-        # Connection events whose time has come.
+            return _EMPTY
+        events = self._events_due(until) if self._ev.min_key <= until else _EMPTY.events
+        parts = []
+        if self._udp.min_key <= until:
+            u = self._udp.take()["msg"]
+            recv = u["recv"]
+            ready = recv <= until
+            if not ready.all():
+                self._udp.put_back({"msg": u}, ~ready)
+                u = u[ready]
+            present, _ = self._index(u["dst"])
+            if not present.all():
+                self._stats.dropped += int((~present).sum())
+                u = u[present]
+            self._stats.udp_received += u.size
+            parts.append(u)
+        # TCP: in-order release (head-of-line blocking).
+        tcp_out = self._release(until)
+        if tcp_out.size:
+            parts.append(tcp_out)
+        if not parts:
+            msgs = _EMPTY.messages
+        else:
+            msgs = _cat(parts)
+            recv = msgs["recv"]
+            if msgs.size > 1 and (np.diff(recv) < 0).any():
+                msgs = msgs[np.argsort(recv, kind="stable")]
+        return Delivered(msgs, events)
+
+    def _events_due(self, until: float) -> np.ndarray:
+        """Connection events whose time has come by ``until`` (s), in time order; applied to the table."""
         ev = self._ev.take()
         now = ev["t"] <= until
         self._ev.put_back(ev, ~now)
@@ -769,19 +860,7 @@ class Statistical80211p:
         events["t"] = et[keep]
         events["src"] = self.conns.src[conn[keep]]
         events["dst"] = self.conns.dst[conn[keep]]
-        # UDP deliveries.
-        u = self._udp.take()["msg"]
-        ready = u["recv"] <= until
-        self._udp.put_back({"msg": u}, ~ready)
-        u = u[ready]
-        present, _ = self._index(u["dst"])
-        self._stats.dropped += int((~present).sum())
-        u = u[present]
-        self._stats.udp_received += u.size
-        # TCP: in-order release (head-of-line blocking).
-        tcp_out = self._release(until)
-        msgs = np.concatenate([u, tcp_out]) if tcp_out.size else u
-        return Delivered(msgs[np.argsort(msgs["recv"], kind="stable")], events[np.argsort(events["t"], kind="stable")])
+        return events[np.argsort(events["t"], kind="stable")] if events.size > 1 else events
 
     def _release(self, until: float) -> np.ndarray:
         # Segments held behind a missing one stay held until a new segment arrives (or a connection

@@ -141,3 +141,27 @@ def test_bad_input():
     assert m.stats().dropped == before + 3
     with pytest.raises(ConfigError, match="same length"):
         m.connect(np.array([1, 2]), np.array([0]), 0.0)
+
+
+def test_a_far_frame_overlapping_a_reception_counts_as_interference():
+    # V1 at 100 m from the RSU decodes with noise alone; V2 on the other side sends at the same
+    # time from beyond the near sets of both (no carrier sense, no lock), its mean power at the
+    # RSU 1 dB below the near-set floor: that alone takes V1's SINR below the 21 dB of 27 Mbit/s.
+    m = EventLevel80211p(propagation=NOFADE)
+    probe = EventLevel80211p(propagation=NOFADE)
+    line(probe, [100.0])
+    far_m = probe.prop.range_m(0.0, probe.near_dbm - 1.0)
+    assert 100.0 + far_m > probe.near_m and far_m > probe.near_m
+    ids, xy = line(m, [100.0, -far_m])
+
+    def got_from_v1(senders, t0):
+        n = 0
+        for k in range(20):
+            t = t0 + k * 0.1
+            m.broadcast(messages(len(senders), kind=Kind.BEACON, src=senders, size=1400, sent=t), t)
+            d = m.advance(t + 0.1)
+            n += int(np.sum((d.messages["src"] == ids[0]) & (d.messages["dst"] == 0)))
+        return n
+
+    assert got_from_v1(ids[:1], 1.0) == 20
+    assert got_from_v1(ids, 4.0) == 0

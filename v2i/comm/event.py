@@ -1,15 +1,20 @@
 """An event-level IEEE 802.11p model: frame by frame, with UDP and TCP on top.
 
-Discrete events (a heap ordered by time): channel access, start and end of
-each frame on the air, ACK timeouts and TCP timers.
+Discrete events (a heap of tuples ordered by time): channel access, start
+and end of each frame on the air, MAC ACKs, ACK timeouts (scheduled only
+when no ACK came) and TCP timers.
 
 PHY
-    At the start of a frame, the received power at every node is the mean
-    power of :mod:`~v2i.comm.propagation` times a Nakagami gain drawn for this
-    frame and receiver (one numpy row over all nodes). A node that is idle
-    (not transmitting: half duplex; not already locked on a frame: no
-    message-in-message) and hears the frame at or above the sensitivity
-    locks on it. At the end, it decodes the frame if its SINR reached the
+    At the start of a frame, the received power in the sender's near set
+    (where it can be sensed or received, from a spatial index per position
+    update) is the mean power of :mod:`~v2i.comm.propagation` times a
+    Nakagami gain drawn for this frame and receiver (one numpy row over the
+    set); beyond it, down to a cutoff, the frame only interferes, at its mean
+    power, which is summed at the end of each reception it overlapped (from a
+    log of the senders on the air), and only where it can change the
+    decision. A node that is idle (not transmitting: half duplex; not
+    already locked on a frame: no message-in-message) and hears the frame
+    at or above the sensitivity locks on it. At the end, it decodes the frame if its SINR reached the
     rate's minimum (:data:`~v2i.comm.phy.MIN_SINR_DB`), the interference
     being the summed power of every frame that overlapped it in time (a
     conservative bound of the instantaneous sum); a frame that keeps

@@ -121,3 +121,18 @@ def test_rto_arithmetic_is_rfc_6298():
     assert float(tcp.backed_off(np.array(1.0), np.array(7), p)) == 60.0
     with pytest.raises(ConfigError, match="min_rto_s"):
         tcp.TcpParams(min_rto_s=-1.0)
+
+
+@pytest.mark.parametrize("n, half_width", [(0, 10.0), (1, 10.0), (40, 100.0), (300, 600.0), (200, 5000.0)])
+def test_pairs_within_finds_every_pair_once(n, half_width):
+    from v2i.comm.statistical import pairs_within
+
+    rng = np.random.default_rng(n)
+    xy = rng.uniform(-half_width, half_width, (n, 2))
+    xy[: n // 3] = np.round(xy[: n // 3] / 57.0) * 57.0  # coincident and cell-aligned points
+    r = 114.0
+    got = pairs_within(xy, r)
+    d = np.hypot(*(xy[:, None, :] - xy[None, :, :]).transpose(2, 0, 1))
+    want = {(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(d <= r, k=1)))}
+    assert len(got) == len(want)
+    assert {(min(i, j), max(i, j)) for i, j in got.tolist()} == want

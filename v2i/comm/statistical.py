@@ -73,6 +73,48 @@ def _cat(parts: list[np.ndarray]) -> np.ndarray:
     return out
 
 
+def pairs_within(xy: np.ndarray, r: float) -> np.ndarray:
+    """Pairs of points at most ``r`` (m) apart, each once as ``(i, j)`` with ``i != j``; shape (k, 2).
+
+    A grid of ``r``-wide cells: a pair can only join a cell to itself or to
+    one of its eight neighbours, of which four (a half plane) are searched,
+    so each pair is found once. Plain numpy, O(n) per cell neighbourhood:
+    cheaper than building a k-d tree at every position update, and no
+    scipy import.
+    """
+    xy = np.asarray(xy, float).reshape(-1, 2)
+    n = xy.shape[0]
+    if n < 2 or not r > 0:
+        return np.zeros((0, 2), np.int64)
+    c = np.floor(xy / r).astype(np.int64)
+    c -= c.min(axis=0)
+    # Row stride with an empty column on each side, so that y - 1 and y + 1 never alias another row.
+    w = int(c[:, 1].max()) + 3
+    key = c[:, 0] * w + c[:, 1] + 1
+    order = np.argsort(key, kind="stable")
+    sk = key[order]
+    rows = np.arange(n)
+    a_parts, b_parts = [], []
+    for off in (0, w - 1, w, w + 1, 1):  # the cell itself, then (x+1, y-1), (x+1, y), (x+1, y+1), (x, y+1)
+        hi = np.searchsorted(sk, sk + off, "right")
+        lo = rows + 1 if off == 0 else np.searchsorted(sk, sk + off, "left")
+        cnt = np.maximum(hi - lo, 0)
+        total = int(cnt.sum())
+        if total == 0:
+            continue
+        a = np.repeat(rows, cnt)
+        b = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(lo, cnt)
+        a_parts.append(a)
+        b_parts.append(b)
+    if not a_parts:
+        return np.zeros((0, 2), np.int64)
+    i = order[np.concatenate(a_parts)]
+    j = order[np.concatenate(b_parts)]
+    d = xy[i] - xy[j]
+    near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= r * r
+    return np.column_stack([i[near], j[near]])
+
+
 def _check_t(t) -> float:
     t = float(t)
     if not math.isfinite(t):
@@ -292,10 +334,7 @@ class Statistical80211p:
             self._fp_stretch = np.ones(n)
             self._fp_load = np.zeros(n)
             return
-        from scipy.spatial import cKDTree  # imported here: `import v2i` stays light
-
-        tree = cKDTree(self.nodes.xy)
-        pairs = tree.query_pairs(self.cs_range, output_type="ndarray")
+        pairs = pairs_within(self.nodes.xy, self.cs_range)
         if pairs.size == 0:
             self._fp_p = np.zeros(n)
             self._fp_stretch = np.ones(n)

@@ -406,20 +406,35 @@ class Statistical80211p:
         xy = self.nodes.xy
         d = np.hypot(xy[s_idx, 0] - xy[r_idx, 0], xy[s_idx, 1] - xy[r_idx, 1])
         thr = self._threshold(s_idx, r_idx, d)[:, None]
-        # Columns [0, a): the frame's fading per attempt; [a, 2a): its MAC ACK's.
-        g = self.prop.fading_gain(np.broadcast_to(d[:, None], (n, 2 * a)), self.rng)
-        # Columns [0, a): collision draws; [a, 2a): backoff draws.
-        u = self.rng.random((n, 2 * a))
-        pc = (1.0 - (1.0 - self._fp_p[s_idx]) * (1.0 - self._hidden(s_idx, r_idx, airtime)))[:, None]
-        clash = u[:, :a] < pc
-        ok = (g[:, :a] >= thr) & (g[:, a:] >= thr) & ~clash
-        ok &= (s_idx != r_idx)[:, None]
-        delivered = ok.any(axis=1)
-        tries = np.where(delivered, ok.argmax(axis=1) + 1, a)
-        slots = np.cumsum(np.floor(u[:, a:] * self._cw1), axis=1)[np.arange(n), tries - 1]
+        pc = 1.0 - (1.0 - self._fp_p[s_idx]) * (1.0 - self._hidden(s_idx, r_idx, airtime))
+        valid = s_idx != r_idx
+        # Most frames get through at the first attempt: draw it for every frame, and the
+        # retries only for those that need them (the same draws, far fewer of them).
+        # Columns: the frame's fading, its MAC ACK's; collision and backoff uniforms.
+        g = self.prop.fading_gain(np.broadcast_to(d[:, None], (n, 2)), self.rng)
+        u = self.rng.random((n, 2))
+        clash = u[:, 0] < pc
+        delivered = (g[:, 0] >= thr[:, 0]) & (g[:, 1] >= thr[:, 0]) & ~clash & valid
+        tries = np.ones(n, np.int64)
+        slots = np.floor(u[:, 1] * self._cw1[0])
+        clashes = clash.astype(np.int64)
+        rest = np.flatnonzero(~delivered)
+        if rest.size and a > 1:
+            b, m = a - 1, rest.size
+            # Attempts 2 .. a of the frames still undelivered: columns as above, one block per kind.
+            g = self.prop.fading_gain(np.broadcast_to(d[rest, None], (m, 2 * b)), self.rng)
+            u = self.rng.random((m, 2 * b))
+            tr = thr[rest]
+            clash = u[:, :b] < pc[rest, None]
+            ok = (g[:, :b] >= tr) & (g[:, b:] >= tr) & ~clash & valid[rest, None]
+            got = ok.any(axis=1)
+            more = np.where(got, ok.argmax(axis=1) + 1, b)
+            delivered[rest] = got
+            tries[rest] += more
+            slots[rest] += np.cumsum(np.floor(u[:, b:] * self._cw1[1:]), axis=1)[np.arange(m), more - 1]
+            clashes[rest] += np.sum(clash & (self._stage[None, :b] < more[:, None]), axis=1)
         delay = (tries * (self.aifs + airtime) + slots * (phy.SLOT_S * self._fp_stretch[s_idx])
                  + (tries - delivered) * self.ack_timeout + delivered * (phy.SIFS_S + self.t_ack))
-        clashes = np.sum(clash & (self._stage[None, :] < tries[:, None]), axis=1)
         return delivered, delay, tries, clashes
 
     def _count_link(self, s_idx, r_idx, tries, delivered, clashes) -> None:

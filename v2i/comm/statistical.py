@@ -55,6 +55,9 @@ from .propagation import Propagation, PropagationParams
 #: P(Gamma(m, 1/m) > 10) < 5e-5 for every m >= 1.
 FADE_MARGIN_DB = 10.0
 
+#: Reception probability below which a broadcast candidate is dropped (the margin above already cuts at 5e-5).
+MIN_RECEPTION = 1e-9
+
 _EMPTY = Delivered.empty()
 
 
@@ -94,22 +97,16 @@ def pairs_within(xy: np.ndarray, r: float) -> np.ndarray:
     order = np.argsort(key, kind="stable")
     sk = key[order]
     rows = np.arange(n)
-    a_parts, b_parts = [], []
-    for off in (0, w - 1, w, w + 1, 1):  # the cell itself, then (x+1, y-1), (x+1, y), (x+1, y+1), (x, y+1)
-        hi = np.searchsorted(sk, sk + off, "right")
-        lo = rows + 1 if off == 0 else np.searchsorted(sk, sk + off, "left")
-        cnt = np.maximum(hi - lo, 0)
-        total = int(cnt.sum())
-        if total == 0:
-            continue
-        a = np.repeat(rows, cnt)
-        b = np.arange(total) - np.repeat(np.cumsum(cnt) - cnt, cnt) + np.repeat(lo, cnt)
-        a_parts.append(a)
-        b_parts.append(b)
-    if not a_parts:
+    # Row k of the (5, n) ranges: the cell itself (later rows only), then (x+1, y-1), (x+1, y), (x+1, y+1), (x, y+1).
+    q = sk[None, :] + np.array([0, w - 1, w, w + 1, 1])[:, None]
+    lo = np.searchsorted(sk, q, "left")
+    lo[0] = rows + 1
+    cnt = np.maximum(np.searchsorted(sk, q, "right") - lo, 0).ravel()
+    total = int(cnt.sum())
+    if total == 0:
         return np.zeros((0, 2), np.int64)
-    i = order[np.concatenate(a_parts)]
-    j = order[np.concatenate(b_parts)]
+    i = order[np.repeat(np.tile(rows, 5), cnt)]
+    j = order[np.repeat(lo.ravel() - (np.cumsum(cnt) - cnt), cnt) + np.arange(total)]
     d = xy[i] - xy[j]
     near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= r * r
     return np.column_stack([i[near], j[near]])
@@ -235,6 +232,10 @@ class Statistical80211p:
         # Free space with equal antenna gains: the threshold of _threshold in closed form.
         pp = self.prop_params
         self._fs_k = None
+        mn = pp.nakagami_m
+        same = pp.nakagami_m_far is None or pp.nakagami_m_far == mn
+        # Integer Nakagami shape everywhere (the default 3): reception probabilities in closed form.
+        self._m_int = int(mn) if same and float(mn).is_integer() and mn <= 16 else None
         if pp.model == "free_space" and pp.vehicle_antenna_gain_dbi == pp.rsu_antenna_gain_dbi:
             self._fs_k = (4.0 * math.pi / self.prop.wavelength_m, 10.0 ** ((self.sens_dbm - self.tx_dbm - 2.0 * pp.vehicle_antenna_gain_dbi) / 10.0))
         # An unanswered unicast waits SIFS + slot + the ACK's PLCP header before it is retried.
@@ -272,7 +273,7 @@ class Statistical80211p:
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
         self._q_min = math.inf
         self._pool_wake = math.inf  # s, see _release
-        self._heard_cache = {}  # see _heard_by
+        self._rsu_heard = None  # see _heard_by
 
     def _grow(self, cap: int) -> None:
         """Per-connection arrays (both directions where it matters), grown with the table."""
@@ -323,7 +324,7 @@ class Statistical80211p:
         self._frames_now = np.zeros(n)
         self._last_update = t
         self._fixed_point(rate, p0)
-        self._heard_cache: dict[bytes, tuple] = {}
+        self._rsu_heard = None  # see _heard_by
 
     def _fixed_point(self, rate: np.ndarray, p0: np.ndarray | None = None) -> None:
         """Solve the MAC fixed point once for this position update (``p0``: warm start)."""
@@ -376,6 +377,32 @@ class Statistical80211p:
         mean = self.prop.mean_rx_dbm(self.tx_dbm, d, tx_is_rsu=self._is_rsu[s_idx], rx_is_rsu=self._is_rsu[r_idx])
         return 10.0 ** ((self.sens_dbm - mean) / 10.0)
 
+    def _reception(self, s_idx, r_idx, d) -> np.ndarray:
+        """Probability that one frame from ``s`` reaches ``r`` at ``d`` (m) through the fading.
+
+        ``P(G >= x) = Q(m, m x)`` for the Gamma(m, 1/m) power gain ``G`` and
+        the gain ``x`` the frame needs (:meth:`_threshold`); for an integer
+        shape ``Q(m, y) = exp(-y) sum_{k<m} y**k / k!``. Drawing a uniform
+        against it is the same Bernoulli trial as drawing the gain, at a
+        fraction of the cost (the gain itself is used for nothing else).
+        """
+        thr = self._threshold(s_idx, r_idx, d)
+        if self.prop_params.fading == "none":
+            return (thr <= 1.0).astype(float)
+        if self._m_int is not None:
+            m = self._m_int
+            y = m * thr
+            term = np.ones_like(y)
+            acc = np.ones_like(y)
+            for k in range(1, m):
+                term = term * y / k
+                acc += term
+            return np.exp(-y) * acc
+        from scipy import special  # only for a non-integer or distance-dependent shape
+
+        m = self.prop.nakagami_m_at(d)
+        return special.gammaincc(m, m * thr)
+
     def _hidden(self, s_idx, r_idx, airtime) -> np.ndarray:
         # r's neighbours' frames minus those s hears too (and s's own): a crude set difference.
         lam = np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
@@ -405,33 +432,32 @@ class Statistical80211p:
         a = self.mac_params.retry_limit
         xy = self.nodes.xy
         d = np.hypot(xy[s_idx, 0] - xy[r_idx, 0], xy[s_idx, 1] - xy[r_idx, 1])
-        thr = self._threshold(s_idx, r_idx, d)[:, None]
+        # An attempt gets through when the frame and its MAC ACK both survive the fading
+        # (independent draws, reciprocal mean power: probability q**2) and nothing collides.
+        q = self._reception(s_idx, r_idx, d)
+        q2 = np.where(s_idx != r_idx, q * q, 0.0)
         pc = 1.0 - (1.0 - self._fp_p[s_idx]) * (1.0 - self._hidden(s_idx, r_idx, airtime))
-        valid = s_idx != r_idx
         # Most frames get through at the first attempt: draw it for every frame, and the
         # retries only for those that need them (the same draws, far fewer of them).
-        # Columns: the frame's fading, its MAC ACK's; collision and backoff uniforms.
-        g = self.prop.fading_gain(np.broadcast_to(d[:, None], (n, 2)), self.rng)
-        u = self.rng.random((n, 2))
-        clash = u[:, 0] < pc
-        delivered = (g[:, 0] >= thr[:, 0]) & (g[:, 1] >= thr[:, 0]) & ~clash & valid
+        # Uniform columns: fading, collision, backoff.
+        u = self.rng.random((n, 3))
+        clash = u[:, 1] < pc
+        delivered = (u[:, 0] < q2) & ~clash
         tries = np.ones(n, np.int64)
-        slots = np.floor(u[:, 1] * self._cw1[0])
+        slots = np.floor(u[:, 2] * self._cw1[0])
         clashes = clash.astype(np.int64)
         rest = np.flatnonzero(~delivered)
         if rest.size and a > 1:
             b, m = a - 1, rest.size
-            # Attempts 2 .. a of the frames still undelivered: columns as above, one block per kind.
-            g = self.prop.fading_gain(np.broadcast_to(d[rest, None], (m, 2 * b)), self.rng)
-            u = self.rng.random((m, 2 * b))
-            tr = thr[rest]
-            clash = u[:, :b] < pc[rest, None]
-            ok = (g[:, :b] >= tr) & (g[:, b:] >= tr) & ~clash & valid[rest, None]
+            # Attempts 2 .. a of the frames still undelivered: one (m, b) block per kind of draw.
+            u = self.rng.random((3, m, b))
+            clash = u[1] < pc[rest, None]
+            ok = (u[0] < q2[rest, None]) & ~clash
             got = ok.any(axis=1)
             more = np.where(got, ok.argmax(axis=1) + 1, b)
             delivered[rest] = got
             tries[rest] += more
-            slots[rest] += np.cumsum(np.floor(u[:, b:] * self._cw1[1:]), axis=1)[np.arange(m), more - 1]
+            slots[rest] += np.cumsum(np.floor(u[2] * self._cw1[1:]), axis=1)[np.arange(m), more - 1]
             clashes[rest] += np.sum(clash & (self._stage[None, :b] < more[:, None]), axis=1)
         delay = (tries * (self.aifs + airtime) + slots * (phy.SLOT_S * self._fp_stretch[s_idx])
                  + (tries - delivered) * self.ack_timeout + delivered * (phy.SIFS_S + self.t_ack))
@@ -486,13 +512,13 @@ class Statistical80211p:
         if nm == 0:
             self._stats.dropped += lost
             return
-        mi, ri, lam, thr, dist = self._heard_by(s_idx)
+        mi, ri, lam, q = self._heard_by(s_idx)
         air = self._air["udp"][msgs["size"]]
-        ok = self.prop.fading_gain(dist, self.rng) >= thr
-        # One uniform block: [0, nm) collision, [nm, 2 nm) backoff, then one hidden-terminal draw per pair.
-        u = self.rng.random(2 * nm + mi.size)
+        # One uniform block: [0, nm) collision, [nm, 2 nm) backoff, then per pair fading and hidden terminal.
+        k = mi.size
+        u = self.rng.random(2 * nm + 2 * k)
         clash_tx = u[:nm] < self._fp_p[s_idx]
-        ok &= ~clash_tx[mi] & ~(u[2 * nm:] < 1.0 - np.exp(-lam * 2.0 * air[mi]))
+        ok = (u[2 * nm:2 * nm + k] < q) & ~clash_tx[mi] & ~(u[2 * nm + k:] < 1.0 - np.exp(-lam * 2.0 * air[mi]))
         ex = self._stats.extra
         ex["frames"] += nm
         ex["mac_attempts"] += nm
@@ -512,16 +538,27 @@ class Statistical80211p:
         """Candidate receptions of one broadcast from each of ``s_idx`` (node rows), from the positions now.
 
         Returns ``(message row, receiver row, hidden-terminal rate (frames/s),
-        fading gain needed, distance (m))`` per candidate pair: every node
-        within :data:`FADE_MARGIN_DB` of the sensitivity but the sender.
-        They depend only on the positions and the MAC state, so they are kept
-        until the next position update: the RSUs beacon from the same rows
-        at every instant.
+        reception probability through the fading)`` per candidate pair: every
+        node within :data:`FADE_MARGIN_DB` of the sensitivity but the sender
+        whose reception probability is at least :data:`MIN_RECEPTION`.
+        They depend only on the positions and the MAC state, so those of the
+        RSUs (which beacon at every instant) are computed once per position
+        update for all RSUs and gathered from there.
         """
-        key = s_idx.tobytes()
-        hit = self._heard_cache.get(key)
-        if hit is not None:
-            return hit
+        n_rsu = self.nodes.rsu_ids.size
+        if s_idx.size and int(s_idx.max()) < n_rsu:  # RSU rows come first: their ids are the smallest
+            if self._rsu_heard is None:
+                rows, ri, lam, q = self._candidates(np.arange(n_rsu))  # rows: sorted RSU row of each candidate
+                self._rsu_heard = (np.searchsorted(rows, np.arange(n_rsu + 1)), ri, lam, q)
+            ptr, ri, lam, q = self._rsu_heard
+            start, cnt = ptr[s_idx], ptr[s_idx + 1] - ptr[s_idx]
+            mi = np.repeat(np.arange(s_idx.size), cnt)
+            at = np.repeat(start - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))
+            return mi, ri[at], lam[at], q[at]
+        return self._candidates(s_idx)
+
+    def _candidates(self, s_idx: np.ndarray) -> tuple[np.ndarray, ...]:
+        """:meth:`_heard_by` computed from the positions (message rows in order)."""
         xy = self.nodes.xy
         d = np.hypot(xy[s_idx, None, 0] - xy[None, :, 0], xy[s_idx, None, 1] - xy[None, :, 1])
         near = d <= self.cand_range
@@ -531,10 +568,9 @@ class Statistical80211p:
         si = s_idx[mi]
         # r's neighbours' frames minus those s hears too (and s's own), as in _hidden.
         lam = np.maximum(self._fp_load[ri] - self._fp_load[si] - self._fp_rate[si], 0.0)
-        hit = (mi, ri, lam, self._threshold(si, ri, dist), dist)
-        if len(self._heard_cache) < 16:
-            self._heard_cache[key] = hit
-        return hit
+        q = self._reception(si, ri, dist)
+        keep = q >= MIN_RECEPTION
+        return mi[keep], ri[keep], lam[keep], q[keep]
 
     def unicast(self, msgs, t) -> None:
         t = _check_t(t)

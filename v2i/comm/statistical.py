@@ -1,12 +1,18 @@
 """A fast statistical 802.11p model: link budget, Bianchi-type MAC, modelled TCP.
 
 Everything is columnar: a batch of messages is one set of numpy draws, with
-no Python object per message.
+no Python object per message. The frame exchanges handed over at one instant
+(by any number of calls) are queued and drawn together when the clock moves
+on or the positions change; what depends only on the positions (the
+carrier-sense graph, the MAC fixed point, the RSUs' broadcast candidates) is
+computed once per position update.
 
 Channel
     A frame from ``s`` reaches ``r`` when the faded power (mean from
-    :mod:`~v2i.comm.propagation`, Nakagami gain drawn per frame and receiver)
-    reaches the sensitivity and no collision hits it.
+    :mod:`~v2i.comm.propagation`, Nakagami gain independent per frame and
+    receiver) reaches the sensitivity and no collision hits it. Only that
+    event matters, so it is drawn as a Bernoulli trial against its
+    probability ``Q(m, m x)`` (closed form for an integer shape).
 MAC
     At each position update the stations within carrier-sense range of each
     other form a graph; their offered frame rates (counted over the last
@@ -438,7 +444,7 @@ class Statistical80211p:
         q2 = np.where(s_idx != r_idx, q * q, 0.0)
         pc = 1.0 - (1.0 - self._fp_p[s_idx]) * (1.0 - self._hidden(s_idx, r_idx, airtime))
         # Most frames get through at the first attempt: draw it for every frame, and the
-        # retries only for those that need them (the same draws, far fewer of them).
+        # retries only for those that need them (the same trials, far fewer draws).
         # Uniform columns: fading, collision, backoff.
         u = self.rng.random((n, 3))
         clash = u[:, 1] < pc

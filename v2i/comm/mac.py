@@ -164,9 +164,14 @@ def finite_load_fixed_point(
 
     def respond(p):
         # A station facing collision probability p: its slot, service time, load and attempt rate.
-        pw = p[:, None] ** k
+        # sum_k p**k (W_k - 1) / 2 and sum_k p**k by Horner's rule (no power per station and attempt).
+        backoff = np.full(n, half_w[-1])
+        tries = np.ones(n)
+        for c in half_w[-2::-1]:
+            backoff = backoff * p + c
+            tries = tries * p + 1.0
         slot = (1.0 - p) * phy.SLOT_S + p * t_busy_s
-        service = (pw @ half_w) * slot + pw.sum(axis=1) * t_busy_s
+        service = backoff * slot + tries * t_busy_s
         rho = np.minimum(1.0, rate_hz * service)
         return slot, service, rho, rho * bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
 

@@ -30,22 +30,21 @@ def test_rsu_throughput_grows_with_communicating_vehicles(grid):
 
 
 def test_tcp_delay_grows_with_communicating_vehicles(grid):
-    # The mean is dominated by the few segments retransmitted after an RTO (>= 1 s) at the edge of
-    # range, and with each vehicle on its own report clock there are no synchronised bursts to
-    # contend, so one seed is noise: the extremes of the grid (about 10 vs 130 connections) are
-    # compared on the mean over three seeds.
+    # The mean is dominated by the segments retransmitted after an RTO (>= 1 s): vehicles queued
+    # at the edge of range keep reporting over a lossy link, and there are more of them as the
+    # queues grow. With each vehicle on its own report clock a single seed is noise, so the
+    # corners of the demand x penetration plane (about 10 vs 240 connections) are compared on
+    # the mean over three seeds.
     def mean_delay(demand, pen):
-        runs = [grid[demand, pen]] + [
-            run_config(RunConfig(comm="statistical", demand=demand, penetration=pen, duration=300.0, seed=s)).to_dict()
-            for s in (2, 3)
-        ]
+        runs = [run_config(RunConfig(comm="statistical", demand=demand, penetration=pen, duration=300.0,
+                                     seed=s)).to_dict() for s in (1, 2, 3)]
         assert all(r["tcp_delay_mean"] is not None for r in runs)
         return sum(r["tcp_delay_mean"] for r in runs) / len(runs), runs
 
     lo, lo_runs = mean_delay(200.0, 0.3)
-    hi, hi_runs = mean_delay(800.0, 1.0)
-    assert min(r["connections_opened"] for r in hi_runs) > 5 * max(r["connections_opened"] for r in lo_runs)
-    assert hi > lo
+    hi, hi_runs = mean_delay(1200.0, 1.0)
+    assert min(r["connections_opened"] for r in hi_runs) > 10 * max(r["connections_opened"] for r in lo_runs)
+    assert hi > 2 * lo
 
 
 def test_app_data_per_vehicle_grows_as_speed_falls(grid):

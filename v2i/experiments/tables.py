@@ -233,7 +233,7 @@ class PairedTable:
             return "—"
         if cell.change_n < 2:
             return "— (one pair: no interval, no test)"
-        return f"[{_signed(cell.change_ci_low)}, {_signed(cell.change_ci_high)}] p={_p(cell.p_value)}"
+        return f"[{_signed(cell.change_ci_low)}, {_signed(cell.change_ci_high)}] p{_p(cell.p_value)}"
 
     def _main_latex(self, cell: Cell | None) -> str:
         if cell is None or cell.n == 0:
@@ -248,7 +248,7 @@ class PairedTable:
         if cell is None or cell.is_baseline or cell.change_n < 2:
             return ""
         return (rf"\footnotesize $[{_signed(cell.change_ci_low)}, {_signed(cell.change_ci_high)}]$\,\%, "
-                rf"$p={_p(cell.p_value)}$")
+                rf"$p{_p(cell.p_value)}$")
 
 
 def paired_table(
@@ -474,8 +474,8 @@ def _signed(x: float) -> str:
 
 def _p(p: float) -> str:
     if math.isnan(p):
-        return "n/a"
-    return "<0.001" if p < 0.001 else f"{p:.3f}"
+        return "=n/a"
+    return "<0.001" if p < 0.001 else f"={p:.3f}"
 
 
 def _test_name(test: str) -> str:

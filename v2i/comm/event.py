@@ -59,8 +59,7 @@ from . import tcp as tcpm
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .pending import split
-from .propagation import Propagation, PropagationParams
-from .statistical import _check_t
+from .radio import RadioModel, check_time
 
 # Event kinds.
 _ACCESS, _TX_END, _ACK_TX, _ACK_TIMEOUT, _TCP_TIMER, _APP = range(6)
@@ -140,7 +139,7 @@ class _Tcp:
         self.closing = False
 
 
-class EventLevel80211p:
+class EventLevel80211p(RadioModel):
     """Discrete-event IEEE 802.11p (EDCA) with IPv4, UDP and TCP.
 
     Parameters
@@ -153,27 +152,10 @@ class EventLevel80211p:
     name = "event"
     capabilities = frozenset({"range", "loss", "delay", "contention", "interference"})
 
-    def __init__(self, propagation: PropagationParams | None = None, mac: phy.MacParams | None = None,
-                 tcp: tcpm.TcpParams | None = None) -> None:
-        self.prop_params = propagation if propagation is not None else PropagationParams()
-        self.mac_params = mac if mac is not None else phy.MacParams()
-        self.tcp_params = tcp if tcp is not None else tcpm.TcpParams()
-        for name, val, cls in (("propagation", self.prop_params, PropagationParams),
-                               ("mac", self.mac_params, phy.MacParams), ("tcp", self.tcp_params, tcpm.TcpParams)):
-            if not isinstance(val, cls):
-                raise ConfigError(f"{name} must be a {cls.__name__}, got {val!r}")
-        self._stats = CommStats()
-
     # -- set-up ----------------------------------------------------------------
     def attach(self, rsu_ids, rsu_xy, params=None, rng=None) -> None:
-        from ..params import V2IParams
-
-        self.params = params if params is not None else V2IParams()
-        phy.check_radio(self.params)
-        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self._attach_radio(params, rng)
         p, m = self.params, self.mac_params
-        self.prop = Propagation(self.prop_params, p.frequency_hz)
-        self.rate = phy.check_rate(p.data_rate_bps)
         self.basic = m.basic_rate_bps
         self.sens_mw = 10.0 ** (p.sensitivity_dbm / 10.0)
         cs = m.cs_threshold_dbm if m.cs_threshold_dbm is not None else p.sensitivity_dbm
@@ -270,7 +252,7 @@ class EventLevel80211p:
 
     # -- positions -----------------------------------------------------------------
     def update_positions(self, ids, xy, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         ids = np.asarray(ids, np.int64)
         xy = np.asarray(xy, float).reshape(-1, 2)
         if xy.size and not np.all(np.isfinite(xy)):
@@ -332,7 +314,7 @@ class EventLevel80211p:
         self.now = max(self.now, until)
 
     def advance(self, until) -> Delivered:
-        until = _check_t(until)
+        until = check_time(until)
         self._run(until)
         msgs = _join(self._out)
         self._out = []
@@ -803,7 +785,7 @@ class EventLevel80211p:
             self._push(when, _APP, row_fn, later[i:i + 1].copy())
 
     def broadcast(self, msgs, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         if msgs.size == 0:
             return
         self._run(t)
@@ -819,7 +801,7 @@ class EventLevel80211p:
             self._stats.dropped += 1
 
     def unicast(self, msgs, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         if msgs.size == 0:
             return
         self._run(t)
@@ -839,7 +821,7 @@ class EventLevel80211p:
 
     # -- TCP ------------------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
-        t = _check_t(t)
+        t = check_time(t)
         src = np.atleast_1d(np.asarray(src, np.int64))
         dst = np.atleast_1d(np.asarray(dst, np.int64))
         if src.shape != dst.shape:
@@ -872,7 +854,7 @@ class EventLevel80211p:
                 pass  # counted when the connection breaks or the segment is retransmitted
 
     def send(self, msgs, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         if msgs.size == 0:
             return
         self._run(t)
@@ -1007,7 +989,7 @@ class EventLevel80211p:
         self._out.append(out)
 
     def close(self, conns, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         self._run(t)
         for cid in np.atleast_1d(np.asarray(conns, np.int64)).tolist():
             if not (0 <= cid < len(self.tcps)):

@@ -44,10 +44,8 @@ from __future__ import annotations
 
 import math
 
-import attrs
 import numpy as np
 
-from .. import validate as v
 from ..errors import ConfigError
 from . import mac, phy
 from . import tcp as tcpm
@@ -55,7 +53,7 @@ from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
 from .pending import BROADCAST, SEND, UNICAST, PendingRows, split
-from .propagation import Propagation, PropagationParams
+from .radio import RadioModel, check_time
 
 #: dB below the sensitivity beyond which the mean power is ignored as a candidate:
 #: P(Gamma(m, 1/m) > 10) < 5e-5 for every m >= 1.
@@ -118,13 +116,6 @@ def pairs_within(xy: np.ndarray, r: float) -> np.ndarray:
     return np.column_stack([i[near], j[near]])
 
 
-def _check_t(t) -> float:
-    t = float(t)
-    if not math.isfinite(t):
-        raise ConfigError(f"time t must be finite (s), got {t!r}")
-    return t
-
-
 class _Pool:
     """Column store of pending rows (a dict of arrays), appended in batches.
 
@@ -184,7 +175,7 @@ class _Pool:
         return sum(p.size for p in first)
 
 
-class Statistical80211p:
+class Statistical80211p(RadioModel):
     """Statistical IEEE 802.11p channel with UDP and a modelled TCP.
 
     Parameters
@@ -200,27 +191,10 @@ class Statistical80211p:
     name = "statistical"
     capabilities = frozenset({"range", "loss", "delay", "contention"})
 
-    def __init__(self, propagation: PropagationParams | None = None, mac: phy.MacParams | None = None,
-                 tcp: tcpm.TcpParams | None = None) -> None:
-        self.prop_params = propagation if propagation is not None else PropagationParams()
-        self.mac_params = mac if mac is not None else phy.MacParams()
-        self.tcp_params = tcp if tcp is not None else tcpm.TcpParams()
-        for name, val, cls in (("propagation", self.prop_params, PropagationParams),
-                               ("mac", self.mac_params, phy.MacParams), ("tcp", self.tcp_params, tcpm.TcpParams)):
-            if not isinstance(val, cls):
-                raise ConfigError(f"{name} must be a {cls.__name__}, got {val!r}")
-        self._stats = CommStats()
-
     # -- set-up ----------------------------------------------------------------
     def attach(self, rsu_ids, rsu_xy, params=None, rng=None) -> None:
-        from ..params import V2IParams
-
-        self.params = params if params is not None else V2IParams()
-        phy.check_radio(self.params)
-        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self._attach_radio(params, rng)
         p, m = self.params, self.mac_params
-        self.prop = Propagation(self.prop_params, p.frequency_hz)
-        self.rate = phy.check_rate(p.data_rate_bps)
         self.tx_dbm = p.tx_power_dbm
         self.sens_dbm = p.sensitivity_dbm
         self.cs_dbm = m.cs_threshold_dbm if m.cs_threshold_dbm is not None else p.sensitivity_dbm
@@ -301,7 +275,7 @@ class Statistical80211p:
 
     # -- positions and MAC load ------------------------------------------------
     def update_positions(self, ids, xy, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         ids = np.asarray(ids, np.int64)
         xy = np.asarray(xy, float).reshape(-1, 2)
         if xy.size and not np.all(np.isfinite(xy)):
@@ -491,7 +465,7 @@ class Statistical80211p:
         return ok
 
     def broadcast(self, msgs, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         if msgs.size == 0:
             return
         now = self._defer(BROADCAST, msgs, t)
@@ -579,7 +553,7 @@ class Statistical80211p:
         return mi[keep], ri[keep], lam[keep], q[keep]
 
     def unicast(self, msgs, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         if msgs.size == 0:
             return
         now = self._defer(UNICAST, msgs, t)
@@ -598,7 +572,7 @@ class Statistical80211p:
 
     # -- TCP ---------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
-        t = _check_t(t)
+        t = check_time(t)
         src = np.atleast_1d(np.asarray(src, np.int64))
         dst = np.atleast_1d(np.asarray(dst, np.int64))
         if src.shape != dst.shape:
@@ -613,7 +587,7 @@ class Statistical80211p:
         return ids
 
     def send(self, msgs, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         if msgs.size == 0:
             return
         now = self._defer(SEND, msgs, t)
@@ -823,7 +797,7 @@ class Statistical80211p:
         self._stats.dropped += int((~ok).sum())
 
     def close(self, conns, t) -> None:
-        t = _check_t(t)
+        t = check_time(t)
         self._due(t)
         conns = np.atleast_1d(np.asarray(conns, np.int64))
         conns = conns[self.conns.valid(conns)]
@@ -904,7 +878,7 @@ class Statistical80211p:
         return busy
 
     def advance(self, until) -> Delivered:
-        until = _check_t(until)
+        until = check_time(until)
         self._due(until)
         if min(self._ev.min_key, self._udp.min_key, self._pool_wake) > until:
             return _EMPTY

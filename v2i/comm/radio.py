@@ -1,0 +1,56 @@
+"""What the two 802.11p models (statistical, event-level) share: their parameters and set-up."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..errors import ConfigError
+from . import phy
+from . import tcp as tcpm
+from .base import CommStats
+from .propagation import Propagation, PropagationParams
+
+
+def check_time(t) -> float:
+    """``t`` (s) as a float; ConfigError if it is not finite."""
+    t = float(t)
+    if not math.isfinite(t):
+        raise ConfigError(f"time t must be finite (s), got {t!r}")
+    return t
+
+
+class RadioModel:
+    """Base of the 802.11p models.
+
+    Parameters
+    ----------
+    propagation : PropagationParams
+        Path loss and fading (default: free space with Nakagami m = 3).
+    mac : MacParams
+        Access category, basic rate, retry limit, carrier-sense threshold.
+    tcp : TcpParams
+        RTO bounds and retransmission limits.
+    """
+
+    def __init__(self, propagation: PropagationParams | None = None, mac: phy.MacParams | None = None,
+                 tcp: tcpm.TcpParams | None = None) -> None:
+        self.prop_params = propagation if propagation is not None else PropagationParams()
+        self.mac_params = mac if mac is not None else phy.MacParams()
+        self.tcp_params = tcp if tcp is not None else tcpm.TcpParams()
+        for name, val, cls in (("propagation", self.prop_params, PropagationParams),
+                               ("mac", self.mac_params, phy.MacParams), ("tcp", self.tcp_params, tcpm.TcpParams)):
+            if not isinstance(val, cls):
+                raise ConfigError(f"{name} must be a {cls.__name__}, got {val!r}")
+        self._stats = CommStats()
+
+    def _attach_radio(self, params, rng) -> None:
+        """The radio parameters of a run (V2IParams), checked; the comm stream; the path loss model."""
+        from ..params import V2IParams
+
+        self.params = params if params is not None else V2IParams()
+        phy.check_radio(self.params)
+        self.rng = rng if rng is not None else np.random.default_rng(0)
+        self.prop = Propagation(self.prop_params, self.params.frequency_hz)
+        self.rate = phy.check_rate(self.params.data_rate_bps)

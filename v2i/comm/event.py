@@ -142,11 +142,7 @@ class _Tcp:
 class EventLevel80211p(RadioModel):
     """Discrete-event IEEE 802.11p (EDCA) with IPv4, UDP and TCP.
 
-    Parameters
-    ----------
-    propagation : PropagationParams
-    mac : MacParams
-    tcp : TcpParams
+    Takes the parameters of :class:`~v2i.comm.radio.RadioModel` (propagation, MAC, TCP).
     """
 
     name = "event"

@@ -178,14 +178,7 @@ class _Pool:
 class Statistical80211p(RadioModel):
     """Statistical IEEE 802.11p channel with UDP and a modelled TCP.
 
-    Parameters
-    ----------
-    propagation : PropagationParams
-        Path loss and fading (default: free space with Nakagami m = 3).
-    mac : MacParams
-        Access category, basic rate, retry limit, carrier-sense threshold.
-    tcp : TcpParams
-        RTO bounds and retransmission limits.
+    Takes the parameters of :class:`~v2i.comm.radio.RadioModel` (propagation, MAC, TCP).
     """
 
     name = "statistical"
@@ -473,6 +466,10 @@ class Statistical80211p(RadioModel):
 
     def _broadcast(self, msgs, at) -> None:
         """Broadcasts handed to the stack at ``at`` (s, one time per row): queued for :meth:`_flush`."""
+        self._queue_datagrams("bc", msgs, at)
+
+    def _queue_datagrams(self, kind: str, msgs, at) -> None:
+        """Count, size-check and queue UDP rows (``kind`` "bc" or "uc"); rows come in hand-over order."""
         if msgs.size == 0:
             return
         self._stats.udp_sent += msgs.size
@@ -480,7 +477,7 @@ class Statistical80211p(RadioModel):
         if not ok.all():
             msgs, at = msgs[ok], at[ok]
         if msgs.size:
-            self._queue("bc", (msgs, at), float(at[0]))  # rows come in hand-over order
+            self._queue(kind, (msgs, at), float(at[0]))
 
     def _draw_broadcasts(self, msgs, at) -> None:
         """Receptions of broadcasts from the same node table (one attempt at CWmin, no ACK)."""
@@ -561,14 +558,7 @@ class Statistical80211p(RadioModel):
 
     def _unicast(self, msgs, at) -> None:
         """Unicast datagrams handed to the stack at ``at`` (s, one time per row): queued for :meth:`_flush`."""
-        if msgs.size == 0:
-            return
-        self._stats.udp_sent += msgs.size
-        ok = self._valid_sizes(msgs, "udp")
-        if not ok.all():
-            msgs, at = msgs[ok], at[ok]
-        if msgs.size:
-            self._queue("uc", (msgs, at), float(at[0]))
+        self._queue_datagrams("uc", msgs, at)
 
     # -- TCP ---------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:

@@ -59,7 +59,7 @@ from . import tcp as tcpm
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .pending import split
-from .radio import RadioModel, check_time
+from .radio import RadioModel, check_time, connect_args
 
 # Event kinds.
 _ACCESS, _TX_END, _ACK_TX, _ACK_TIMEOUT, _TCP_TIMER, _APP = range(6)
@@ -817,11 +817,7 @@ class EventLevel80211p(RadioModel):
 
     # -- TCP ------------------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
-        t = check_time(t)
-        src = np.atleast_1d(np.asarray(src, np.int64))
-        dst = np.atleast_1d(np.asarray(dst, np.int64))
-        if src.shape != dst.shape:
-            raise ConfigError(f"connect: src and dst must have the same length, got {src.size} and {dst.size}")
+        t, src, dst = connect_args(src, dst, t)
         self._run(t)
         ids = self.conns.add(src, dst, t)
         self._stats.connections_opened += ids.size

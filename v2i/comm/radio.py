@@ -21,6 +21,16 @@ def check_time(t) -> float:
     return t
 
 
+def connect_args(src, dst, t) -> tuple[float, np.ndarray, np.ndarray]:
+    """Checked arguments of ``connect``: time (s) and equal-length int64 node arrays."""
+    t = check_time(t)
+    src = np.atleast_1d(np.asarray(src, np.int64))
+    dst = np.atleast_1d(np.asarray(dst, np.int64))
+    if src.shape != dst.shape:
+        raise ConfigError(f"connect: src and dst must have the same length, got {src.size} and {dst.size}")
+    return t, src, dst
+
+
 class RadioModel:
     """Base of the 802.11p models.
 

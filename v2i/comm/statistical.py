@@ -53,7 +53,7 @@ from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
 from .pending import BROADCAST, SEND, UNICAST, PendingRows, split
-from .radio import RadioModel, check_time
+from .radio import RadioModel, check_time, connect_args
 
 #: dB below the sensitivity beyond which the mean power is ignored as a candidate:
 #: P(Gamma(m, 1/m) > 10) < 5e-5 for every m >= 1.
@@ -562,11 +562,7 @@ class Statistical80211p(RadioModel):
 
     # -- TCP ---------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
-        t = check_time(t)
-        src = np.atleast_1d(np.asarray(src, np.int64))
-        dst = np.atleast_1d(np.asarray(dst, np.int64))
-        if src.shape != dst.shape:
-            raise ConfigError(f"connect: src and dst must have the same length, got {src.size} and {dst.size}")
+        t, src, dst = connect_args(src, dst, t)
         self._due(t)
         ids = self.conns.add(src, dst, t)
         if self.conns.n > self._cap:

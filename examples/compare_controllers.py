@@ -41,6 +41,7 @@ for name in ORDER:
             cfg = RunConfig(
                 scenario="grid",
                 traffic=args.traffic,
+                comm="ideal",
                 controller=name,
                 source=source,
                 penetration=pen,

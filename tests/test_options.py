@@ -26,7 +26,9 @@ def test_backend_kwargs_converts_and_checks():
 
 
 def test_backend_options_reach_the_backends():
-    sim = make_simulation(RunConfig(duration=10, params={"comm.range_m": "110", "traffic.dawdle_prob": "0.25"}))
+    sim = make_simulation(
+        RunConfig(duration=10, comm="ideal", params={"comm.range_m": "110", "traffic.dawdle_prob": "0.25"})
+    )
     assert sim.comm.range_m == 110.0 and sim.traffic.dawdle_prob == 0.25
     sim.close()
 

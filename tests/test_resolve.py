@@ -96,7 +96,7 @@ def test_an_unknown_scenario_name_suggests_the_closest():
 def test_params_as_a_mapping_is_checked_and_used():
     sim = Simulation(single_junction(), params={"d_min": 80})
     assert sim.params.d_min == 80.0
-    sim = Simulation(single_junction(), params={"d_min": "80", "comm.range_m": "110"})
+    sim = Simulation(single_junction(), comm="ideal", params={"d_min": "80", "comm.range_m": "110"})
     assert sim.params.d_min == 80.0 and sim.comm.range_m == 110.0
     with pytest.raises(ConfigError, match="did you mean 'd_min'"):
         Simulation(single_junction(), params={"dmin": 80})
@@ -215,7 +215,7 @@ def test_short_reprs():
         Simulation(single_junction(duration=10)),
         single_junction(),
         manhattan_grid(),
-        traffic.make_backend("ca"),
+        *(traffic.make_backend(n) for n in traffic.BACKENDS.names()),
         *(comm.make_backend(n) for n in ("ideal", "statistical", "event")),
     ]
     for o in objs:
@@ -238,3 +238,16 @@ def test_help_shows_defaults_and_where_options_apply(capsys):
     out = " ".join(capsys.readouterr().out.split())
     assert "(default: ca)" in out and "(default: election)" in out and "(default: 0)" in out
     assert "not the grid" in out and "applies to net only" in out
+
+
+def test_one_default_radio_for_run_simulation_sweep_and_demo():
+    from v2i.cli import build_parser
+    from v2i.config import DEFAULTS
+
+    assert DEFAULTS["comm"] == "statistical"
+    parser = build_parser()
+    assert parser.parse_args(["run"]).comm == parser.parse_args(["demo"]).comm == DEFAULTS["comm"]
+    assert RunConfig().comm == DEFAULTS["comm"]
+    sim = Simulation(single_junction(duration=10))
+    assert sim.comm.name == DEFAULTS["comm"]
+    sim.close()

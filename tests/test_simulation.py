@@ -31,7 +31,7 @@ def _comparable(r):
 
 @pytest.mark.parametrize("traffic", TRAFFIC)
 def test_conservation_at_every_step(traffic):
-    sim = Simulation(single_junction(900, 0.5, duration=200), traffic=_traffic(traffic), seed=3)
+    sim = Simulation(single_junction(900, 0.5, duration=200), traffic=_traffic(traffic), seed=3, comm="ideal")
     while sim.time < 200:
         sim.step()
         c = sim.traffic.counts()
@@ -44,7 +44,9 @@ def test_conservation_at_every_step(traffic):
 def test_same_seed_same_result_other_seed_other_result(traffic):
     def run(seed):
         return _comparable(
-            Simulation(single_junction(700, 0.5, duration=200), traffic=_traffic(traffic), seed=seed).run()
+            Simulation(
+                single_junction(700, 0.5, duration=200), traffic=_traffic(traffic), seed=seed, comm="ideal"
+            ).run()
         )
 
     a, b, c = run(5), run(5), run(6)
@@ -62,6 +64,7 @@ def test_p4_penetration_zero_election_equals_fixed_cycle(traffic):
             controller=controller,
             seed=11,
             trace=buf,
+            comm="ideal",
         ).run()
         signals = [json.loads(line) for line in buf.getvalue().splitlines()]
         return r, [s for s in signals if s["kind"] == "signal"]
@@ -78,7 +81,12 @@ def test_p1_in_the_loop_and_state_durations(traffic):
     params = V2IParams(min_state_duration=8, max_state_duration=45)
     buf = io.StringIO()
     sim = Simulation(
-        single_junction(1000, 1.0, duration=400), traffic=_traffic(traffic), params=params, seed=2, trace=buf
+        single_junction(1000, 1.0, duration=400),
+        traffic=_traffic(traffic),
+        params=params,
+        seed=2,
+        trace=buf,
+        comm="ideal",
     )
     sim.run()
     recs = [json.loads(line) for line in buf.getvalue().splitlines()]
@@ -93,10 +101,10 @@ def test_p1_in_the_loop_and_state_durations(traffic):
 
 @pytest.mark.parametrize("traffic", TRAFFIC)
 def test_p2_unequipped_vehicles_pass_like_anyone(traffic):
-    r = Simulation(single_junction(600, 0.5, duration=400), traffic=_traffic(traffic), seed=1).run()
+    r = Simulation(single_junction(600, 0.5, duration=400), traffic=_traffic(traffic), seed=1, comm="ideal").run()
     assert r.mean_travel_time_unequipped is not None and r.mean_travel_time_equipped is not None
     assert r.ended > 0
-    sim = Simulation(single_junction(600, 0.5, duration=400), traffic=_traffic(traffic), seed=1)
+    sim = Simulation(single_junction(600, 0.5, duration=400), traffic=_traffic(traffic), seed=1, comm="ideal")
     sim.run()
     log = sim.trip_log
     unequipped_ended = np.sum(~np.isnan(log.arrived) & ~sim.trips.equipped)
@@ -104,7 +112,9 @@ def test_p2_unequipped_vehicles_pass_like_anyone(traffic):
 
 
 def test_unequipped_junction_runs_open_loop():
-    sim = Simulation(single_junction(900, 1.0, duration=300, equipped=False), traffic=FreeFlowTraffic(), seed=0)
+    sim = Simulation(
+        single_junction(900, 1.0, duration=300, equipped_junctions=0), traffic=FreeFlowTraffic(), comm="ideal", seed=0
+    )
     r = sim.run()
     assert r.equipped_junctions == 0 and r.mean_action_interval == 45.0
     assert r.connections_opened == 0 and r.tcp_delay_mean is None
@@ -119,7 +129,7 @@ def test_run_config_gives_contract_keys():
 
 def test_incompatible_source_is_refused_naming_both():
     with pytest.raises(IncompatibleBackends, match="fixed.*v2i"):
-        Simulation(single_junction(), traffic=FreeFlowTraffic(), controller="fixed", source="v2i")
+        Simulation(single_junction(), traffic=FreeFlowTraffic(), controller="fixed", source="v2i", comm="ideal")
 
 
 def test_unknown_controller_parameter():
@@ -139,7 +149,7 @@ def test_batched_election_gives_the_same_run_as_per_junction_decisions(scenario,
             else manhattan_grid(penetration=0.8, duration=300)
         )
         buf = io.StringIO()
-        r = Simulation(sc, traffic="ca", seed=4, trace=buf).run()
+        r = Simulation(sc, traffic="ca", seed=4, trace=buf, comm="ideal").run()
         return _comparable(r), buf.getvalue()
 
     (a, ta), (b, tb) = run(True), run(False)

@@ -15,7 +15,7 @@ from v2i.trace import HALTING_SPEED, VERSION
 def test_records():
     sc = single_junction(demand=900, duration=100, penetration=0.5)
     buf = io.StringIO()
-    sim = Simulation(sc, traffic="ca", controller="election", seed=0, trace=buf)
+    sim = Simulation(sc, traffic="ca", controller="election", seed=0, trace=buf, comm="ideal")
     queues, rsu = [], []
     while sim.time < 100 - 1e-9:
         sim.step()
@@ -37,7 +37,7 @@ def test_records():
 
 
 def test_no_trace_no_records():
-    sim = Simulation(single_junction(duration=10), controller="fixed")
+    sim = Simulation(single_junction(duration=10), controller="fixed", comm="ideal")
     sim.run()  # nothing to write: no error, no file
 
 

@@ -75,6 +75,7 @@ def _flag_message(msg: str) -> str:
 def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
     """The scenario / backend / controller flags shared by ``run`` and ``sweep``."""
     from .config import DEFAULTS
+    from .scenarios.single_junction import DEFAULT_DEMAND
 
     p.add_argument(
         "--scenario",
@@ -88,12 +89,19 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
         metavar="FILE.net.xml",
         help="import a SUMO network (implies --scenario net; applies to net only)",
     )
-    p.add_argument("--traffic", default=DEFAULTS["traffic"], help="traffic backend: ca (built-in automaton), sumo, ...")
-    p.add_argument("--comm", default=DEFAULTS["comm"], help="comm backend: ideal, statistical, event")
+    p.add_argument(
+        "--traffic", default=DEFAULTS["traffic"], help="traffic backend: ca (built-in automaton), sumo, highway"
+    )
+    p.add_argument(
+        "--comm",
+        default=DEFAULTS["comm"],
+        help="comm backend: ideal (lossless, within the link-budget range), statistical (802.11p link budget, "
+        "fading, MAC and TCP model), event (frame-by-frame 802.11p); docs/configuration.md, 'Defaults'",
+    )
     p.add_argument(
         "--protocol",
-        default="paper",
-        help="V2I application protocol: paper (the default: beacons, TCP reports, election message) or "
+        default=DEFAULTS["protocol"],
+        help="V2I application protocol: paper (beacons, TCP reports, election message) or "
         "bsm (Basic Safety Messages broadcast at 10 Hz, the RSU actuates the light); docs/protocols.md",
     )
     p.add_argument(
@@ -112,7 +120,7 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
         type=float,
         default=None,
         metavar="VEH_PER_H_PER_LANE",
-        help="demand within [0, 3600] (single-junction, default 600; net, default its fringe rate; "
+        help=f"demand within [0, 3600] (single-junction, default {DEFAULT_DEMAND:g}; net, default its fringe rate; "
         "not the grid, whose demand is its zone table)",
     )
     p.add_argument(
@@ -405,11 +413,20 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.set_defaults(func=cmd_run)
 
+    from .config import DEFAULTS
+    from .scenarios.single_junction import DEFAULT_DEMAND
+
     demo = sub.add_parser("demo", help="election vs fixed cycle on one junction, a quick comparison")
-    demo.add_argument("--demand", type=float, default=300.0, metavar="VEH_PER_H_PER_LANE", help="demand per approach")
+    demo.add_argument(
+        "--demand",
+        type=float,
+        default=DEFAULT_DEMAND,
+        metavar="VEH_PER_H_PER_LANE",
+        help="demand per approach, as the single junction's",
+    )
     demo.add_argument("--duration", type=float, default=600.0, metavar="S", help="simulated seconds of each run")
-    demo.add_argument("--traffic", default="ca", help="traffic backend")
-    demo.add_argument("--comm", default="statistical", help="comm backend (default: the statistical 802.11p model)")
+    demo.add_argument("--traffic", default=DEFAULTS["traffic"], help="traffic backend")
+    demo.add_argument("--comm", default=DEFAULTS["comm"], help="comm backend, as for v2i run")
     demo.add_argument("--seed", type=int, default=0, help="seed of every run")
     demo.set_defaults(func=cmd_demo)
 

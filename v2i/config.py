@@ -28,7 +28,7 @@ from .validate import checked_init
 DEFAULTS: dict[str, str] = {
     "scenario": "single-junction",
     "traffic": "ca",
-    "comm": "ideal",
+    "comm": "statistical",
     "controller": "election",
     "protocol": "paper",
 }

@@ -108,6 +108,7 @@ def test_gap_out_on_the_loop_in_a_run(passage, max_green):
         controller="gapout",
         source="detectors",
         controller_options={"passage_time": passage, "min_green": 20.0, "max_green": max_green},
+        comm="ideal",
     )
     sim.run()
     head = sim.heads[0]

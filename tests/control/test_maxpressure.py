@@ -73,7 +73,7 @@ def test_in_a_run_the_only_queued_approach_gets_and_keeps_the_green():
         duration=300.0,
         demand=ConstantHeadway([Flow(origin="S2C", destination="C2N", rate=900.0)]),
     )
-    sim = Simulation(sc, traffic="ca", controller="maxpressure", source="perfect")
+    sim = Simulation(sc, traffic="ca", controller="maxpressure", source="perfect", comm="ideal")
     sim.run()
     onsets = sim.heads[0].onsets
     assert len(onsets) == 2 and sim.heads[0].phase == 1

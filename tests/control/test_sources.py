@@ -93,7 +93,9 @@ def test_turning_fractions_are_uniform_over_movements():
 
 
 def test_detectors_source_in_a_run_fills_the_view():
-    sim = Simulation(single_junction(demand=900.0, duration=60.0), traffic=FreeFlowTraffic(), controller="gapout")
+    sim = Simulation(
+        single_junction(demand=900.0, duration=60.0), traffic=FreeFlowTraffic(), controller="gapout", comm="ideal"
+    )
     for _ in range(40):
         sim.step()
     v = sim.view(0)
@@ -106,12 +108,20 @@ def test_detectors_source_in_a_run_fills_the_view():
 )
 def test_incompatible_pairings_are_refused_naming_both(controller, source):
     with pytest.raises(IncompatibleBackends, match=f"{controller}.*{source}"):
-        Simulation(single_junction(duration=10.0), traffic=FreeFlowTraffic(), controller=controller, source=source)
+        Simulation(
+            single_junction(duration=10.0),
+            traffic=FreeFlowTraffic(),
+            controller=controller,
+            source=source,
+            comm="ideal",
+        )
 
 
 def test_unknown_source_lists_the_valid_ones():
     with pytest.raises(UnknownBackend, match="detectors"):
-        Simulation(single_junction(duration=10.0), traffic=FreeFlowTraffic(), controller="gapout", source="radar")
+        Simulation(
+            single_junction(duration=10.0), traffic=FreeFlowTraffic(), controller="gapout", source="radar", comm="ideal"
+        )
 
 
 @pytest.mark.parametrize(
@@ -132,7 +142,7 @@ def test_cli_bad_input_exits_2_with_one_line(args, word, capsys):
 @pytest.mark.parametrize("traffic", ["ca", "sumo"])
 def test_detector_passages_match_the_vehicles_past_the_loop_on_both_backends(traffic, tmp_path, monkeypatch):
     monkeypatch.setenv("V2I_CACHE_DIR", str(tmp_path))
-    sim = Simulation(single_junction(demand=600.0, duration=120.0), traffic=traffic, controller="gapout")
+    sim = Simulation(single_junction(demand=600.0, duration=120.0), traffic=traffic, controller="gapout", comm="ideal")
     for _ in range(120):
         sim.step()
     w = E["W2C"]

@@ -62,7 +62,7 @@ def test_grid_flows_conserve_the_demand():
 
 def test_open_loop_plan_is_what_the_light_runs():
     sc = single_junction(demand=600.0, duration=200.0)
-    sim = Simulation(sc, traffic=FreeFlowTraffic(), controller="webster")
+    sim = Simulation(sc, traffic=FreeFlowTraffic(), controller="webster", comm="ideal")
     sim.run()
     ctl = sim.controllers[0]
     states = np.diff(sim.heads[0].onsets)

@@ -107,7 +107,7 @@ def _run_grid(name, duration=1800.0, seed=0):
     """The grid on the fixed cycle, checking conservation and P1 at every step."""
     sc = manhattan_grid(penetration=0.0, duration=duration)
     trace = io.StringIO()
-    sim = Simulation(sc, traffic=name, controller="fixed", seed=seed, trace=trace)
+    sim = Simulation(sc, traffic=name, controller="fixed", seed=seed, trace=trace, comm="ideal")
     b = sim.traffic
     net = sc.network
     phase_of = _phase_of_approach(net)

@@ -227,6 +227,7 @@ def test_same_seed_same_run_different_seed_different_run():
             traffic="highway",
             controller="election",
             seed=seed,
+            comm="ideal",
         )
         r = sim.run().to_dict()
         return r, sim.trip_log
@@ -305,7 +306,7 @@ def test_saturation_flow_is_the_idm_capacity():
 def test_grid_p1_and_conservation():
     sc = manhattan_grid(penetration=0.5, duration=600.0)
     trace = io.StringIO()
-    sim = Simulation(sc, traffic="highway", controller="election", seed=1, trace=trace)
+    sim = Simulation(sc, traffic="highway", controller="election", seed=1, trace=trace, comm="ideal")
     b = sim.traffic
     rows = []
     try:

@@ -76,7 +76,7 @@ def test_vehicle_colours_equipped_and_elected():
 def test_frames_of_a_run_change_over_time_and_follow_its_lights():
     sc = single_junction(demand=900, duration=120, penetration=0.5)
     rec = Recorder()
-    sim = Simulation(sc, traffic="ca", controller="fixed", seed=0, trace=rec)
+    sim = Simulation(sc, traffic="ca", controller="fixed", seed=0, trace=rec, comm="ideal")
     r = Renderer(sc.network)
     where = {
         k: r.to_pixel(*xy)

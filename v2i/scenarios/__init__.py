@@ -69,21 +69,6 @@ class ScenarioBuilder:
         return self.build(**given)
 
 
-def _single_junction(*, equipped_junctions=None, **kw) -> Scenario:
-    if equipped_junctions is not None:
-        eq = equipped_junctions
-        if isinstance(eq, (tuple, list, frozenset, set)):
-            unknown = sorted(set(eq) - {"C"})
-            if unknown:
-                raise ConfigError(f"equipped_junctions names unknown junction(s) {unknown} (junctions: C)")
-            kw["equipped"] = "C" in eq
-        elif not isinstance(eq, bool) and eq in (0, 1):
-            kw["equipped"] = bool(eq)
-        else:
-            raise ConfigError(f"equipped_junctions must be 0 or 1 (or C) for the single junction, got {eq!r}")
-    return single_junction(**kw)
-
-
 def _grid(*, equipped_junctions=None, grid_size=None, **kw) -> Scenario:
     if grid_size is not None:
         from .manhattan import parse_grid
@@ -107,7 +92,7 @@ def _net(*, net_file, equipped_junctions=None, **kw) -> Scenario:
 SCENARIOS: Registry[ScenarioBuilder] = Registry("scenario", axis="scenarios", error=UnknownBackend)
 SCENARIOS.register(
     "single-junction",
-    ScenarioBuilder(_single_junction, ("demand", "penetration", "equipped_junctions", "duration", "step_length")),
+    ScenarioBuilder(single_junction, ("demand", "penetration", "equipped_junctions", "duration", "step_length")),
     help="one junction, two one-lane approaches (docs/scenarios.md)",
 )
 SCENARIOS.register(

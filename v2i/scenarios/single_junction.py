@@ -2,17 +2,30 @@
 
 from __future__ import annotations
 
+import warnings
+from collections.abc import Iterable
+
 from .. import validate as v
 from ..errors import ConfigError
 from ..scenario import ConstantHeadway, Flow, Junction, Network, Node, Phase, Scenario, edges_between
 
+#: veh/h per incoming lane: the scenario's default demand, also the demand of ``v2i demo``
+#: and of the README's examples (docs/scenarios.md).
+DEFAULT_DEMAND = 600.0
+
+#: Id of the scenario's one junction.
+JUNCTION = "C"
+
+_UNSET = object()
+
 
 def single_junction(
-    demand: float = 600.0,
+    demand: float = DEFAULT_DEMAND,
     penetration: float = 0.5,
     *,
     duration: float = 600.0,
-    equipped: bool = True,
+    equipped_junctions: float | Iterable[str] = 1.0,
+    equipped: object = _UNSET,
     edge_length: float = 300.0,
     speed_limit: float = 13.89,
     cycle: float = 90.0,
@@ -36,8 +49,13 @@ def single_junction(
         Share of equipped vehicles, in [0, 1].
     duration : float
         s, simulated time (600 s in the paper).
-    equipped : bool
-        Whether the junction has an RSU.
+    equipped_junctions : float or iterable of str
+        Share of junctions with an RSU, as in every scenario: 1 (the
+        default) or 0, or the ids of the equipped junctions (``("C",)`` or
+        ``()``).
+    equipped : bool, optional
+        Deprecated spelling of ``equipped_junctions`` (``True`` is 1,
+        ``False`` 0); warns with :class:`DeprecationWarning`.
     edge_length : float
         m, length of each of the four edges.
     speed_limit : float
@@ -55,6 +73,16 @@ def single_junction(
         ("yellow", yellow, v.non_negative),
     ):
         v.check(name, value, rule)
+    if equipped is not _UNSET:
+        warnings.warn(
+            "single_junction(equipped=...) is deprecated: use equipped_junctions=1 or 0, as in every scenario",
+            DeprecationWarning,
+            stacklevel=2,
+        )
+        if not isinstance(equipped, bool):
+            raise ConfigError(f"equipped must be True or False, got {equipped!r}")
+        equipped_junctions = 1.0 if equipped else 0.0
+    share = equipped_share(equipped_junctions)
     green = cycle / 2 - yellow
     if green <= 0:
         raise ConfigError(f"yellow ({yellow} s) must be shorter than half the cycle ({cycle / 2} s)")
@@ -98,6 +126,32 @@ def single_junction(
         demand=flows,
         duration=duration,
         penetration=penetration,
-        equipped_junctions=1.0 if equipped else 0.0,
+        equipped_junctions=share,
         step_length=step_length,
     )
+
+
+def equipped_share(value: object) -> float:
+    """The single junction's ``equipped_junctions`` as 1.0 or 0.0.
+
+    Parameters
+    ----------
+    value : float or iterable of str
+        0 or 1 (a share: the one junction has an RSU or not), or the ids of
+        the equipped junctions (a subset of ``{"C"}``).
+
+    Raises
+    ------
+    ConfigError
+        Another share (one junction cannot be half equipped) or an unknown id.
+    """
+    if isinstance(value, str):
+        value = (value,)
+    if isinstance(value, (tuple, list, set, frozenset)):
+        unknown = sorted(set(value) - {JUNCTION})
+        if unknown:
+            raise ConfigError(f"equipped_junctions names unknown junction(s) {unknown} (junctions: {JUNCTION})")
+        return 1.0 if JUNCTION in value else 0.0
+    if isinstance(value, (int, float)) and not isinstance(value, bool) and value in (0, 1):
+        return float(value)
+    raise ConfigError(f"equipped_junctions must be 0 or 1 (or {JUNCTION}) for the single junction, got {value!r}")

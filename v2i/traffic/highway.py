@@ -229,6 +229,16 @@ class _Centreline:
         return self.ax[k] + f * (self.bx[k] - self.ax[k]), self.ay[k] + f * (self.by[k] - self.ay[k])
 
 
+def _changed_fields(params: IDMParameters) -> str:
+    """``IDMParameters(...)`` with only the fields that differ from highway-env's defaults (a short repr)."""
+    changed = [
+        f"{f.name}={getattr(params, f.name)!r}"
+        for f in attrs.fields(type(params))
+        if getattr(params, f.name) != f.default
+    ]
+    return f"IDMParameters({', '.join(changed)})"
+
+
 @attrs.define(kw_only=True, slots=False, eq=False)
 class HighwayEnvBackend:
     """IDM/MOBIL kinematics on highway-env lanes (see the module doc).
@@ -248,7 +258,7 @@ class HighwayEnvBackend:
 
     frequency: float = attrs.field(default=15.0, validator=v.positive)  # Hz
     jam_speed: float = attrs.field(default=1.0, validator=v.positive)  # m/s
-    idm: IDMParameters = attrs.field(factory=IDMParameters)
+    idm: IDMParameters = attrs.field(factory=IDMParameters, repr=lambda p: _changed_fields(p))
 
     name = "highway"
     capabilities = frozenset({"routing", "multi_lane", "lane_change"})

@@ -231,6 +231,11 @@ class SumoBackend:
         self._time = 0.0
         self._cache: VehicleStates | None = None
 
+    def __repr__(self) -> str:
+        vtype = "default" if self.vehicle_type == SumoVehicleType() else repr(self.vehicle_type)
+        args = f", sumo_args={self.sumo_args!r}" if self.sumo_args else ""
+        return f"SumoBackend(gui={self.gui}, time_to_teleport={self.time_to_teleport:g}, vehicle_type={vtype}{args})"
+
     def describe(self) -> dict:
         """The settings a run used, for its result (``traffic_extra``): the vehicle type, teleporting."""
         return {"vehicle_type": attrs.asdict(self.vehicle_type), "time_to_teleport": self.time_to_teleport}

@@ -5,7 +5,7 @@ from v2i.simulation import Simulation
 
 
 def test_moving_vehicles_are_seen_moving():
-    sim = Simulation(single_junction(400, 1.0, duration=100), seed=0)
+    sim = Simulation(single_junction(400, 1.0, duration=100), seed=0, comm="ideal")
     for _ in range(30):
         sim.step()
     kv = sim.protocol.known_vehicles(0, sim.time)

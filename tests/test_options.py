@@ -12,7 +12,12 @@ def test_split_routes_names():
         {"alpha": "3", "gap": "2", "comm.range_m": "110", "traffic.dawdle_prob": "0.2", "protocol.interval": "0.2"}
     )
     assert v2i == {"alpha": "3"} and ctl == {"gap": "2"}
-    assert backends == {"comm": {"range_m": "110"}, "traffic": {"dawdle_prob": "0.2"}, "protocol": {"interval": "0.2"}}
+    assert backends == {
+        "comm": {"range_m": "110"},
+        "traffic": {"dawdle_prob": "0.2"},
+        "protocol": {"interval": "0.2"},
+        "fault": {},
+    }
 
 
 def test_backend_kwargs_converts_and_checks():

@@ -6,7 +6,9 @@
   backend's constructor (``comm.range_m=110`` for the ideal channel);
 * ``comm.GROUP.NAME``: a field of a parameter object the constructor takes
   (``comm.propagation.nakagami_m=1.5`` builds the default ``propagation``
-  object with that field changed).
+  object with that field changed);
+* a fault (``rsu_outage``, ``radio_blackout``, ``disconnect``, ``malformed``;
+  :data:`v2i.faults.PARAMS`): collected under ``"fault"``.
 
 Strings are converted to the type of the field's default; every name is
 checked, and an unknown one fails with the valid names and the closest match.
@@ -30,14 +32,18 @@ PREFIXES = ("traffic", "comm", "protocol")
 
 
 def split(params: Mapping[str, Any] | tuple) -> tuple[dict, dict, dict[str, dict]]:
-    """(V2IParams overrides, controller options, {"traffic": {...}, "comm": {...}, "protocol": {...}})."""
+    """(V2IParams overrides, controller options, {"traffic": {...}, "comm": {...}, "protocol": {...}, "fault": {...}})."""
+    from .faults import PARAMS as FAULTS
+
     items = params.items() if isinstance(params, Mapping) else params
     fields = attrs.fields_dict(V2IParams)
-    v2i, ctl, backends = {}, {}, {p: {} for p in PREFIXES}
+    v2i, ctl, backends = {}, {}, {p: {} for p in (*PREFIXES, "fault")}
     for name, value in items:
         head, dot, rest = name.partition(".")
         if dot and head in PREFIXES:
             backends[head][rest] = value
+        elif name in FAULTS:
+            backends["fault"][name] = value
         elif name in fields:
             v2i[name] = value
         else:

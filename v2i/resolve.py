@@ -20,8 +20,9 @@ The checks, in order (the first that fails raises):
 4. the combination: the controller reads the source, and the traffic
    backend offers what the controller and the source need;
 5. the scenario (built from the run settings: a setting that does not apply
-   to the scenario is refused) and its time grid (the duration is a whole
-   number of traffic steps);
+   to the scenario is refused), its time grid (the duration is a whole
+   number of traffic steps) and the faults (``rsu_outage``, ...: their
+   junctions exist, their windows lie within the run; docs/faults.md);
 6. the backends, constructed with their options;
 7. the trace path, writable before anything runs.
 
@@ -48,6 +49,7 @@ from . import validate as v
 from .config import DEFAULTS, RunConfig
 from .control.sources import SOURCES
 from .errors import ConfigError, IncompatibleBackends
+from .faults import Faults
 from .options import backend_kwargs, split
 from .params import V2IParams, coerce
 from .scenario import Scenario
@@ -78,6 +80,8 @@ class Parts:
         Checked and converted keyword parameters of the controller.
     seed : int
     trace : path, text file or None
+    faults : Faults or None
+        The faults injected into the run (:mod:`v2i.faults`; None: none).
     """
 
     scenario: Scenario
@@ -91,6 +95,7 @@ class Parts:
     seed: int
     trace: Any = None
     protocol: Any = None
+    faults: Faults | None = None
 
 
 def resolve(run: RunConfig | Mapping[str, Any] | None = None, /, **keywords: Any) -> Parts:
@@ -122,8 +127,10 @@ def resolve(run: RunConfig | Mapping[str, Any] | None = None, /, **keywords: Any
         Information source (``v2i.control.sources.SOURCES``; None: the
         controller's default).
     params : V2IParams or mapping, optional
-        A mapping may mix V2IParams fields, controller parameters and
-        ``traffic.X`` / ``comm.X[.FIELD]`` backend options (``--param``).
+        A mapping may mix V2IParams fields, controller parameters,
+        ``traffic.X`` / ``comm.X[.FIELD]`` backend options (``--param``) and
+        faults (``rsu_outage``, ``radio_blackout``, ``disconnect``,
+        ``malformed``; docs/faults.md).
     controller_options : mapping, optional
         Controller parameters.
     seed : int
@@ -310,6 +317,7 @@ def _resolve(
     t_kw = backend_kwargs("traffic", traffic, traffic_cls, t_opts) if isinstance(traffic, str) else {}
     c_kw = backend_kwargs("comm", comm, comm_cls, c_opts) if isinstance(comm, str) else {}
     p_kw = backend_kwargs("protocol", protocol, protocol_cls, p_opts) if isinstance(protocol, str) else {}
+    faults = Faults.parse(backend_over["fault"])
     # 4. the combination ------------------------------------------------------------
     allowed = getattr(factory, "sources", None)
     if allowed is not None and source_name not in allowed:
@@ -328,6 +336,7 @@ def _resolve(
     # 5. the scenario ----------------------------------------------------------------
     sc = builder(scenario, settings) if builder is not None else scenario
     check_time_grid(sc.duration, sc.step_length)
+    faults.check([j.id for j in sc.network.junctions], sc.duration)
     # 6. the backends ---------------------------------------------------------------
     traffic_obj = traffic_cls(**t_kw) if isinstance(traffic, str) else traffic
     comm_obj = comm_cls(**c_kw) if isinstance(comm, str) else comm
@@ -349,12 +358,13 @@ def _resolve(
         seed=seed,
         trace=trace,
         protocol=protocol_obj,
+        faults=faults if faults.any else None,
     )
 
 
 def _split_params(params: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, dict[str, Any]]]:
     if params is None or isinstance(params, V2IParams):
-        return {}, {}, {"traffic": {}, "comm": {}, "protocol": {}}
+        return {}, {}, {"traffic": {}, "comm": {}, "protocol": {}, "fault": {}}
     items = params.items() if isinstance(params, Mapping) else params
     pairs = []
     for item in items:

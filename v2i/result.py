@@ -85,6 +85,18 @@ class Result:
         The protocol's own counters (``bsm``: BSMs sent, bytes, heard by RSUs,
         their mean delay in s).
 
+    Faults
+    ------
+    faults : dict
+        Counters of the faults of the run (docs/faults.md): with a fault set,
+        ``rsu_outage`` / ``radio_blackout`` windows begun and the messages
+        they lost (``rsu_outage_lost``, ``radio_blackout_lost``),
+        ``disconnect`` (connections broken mid-report),
+        ``malformed_injected``, ``fallback`` (junction fallbacks to the
+        program) and ``fallback_s`` (s, junction-seconds in fallback); with
+        or without, ``malformed_rejected.REASON`` for each reason the RSUs
+        rejected a message for (empty: no fault, nothing rejected).
+
     Settings
     --------
     comm_extra : dict
@@ -128,12 +140,14 @@ class Result:
     wall_time_s: float = 0.0
     protocol: str = "paper"
     protocol_extra: dict = attrs.field(factory=dict)
+    faults: dict = attrs.field(factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dict (the CLI's ``--json`` object)."""
         d = attrs.asdict(self)
         d["comm_extra"] = _plain(self.comm_extra)
         d["protocol_extra"] = _plain(self.protocol_extra)
+        d["faults"] = _plain(self.faults)
         return d
 
 

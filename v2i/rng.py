@@ -14,7 +14,7 @@ from .errors import ConfigError
 
 #: Order of the spawned children; append only, never reorder (it would change
 #: every published result).
-STREAMS = ("demand", "traffic", "comm", "control", "app")
+STREAMS = ("demand", "traffic", "comm", "control", "app", "faults")
 
 
 @attrs.frozen
@@ -27,6 +27,7 @@ class Streams:
     comm: np.random.Generator
     control: np.random.Generator
     app: np.random.Generator  # the V2I application's timers (report phases)
+    faults: np.random.Generator  # injected faults (malformed messages; v2i.faults)
 
     @classmethod
     def from_seed(cls, seed: int) -> Streams:

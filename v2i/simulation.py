@@ -33,12 +33,13 @@ import numpy as np
 
 from . import trace as trace_records
 from .comm.base import CommBackend
-from .control.base import Decision, Zones
+from .control.base import Decision, Zones, program_timing
 from .control.fixed import FixedCycle
 from .control.program import Program
 from .control.signal import SignalHead
 from .control.sources import Observer, PerfectSource
 from .errors import ConfigError, SimulationError, V2IError
+from .faults import FaultInjector
 from .params import V2IParams
 from .protocols.base import V2IProtocol
 from .resolve import Parts, resolve
@@ -198,6 +199,7 @@ class Simulation:
         self._realise_demand()
         self._build_controllers()
         self._attach_v2i()
+        self._attach_faults()
         self._build_sources()
         self._tick_index = 0
         self._shown: list[dict[str, str] | None] = [None] * len(self.scenario.network.junctions)
@@ -260,6 +262,34 @@ class Simulation:
         # The V2I protocol runs where a controller reads it; an open-loop or
         # ground-truth run has no RSU traffic (its comm indicators are null).
         self.v2i_active = self.source == "v2i" and self.equipped_idx.size > 0
+
+    def _attach_faults(self) -> None:
+        """The run's faults (docs/faults.md); without any, the protocol talks to the comm backend itself."""
+        faults = self.parts.faults
+        self.faults = None
+        self._link = self.comm  # what the protocol sends through
+        if faults is not None:
+            self.faults = FaultInjector(faults, self.scenario.network, self.equipped_idx, self.streams.faults)
+            self._link = self.faults.link(self.comm)
+            # The timing each junction's controller runs with, restored after a fallback to the program.
+            self._own_timing = [h.timing for h in self.heads]
+
+    def _update_faults(self, tau: float) -> None:
+        """Open and close the fault windows at ``tau``; junctions whose RSU cannot hear run their program."""
+        start, end = self.faults.update(tau)
+        net = self.scenario.network
+        for j in start:
+            # The program the junction would run without an RSU (docs/faults.md, "Fallback").
+            self.heads[j].retime(program_timing(net.junctions[j]), tau)
+            self._takes_requests[j] = False
+            self.next_decide[j] = np.inf
+        for j in end:
+            self.heads[j].retime(self._own_timing[j], tau)
+            self._takes_requests[j] = bool(np.isfinite(self._intervals[j]))
+            if np.isfinite(self._intervals[j]):
+                self.next_decide[j] = tau
+        for rec in self.faults.take_records():
+            self._record(rec)
 
     def _build_sources(self) -> None:
         """Ground truth and detectors where the source needs them, and the batch decisions offered."""
@@ -393,9 +423,11 @@ class Simulation:
         """Handle what the channel delivered by ``tau``, and the answers it causes at once."""
         for _ in range(rounds):
             d = self.comm.advance(tau)
+            if self.faults is not None:
+                d = self.faults.deliver(d, tau)
             if d.messages.size == 0 and d.events.size == 0:
                 return
-            self.protocol.receive(d, self.comm, tau)
+            self.protocol.receive(d, self._link, tau)
             self._apply_requests()
 
     def _apply_requests(self) -> None:
@@ -410,16 +442,18 @@ class Simulation:
 
     def _app_tick(self, tau: float) -> None:
         v2i = self.v2i_active
+        if self.faults is not None:
+            self._update_faults(tau)
         if v2i:
             self._pump(tau)
-            self.protocol.tick(self.comm, tau)
+            self.protocol.tick(self._link, tau)
             self._pump(tau)
         self._advance_heads(tau)
         due = np.flatnonzero(self.next_decide <= tau + _EPS)
         if due.size:
             elect_j, elect_v = self._decide_due(due, tau)
             if elect_j:  # one batch of elections for all junctions, carried out by the protocol
-                self.protocol.elected(self.comm, np.array(elect_j), np.array(elect_v), tau)
+                self.protocol.elected(self._link, np.array(elect_j), np.array(elect_v), tau)
                 self._apply_requests()
             self.next_decide[due] += self._intervals[due]
             if v2i:
@@ -545,8 +579,12 @@ class Simulation:
             self.trip_log = self.traffic.trip_log()
             self.traffic.close()
         finally:
-            if self._trace is not None and self._own_trace:
-                self._trace.close()
+            if self._trace is not None:
+                if self.faults is not None:
+                    for rec in self.faults.closing_records(self.time):
+                        self._record(rec)
+                if self._own_trace:
+                    self._trace.close()
 
     # -- indicators --------------------------------------------------------------
     def result(self) -> Result:
@@ -567,7 +605,16 @@ class Simulation:
             wall_time_s=self._wall,
             protocol=_name(self.protocol),
             protocol_extra=dict(self.protocol.stats()) if self.v2i_active else {},
+            faults=self._fault_counts(),
         )
+
+    def _fault_counts(self) -> dict[str, Any]:
+        """The fault counters (docs/faults.md): the injector's, and the messages the RSUs rejected."""
+        out: dict[str, Any] = self.faults.counts_at(self.time) if self.faults is not None else {}
+        rejected = getattr(self.protocol, "malformed_rejected", None)
+        if rejected is not None and self.v2i_active:
+            out.update(rejected())
+        return out
 
     def _traffic_indicators(self) -> dict[str, Any]:
         """Counts, travel times and action intervals (None where nothing was measured)."""

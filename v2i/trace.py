@@ -13,7 +13,15 @@ One JSON object per line, each with ``kind`` and ``t`` (s):
 * ``sample`` (after every traffic step): ``queues``, incoming edge id ->
   vehicles on it slower than :data:`HALTING_SPEED` (a queue length per
   approach, SUMO's "halting" threshold); ``connected``, equipped junction id ->
-  vehicles in its RSU's map (only while the V2I protocol runs).
+  vehicles in its RSU's map (only while the V2I protocol runs);
+* ``fault`` (runs with faults, docs/faults.md): ``fault`` (``rsu_outage``,
+  ``radio_blackout``: at the window's start, with ``start`` and ``end`` in
+  s, and ``junction`` for an outage; ``disconnect``: ``vehicle``, ``conn``;
+  ``malformed``: ``reason``, ``junction``);
+* ``fallback``: a junction runs its program instead of its controller;
+  ``junction``, ``cause`` (the fault), ``start`` (s) and ``end`` (s; null in
+  the record written when the fallback starts, set in the one written when
+  it ends or when the run stops).
 
 A traced run reads the vehicle states once per step to write the samples
 (an open-loop run without a trace reads none).

@@ -75,3 +75,14 @@ def test_bad_input(trace, tmp_path, capsys):
         assert main(["plot-run", *args]) == 2, args
         assert needle in _err(capsys)
     assert not (tmp_path / "f.png").exists()
+
+
+def test_fallback_windows_are_drawn(tmp_path, capsys):
+    from v2i.viz.plot_run import plot_run
+
+    p = tmp_path / "f.jsonl"
+    args = ["run", "--duration", "120", "--param", "rsu_outage=C:20-50", "--param", "radio_blackout=100-120"]
+    assert main([*args, "--trace", str(p), "--json"]) == 0
+    capsys.readouterr()
+    out = plot_run(p, tmp_path / "f.png")
+    assert out["fallbacks"] == 2 and (tmp_path / "f.png").stat().st_size > 0

@@ -49,6 +49,9 @@ class SignalHead:
         self.onsets: list[float] = [0.0]
         self._bank = None  # see bind
         self._slot = 0
+        # A retime (fallback to the program) never switches before the time it was made.
+        self._not_before = float("-inf")
+        self._next_timing: SignalTiming | None = None  # timing to take at the next green onset
         #: s, earliest time at which :meth:`advance` changes anything (the next transition, as things stand).
         self.due = self._next_due()
 
@@ -72,8 +75,10 @@ class SignalHead:
         if self.target is None:
             auto = self.onset + tm.max_state[self.phase] - tm.clearance
             if self.pending is not None:
-                return min(max(self.onset + tm.min_state - tm.clearance, self._requested_at), auto)
-            return auto
+                return max(
+                    min(max(self.onset + tm.min_state - tm.clearance, self._requested_at), auto), self._not_before
+                )
+            return max(auto, self._not_before)
         if tm.all_red > 0 and not self._red_shown:
             return self.clear_start + tm.yellow
         return self.clear_start + tm.clearance
@@ -147,6 +152,23 @@ class SignalHead:
         return "".join(out)
 
     # -- commands --------------------------------------------------------------
+    def retime(self, timing: SignalTiming, t: float) -> None:
+        """Run under ``timing`` from ``t`` (s) on: at once during a green, from the next green onset in a clearance.
+
+        The state running keeps its onset; a switch the new timing makes
+        overdue happens at ``t``, never earlier (a fallback to the program,
+        docs/faults.md). A pending request is dropped.
+        """
+        if len(timing.max_state) != self.n:
+            raise ValueError("timing.max_state needs one entry per phase")
+        self.pending = None
+        self._not_before = float(t)
+        if self.target is None:
+            self.timing = timing
+        else:
+            self._next_timing = timing
+        self._set_due()
+
     def request(self, phase: int, t: float) -> None:
         """Ask for ``phase`` to be green as soon as the rules allow."""
         if not 0 <= phase < self.n:
@@ -174,6 +196,7 @@ class SignalHead:
                     start, target = min(max(earliest, self._requested_at), auto), self.pending
                 else:
                     start, target = auto, (self.phase + 1) % self.n
+                start = max(start, self._not_before)
                 if start > t + eps:
                     self._set_due()
                     return changes
@@ -190,5 +213,7 @@ class SignalHead:
                 self._set_due()
                 return changes
             self.phase, self.onset, self.target = self.target, green_at, None
+            if self._next_timing is not None:
+                self.timing, self._next_timing = self._next_timing, None
             self.onsets.append(green_at)
             changes.append((green_at, self.colors(green_at)))

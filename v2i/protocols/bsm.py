@@ -174,6 +174,7 @@ class BsmProtocol:
         self.tick_length = float(tick)
         self.rsus = _BsmRsus(network, equipped, params, rng=rng, tick=tick)
         self.rsus.map_distance = self.map_distance
+        self.rsus.screen.limit = max(self.rsus.screen.limit, self.size_bytes)
         # Each OBU broadcasts on its own clock: a phase in [0, interval) drawn once per vehicle.
         self.phase = rng.uniform(0.0, self.interval, n_trips)
         self.next_bsm = np.full(n_trips, np.nan)
@@ -242,6 +243,9 @@ class BsmProtocol:
         msgs = delivered.messages
         if msgs.size == 0:
             return
+        keep = self.rsus.screen.keep(msgs)  # malformed messages never reach the maps (docs/faults.md)
+        if not keep.all():
+            msgs = msgs[keep]
         sel = self.rsus.hear(msgs)
         if sel.size:
             self._heard += int(sel.size)
@@ -278,6 +282,10 @@ class BsmProtocol:
 
     def table(self, t: float) -> KnownTable:
         return self.rsus.table(t)
+
+    def malformed_rejected(self) -> dict[str, int]:
+        """Malformed messages the RSUs rejected, by reason (:mod:`v2i.protocols.screen`)."""
+        return self.rsus.screen.counts()
 
     def stats(self) -> dict[str, Any]:
         return {

@@ -5,6 +5,7 @@ contract on a backend (see :mod:`v2i.testing.traffic`).
 """
 
 from .comm import check_comm_backend
+from .invariants import bad_indicators, conflicting_greens
 from .traffic import ContractViolation, check_traffic_backend
 
-__all__ = ["ContractViolation", "check_comm_backend", "check_traffic_backend"]
+__all__ = ["ContractViolation", "bad_indicators", "check_comm_backend", "check_traffic_backend", "conflicting_greens"]

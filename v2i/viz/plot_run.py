@@ -9,6 +9,9 @@ Panels, all against simulated time:
 3. vehicles connected per RSU (the vehicles in each RSU's map);
 4. queue length per approach (halting vehicles on the incoming edge).
 
+A junction that fell back to its program (an RSU outage or a radio
+blackout, docs/faults.md) has its strips hatched over the fallback window.
+
 With many junctions (the grid has 16 and 32 approaches) the strips stay one
 row per approach; ``junctions`` restricts the figure to some of them.
 """
@@ -79,6 +82,7 @@ def plot_run(trace_path: str | os.PathLike, out: str | os.PathLike, *, junctions
                     lst.append((float(r["t"]), c))
         elif r["kind"] == "election" and r["junction"] in junctions:
             elections.append((float(r["t"]), r["junction"], int(r["vehicle"]), r.get("phase")))
+    fallbacks = _fallbacks(recs, end)
 
     import matplotlib
 
@@ -98,6 +102,13 @@ def plot_run(trace_path: str | os.PathLike, out: str | os.PathLike, *, junctions
             bars = [(t, w) for t, w, cc in spans if cc == c]
             if bars:
                 ax.broken_barh(bars, (row - 0.4, 0.8), facecolors=LIGHT_RGB[c], edgecolor="none")
+    for row, (j, _) in enumerate(approaches):  # fallback to the program: hatched over the strips
+        if fallbacks.get(j):
+            ax.broken_barh(
+                fallbacks[j], (row - 0.4, 0.8), facecolors="none", edgecolor="black", hatch="///", lw=0, zorder=2
+            )
+    if any(fallbacks.get(j) for j in junctions):
+        ax.plot([], [], color="black", lw=0, marker="s", mfc="none", label="fallback to the program")
     # elections: a tick on the strips of the elected phase's approaches
     phases = _phases_of(head, approaches)
     ex, ey = [], []
@@ -108,6 +119,7 @@ def plot_run(trace_path: str | os.PathLike, out: str | os.PathLike, *, junctions
                 ey.append(row)
     if ex:
         ax.scatter(ex, ey, marker="|", s=60, c="black", linewidths=0.8, zorder=3, label="election")
+    if ex or any(fallbacks.get(j) for j in junctions):
         ax.legend(loc="upper right", fontsize=7, frameon=True)
     ax.set_yticks(range(n_a))
     ax.set_yticklabels([f"{j}: {e}" for j, e in approaches], fontsize=7)
@@ -160,7 +172,25 @@ def plot_run(trace_path: str | os.PathLike, out: str | os.PathLike, *, junctions
         "approaches": n_a,
         "elections": len(elections),
         "samples": len(samples),
+        "fallbacks": sum(len(fallbacks.get(j, [])) for j in junctions),
     }
+
+
+def _fallbacks(recs, end: float) -> dict[str, list[tuple[float, float]]]:
+    """Junction -> (start, length) of each fallback window (one still running at the end runs to ``end``)."""
+    out: dict[str, list[tuple[float, float]]] = {}
+    open_: dict[str, float] = {}
+    for r in recs:
+        if r["kind"] != "fallback":
+            continue
+        if r.get("end") is None:
+            open_[r["junction"]] = float(r["start"])
+        else:
+            open_.pop(r["junction"], None)
+            out.setdefault(r["junction"], []).append((float(r["start"]), float(r["end"]) - float(r["start"])))
+    for j, t in open_.items():
+        out.setdefault(j, []).append((t, end - t))
+    return out
 
 
 def _phases_of(head, approaches) -> dict[tuple[str, str], int]:

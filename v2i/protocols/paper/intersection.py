@@ -23,6 +23,7 @@ import numpy as np
 from ...params import V2IParams
 from ...scenario import Network
 from ...types import VEHICLE_BASE, Event, Kind, KnownTable, KnownVehicles, messages
+from ..screen import MAX_PAYLOAD_BYTES, Screen
 from .dynamic_map import APPROACHING, DynamicMap
 
 # Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
@@ -73,6 +74,8 @@ class IntersectionApp:
         self._snap_key = None
         self._snap = None
         self.requests: list[tuple[int, int, float]] = []  # (junction index, edge index, t)
+        #: Rejects malformed messages before they reach the map (docs/faults.md).
+        self.screen = Screen(max(MAX_PAYLOAD_BYTES, params.payload_bytes))
 
     @staticmethod
     def _approach_directions(network: Network, junction) -> np.ndarray:
@@ -115,6 +118,10 @@ class IntersectionApp:
         """Reports update the map; requests are queued for the signal heads; closes drop records."""
         if msgs.size == 0 and events.size == 0:
             return
+        self.screen.learn(events)
+        keep = self.screen.keep(msgs)
+        if not keep.all():
+            msgs = msgs[keep]
         dst, kind = msgs["dst"], msgs["kind"]
         to_rsu = (dst >= 0) & (dst < VEHICLE_BASE)
         sel = np.flatnonzero(to_rsu & (kind == _REPORT))

@@ -79,5 +79,9 @@ class PaperProtocol:
     def table(self, t: float) -> KnownTable:
         return self.rsu_app.table(t)
 
+    def malformed_rejected(self) -> dict[str, int]:
+        """Malformed messages the RSUs rejected, by reason (:mod:`v2i.protocols.screen`)."""
+        return self.rsu_app.screen.counts()
+
     def stats(self) -> dict[str, Any]:
         return {}  # its counters are the comm backend's (TCP reports, connections)

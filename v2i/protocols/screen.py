@@ -1,0 +1,114 @@
+"""The RSU's check of what it receives: malformed messages are rejected before they reach its map.
+
+A message addressed to an RSU (``0 <= dst < VEHICLE_BASE``) is rejected, and
+counted by reason, when
+
+``wrong_type``
+    its ``kind`` is none of :class:`v2i.types.Kind`;
+``non_finite``
+    it carries a position or a time (a report, a request, a BSM) that is NaN
+    or infinite;
+``oversize``
+    its payload is negative or larger than :data:`MAX_PAYLOAD_BYTES` (or
+    than the run's own message size, if that is larger);
+``unknown_conn``
+    it is a TCP message (a report or a request) whose connection id is not a
+    connection established from its sender to this RSU.
+
+Broadcasts of other RSUs heard by an RSU (beacons) are not the RSU's to
+read and pass untouched. The check runs on every message, injected
+(:mod:`v2i.faults`) or not; a run whose messages are all well formed
+rejects nothing, so its results are unchanged (docs/faults.md).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..types import VEHICLE_BASE, Event, Kind
+
+#: Reasons of rejection, in the order they are tested.
+REASONS = ("wrong_type", "non_finite", "oversize", "unknown_conn")
+#: B, largest payload an RSU accepts: the largest MSDU of an 802.11 frame (IEEE 802.11-2016, 9.2.4.7).
+MAX_PAYLOAD_BYTES = 2304
+
+_KINDS = np.array(sorted(int(k) for k in Kind), np.int64)
+_POSITIONED = np.array([int(Kind.REPORT), int(Kind.REQUEST), int(Kind.BSM)], np.int64)
+_TCP = np.array([int(Kind.REPORT), int(Kind.REQUEST)], np.int64)
+_ESTABLISHED = int(Event.ESTABLISHED)
+
+
+class Screen:
+    """The check of the messages reaching the RSUs of one run, with its counts.
+
+    Parameters
+    ----------
+    limit : int
+        B, largest payload accepted (default :data:`MAX_PAYLOAD_BYTES`).
+
+    Attributes
+    ----------
+    rejected : dict
+        Reason (:data:`REASONS`) -> messages rejected for it.
+    """
+
+    def __init__(self, limit: int = MAX_PAYLOAD_BYTES) -> None:
+        self.limit = int(limit)
+        self.rejected: dict[str, int] = dict.fromkeys(REASONS, 0)
+        # Connection id -> (vehicle node, RSU node) once established (-1: unknown).
+        self._peer = np.full((0, 2), -1, np.int64)
+
+    def learn(self, events: np.ndarray) -> None:
+        """Remember the connections established to RSUs (``events``: :data:`v2i.types.EVENT_DTYPE` rows)."""
+        if events.size == 0:
+            return
+        est = events[(events["event"] == _ESTABLISHED) & (events["dst"] >= 0) & (events["dst"] < VEHICLE_BASE)]
+        if est.size == 0:
+            return
+        top = int(est["conn"].max()) + 1
+        if top > self._peer.shape[0]:
+            grown = np.full((max(top, 2 * self._peer.shape[0]), 2), -1, np.int64)
+            grown[: self._peer.shape[0]] = self._peer
+            self._peer = grown
+        self._peer[est["conn"], 0] = est["src"]
+        self._peer[est["conn"], 1] = est["dst"]
+
+    def keep(self, msgs: np.ndarray) -> np.ndarray:
+        """Boolean mask of the rows of ``msgs`` to read (False: a malformed message to an RSU, counted)."""
+        ok = np.ones(msgs.size, bool)
+        if msgs.size == 0:
+            return ok
+        dst = msgs["dst"]
+        rows = np.flatnonzero((dst >= 0) & (dst < VEHICLE_BASE))
+        if rows.size == 0:
+            return ok
+        m = msgs[rows]  # only the rows to RSUs are looked at
+        kind = m["kind"].astype(np.int64)
+        finite = np.isfinite(m["x"]) & np.isfinite(m["y"]) & np.isfinite(m["stamp"])
+        conn = m["conn"]
+        known = (conn >= 0) & (conn < self._peer.shape[0])
+        if self._peer.shape[0]:
+            c = np.where(known, conn, 0)
+            known &= (self._peer[c, 0] == m["src"]) & (self._peer[c, 1] == m["dst"])
+        bad = {
+            "wrong_type": ~np.isin(kind, _KINDS),
+            "non_finite": np.isin(kind, _POSITIONED) & ~finite,
+            "oversize": (m["size"] < 0) | (m["size"] > self.limit),
+            "unknown_conn": np.isin(kind, _TCP) & ~known,
+        }
+        good = np.ones(rows.size, bool)
+        for reason in REASONS:  # each message counted once, under the first reason it breaks
+            hit = bad[reason] & good
+            n = int(hit.sum())
+            if n:
+                self.rejected[reason] += n
+                good &= ~hit
+        ok[rows] = good
+        return ok
+
+    def counts(self) -> dict[str, int]:
+        """``malformed_rejected.REASON`` -> count, for the reasons that occurred."""
+        return {f"malformed_rejected.{r}": n for r, n in self.rejected.items() if n}
+
+
+__all__ = ["MAX_PAYLOAD_BYTES", "REASONS", "Screen"]

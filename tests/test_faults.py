@@ -164,3 +164,20 @@ def test_same_seed_same_faults():
     (a, ra), (b, rb) = _run(params, duration=150), _run(params, duration=150)
     assert _plain(a) == _plain(b) and a.faults == b.faults
     assert [x for x in ra if x["kind"] != "sample"] == [x for x in rb if x["kind"] != "sample"]
+
+
+def test_faults_in_an_experiment_file_and_as_a_grid_axis(tmp_path):
+    from v2i.experiments.spec import Experiment
+
+    p = tmp_path / "e.toml"
+    p.write_text(
+        'seeds = 1\n[base]\nduration = 60\n[base.params]\nmalformed = 0.5\n[grid]\nrsu_outage = ["C:10-20", "C:30-50"]\n'
+    )
+    runs = Experiment.from_toml(p).check()
+    assert [dict(r.params) for r in runs] == [
+        {"malformed": 0.5, "rsu_outage": "C:10-20"},
+        {"malformed": 0.5, "rsu_outage": "C:30-50"},
+    ]
+    p.write_text('[base]\nduration = 60\n[grid]\nrsu_outage = ["C:10-90"]\n')
+    with pytest.raises(ConfigError, match=r"rsu_outage: window C:10-90 must lie within the run \[0, 60\] s"):
+        Experiment.from_toml(p).check()

@@ -37,8 +37,17 @@ DEFAULTS: dict[str, str] = {
 def _frozen_mapping(value: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]:
     if value is None:
         return ()
-    items = value.items() if isinstance(value, Mapping) else value
-    return tuple(sorted((str(k), val) for k, val in items))
+    rule = "params must be a mapping of parameter names to values (or NAME, VALUE pairs)"
+    if isinstance(value, Mapping):
+        items = list(value.items())
+    elif isinstance(value, (list, tuple)) and all(isinstance(p, (list, tuple)) and len(p) == 2 for p in value):
+        items = [tuple(p) for p in value]
+    else:
+        raise ConfigError(f"{rule}, got {value!r}")
+    names = [k for k, _ in items]
+    if len(set(map(str, names))) != len(names):
+        raise ConfigError(f"{rule}, each name once, got {value!r}")
+    return tuple(sorted(((str(k), val) for k, val in items), key=lambda kv: kv[0]))
 
 
 def _check_equipped(inst, attr, value) -> None:
@@ -49,6 +58,8 @@ def _check_equipped(inst, attr, value) -> None:
 
 def _equipped(value):
     if isinstance(value, (list, tuple, set, frozenset)):
+        if not all(isinstance(j, str) and j for j in value):
+            raise ConfigError(f"equipped_junctions must be a share in [0, 1] or junction ids (strings), got {value!r}")
         return tuple(sorted(value))
     return value
 

@@ -17,6 +17,15 @@ Two directives, for reStructuredText pages:
     The exception hierarchy of :mod:`v2i.errors` as a nested list, with the
     built-in each error also derives from and its docstring.
 
+``.. v2i-inputs::``
+    Every validated input with its rule and its message: the inputs declared
+    in :data:`v2i.rules.RULES` (the resolver's arguments, the faults, the
+    experiment file, the CLI's syntax), every validated field of the checked
+    attrs classes, and every typed option of the CLI. Each message is the one
+    the code raises, obtained by calling the check with a value that breaks
+    it (for a field, the first of a few usual bad values its validator
+    refuses), never written by hand.
+
 Options of ``v2i-params``: ``:package:`` (default ``v2i``) and ``:exclude:``
 (comma-separated module prefixes, default ``v2i.testing``).
 """
@@ -327,6 +336,128 @@ class ErrorsDirective(SphinxDirective):
         return _parse(self, lines)
 
 
+#: Values tried, in order, to obtain a field validator's message (the first it refuses is shown).
+_BAD_VALUES: tuple[Any, ...] = (-1, -1.5, 0, float("nan"), float("inf"), "x", None, True, 10**12, "", (), 2)
+
+
+def field_message(cls: type, field: attrs.Attribute) -> tuple[str, str]:
+    """(bad value, message) of the first of :data:`_BAD_VALUES` the field's validator refuses (or two empties)."""
+    from v2i.errors import V2IError
+
+    for bad in _BAD_VALUES:
+        try:
+            field.validator(None, field, bad)
+        except V2IError as e:
+            return _fmt(bad), " ".join(str(e).split())
+        except Exception:  # noqa: BLE001 - a validator that reads other fields of its instance
+            continue
+    return "", ""
+
+
+def _table(header: list[str], rows: list[list[str]], widths: str) -> list[str]:
+    out = [".. list-table::", "   :header-rows: 1", f"   :widths: {widths}", ""]
+    for row in [header, *rows]:
+        out.append(f"   * - {row[0]}")
+        out += [f"     - {c}" for c in row[1:]]
+    return out + [""]
+
+
+def _lit(text: str) -> str:
+    return f"``{text}``" if text else ""
+
+
+def _msg(text: str) -> str:
+    return text.replace("|", r"\|").replace("*", r"\*").replace("`", "'") if text else "(accepted: rule not checked)"
+
+
+def inputs_rst(modules) -> list[str]:
+    """The page of validated inputs (see the module docstring)."""
+    import argparse
+
+    from v2i.cli import CliError, build_parser
+    from v2i.rules import RULES
+
+    out: list[str] = []
+    for where, title in (("run", "Run descriptions"), ("experiment", "Experiment files"), ("cli", "Command line")):
+        rows = []
+        for r in RULES:
+            if r.where != where:
+                continue
+            msg = r.message()
+            if not msg:
+                logger.warning("v2i-inputs: %s accepts its example %r", r.parameter, r.example)
+            rows.append([_lit(r.parameter), _msg(r.rule), _lit(_fmt(r.example)), _msg(msg)])
+        out += [title, "-" * len(title), ""]
+        out += _table(["input", "rule", "bad value", "message"], rows, "14 30 16 40")
+    title = "Options of the command line"
+    out += [title, "-" * len(title), ""]
+    out += [
+        "Options with a type or a list of choices are checked as they are parsed (the message shown is "
+        "for the value ``x``, or for ``x`` among the choices); the others are run settings, checked as the "
+        "field of the same name below (``--penetration`` as ``RunConfig.penetration``), or paths checked "
+        "when they are opened.",
+        "",
+    ]
+    rows = []
+
+    def walk(parser: argparse.ArgumentParser, words: tuple[str, ...]) -> None:
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for name, sub in a.choices.items():
+                    walk(sub, (*words, name))
+            elif a.option_strings and not isinstance(a, (argparse._HelpAction, argparse._VersionAction)):
+                if a.type is None and a.choices is None:
+                    continue
+                try:
+                    parser.parse_args([a.option_strings[-1], "x"])
+                    msg = ""
+                except CliError as e:
+                    msg = str(e)
+                except SystemExit:  # pragma: no cover - parsers raise CliError
+                    msg = ""
+                rule = getattr(a.type, "__name__", "") if a.type is not None else ""
+                if a.choices is not None:
+                    rule = "one of " + ", ".join(map(str, a.choices))
+                rows.append([_lit(" ".join(words) + " " + a.option_strings[-1]), _msg(rule), _msg(msg)])
+
+    walk(build_parser(), ("v2i",))
+    out += _table(["option", "rule", "message"], rows, "24 26 50")
+    title = "Fields of the parameter classes"
+    out += [title, "-" * len(title), ""]
+    out += [
+        "Every validated field of every checked attrs class (:doc:`parameters` gives their defaults and "
+        "meanings). The message is the validator's own, for the first of the values "
+        + ", ".join(f"``{_fmt(b)}``" for b in _BAD_VALUES)
+        + " it refuses.",
+        "",
+    ]
+    rows = []
+    for cls in checked_classes(modules):
+        for f in attrs.fields(cls):
+            if f.validator is None or not f.init or f.name.startswith("_"):
+                continue
+            bad, msg = field_message(cls, f)
+            shown = _msg(msg) if msg else "(the rule reads other fields of the instance: see the rule)"
+            rows.append([_lit(f"{cls.__qualname__}.{f.name}"), _msg(rule_text(f.validator)), _lit(bad), shown])
+        post = getattr(cls, "__attrs_post_init__", None)
+        if post is not None and post.__qualname__.startswith(cls.__qualname__):
+            for m in _messages(post):
+                rows.append([_lit(cls.__qualname__), _msg(m), "(between fields)", _msg(m)])
+    out += _table(["field", "rule", "bad value", "message"], rows, "22 28 10 40")
+    return out
+
+
+class InputsDirective(SphinxDirective):
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        modules = walk_modules("v2i", ("v2i.testing",))
+        for mod in modules:
+            if getattr(mod, "__file__", None):
+                self.env.note_dependency(mod.__file__)
+        return _parse(self, inputs_rst(modules))
+
+
 def _parse(directive: SphinxDirective, lines: list[str]) -> list[nodes.Node]:
     node = nodes.section()
     node.document = directive.state.document
@@ -382,5 +513,6 @@ def resolve_reexport(app, env, node, contnode):
 def setup(app):
     app.add_directive("v2i-params", ParamsDirective)
     app.add_directive("v2i-errors", ErrorsDirective)
+    app.add_directive("v2i-inputs", InputsDirective)
     app.connect("missing-reference", resolve_reexport)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

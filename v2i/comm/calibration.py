@@ -120,6 +120,8 @@ def calibrate(
     v.check("radius", radius, v.positive)
     v.check("duration", duration, v.positive)
     v.check("max_evaluations", max_evaluations, v.positive_int)
+    v.check("approaches", approaches, v.non_negative_int)
+    v.check("seed", seed, v.non_negative_int)
     from scipy import optimize  # a well-kept optimiser; imported only when calibrating
 
     cells = [layout(int(n), radius, seed=seed + k, approaches=approaches) for k, n in enumerate(loads)]

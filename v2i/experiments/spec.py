@@ -46,12 +46,15 @@ import attrs
 from .. import validate as v
 from ..config import RunConfig
 from ..errors import ConfigError, UnknownBackend
+from ..faults import PARAMS as FAULT_PARAMS
 from ..params import V2IParams, coerce
 
 #: RunConfig fields a grid axis may sweep (the seed has its own axis: ``seeds``).
 RUN_AXES = tuple(n for n in attrs.fields_dict(RunConfig) if n not in ("seed", "params"))
 #: V2IParams fields a grid axis may sweep (they go into ``RunConfig.params``).
 PARAM_AXES = tuple(attrs.fields_dict(V2IParams))
+#: Faults a grid axis may sweep (into ``RunConfig.params`` too; docs/faults.md).
+FAULT_AXES = tuple(FAULT_PARAMS)
 
 _FLOAT_FIELDS = ("demand", "penetration", "duration", "step_length")
 _OPTIONAL_FIELDS = ("source", "demand", "duration", "step_length", "net_file")
@@ -91,6 +94,8 @@ def coerce_value(name: str, value: Any) -> Any:
         return value
     if name in PARAM_AXES:
         return coerce(V2IParams, name, value)
+    if name in FAULT_AXES:
+        return value  # checked with the run's scenario by the resolver (v2i.faults)
     cls = _controller_param(name)
     if cls is not None:
         return coerce(cls, name, value)
@@ -103,7 +108,7 @@ def unknown_parameter(name: str) -> ConfigError:
         return ConfigError("the seed is not a grid axis: give the number of seeds (--seeds N / seeds = N)")
     if name == "params":
         return ConfigError("'params' is not a grid axis: sweep a parameter by its own name (e.g. d_min)")
-    known = list(RUN_AXES) + list(PARAM_AXES)
+    known = list(RUN_AXES) + list(PARAM_AXES) + list(FAULT_AXES)
     close = difflib.get_close_matches(name, known, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
     return ConfigError(
@@ -126,7 +131,12 @@ def parse_assignment(text: str, flag: str = "--grid") -> tuple[str, list[str]]:
 def _grid(value: Mapping[str, Sequence[Any]] | Iterable[tuple[str, Sequence[Any]]] | None):
     if value is None:
         return ()
-    items = value.items() if isinstance(value, Mapping) else value
+    if isinstance(value, Mapping):
+        items = list(value.items())
+    elif isinstance(value, (list, tuple)) and all(isinstance(p, (list, tuple)) and len(p) == 2 for p in value):
+        items = list(value)
+    else:
+        raise ConfigError(f"grid must be a table of NAME = [values] (or NAME, values pairs), got {value!r}")
     out = []
     for name, values in items:
         if isinstance(values, (str, bytes)) or not isinstance(values, Iterable):
@@ -150,14 +160,32 @@ def _seeds(value: int | Iterable[int]) -> tuple[int, ...]:
 
 
 def _include(value: Iterable[Mapping[str, Any]] | None):
-    if not value:
+    if value is None or (isinstance(value, (list, tuple)) and not value):
         return ()
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"include must be a list of tables of NAME = VALUE, got {value!r}")
     out = []
     for i, point in enumerate(value):
         if not isinstance(point, Mapping):
             raise ConfigError(f"include[{i}] must be a table of NAME = VALUE, got {point!r}")
         out.append(tuple((str(k), coerce_value(str(k), x)) for k, x in point.items()))
     return tuple(out)
+
+
+def _names(value: Iterable[str] | None) -> tuple[str, ...]:
+    if value is None:
+        return ()
+    if isinstance(value, (str, bytes)) or not isinstance(value, Iterable):
+        raise ConfigError(f"controllers must be a list of controller names, got {value!r}")
+    out = tuple(value)
+    for name in out:
+        v.check("controllers", name, v.name)
+    return out
+
+
+def _label(inst, attr, value) -> None:
+    if not isinstance(value, str):
+        raise ConfigError(f"name must be a text (the experiment's label), got {value!r}")
 
 
 @attrs.frozen(kw_only=True)
@@ -182,11 +210,11 @@ class Experiment:
         the fixed-cycle baseline of the grid experiment; run with the same seeds.
     """
 
-    name: str = attrs.field(default="experiment", validator=attrs.validators.instance_of(str))
+    name: str = attrs.field(default="experiment", validator=_label)
     base: RunConfig = attrs.field(factory=RunConfig)
     grid: tuple[tuple[str, tuple[Any, ...]], ...] = attrs.field(factory=tuple, converter=_grid)
     seeds: tuple[int, ...] = attrs.field(default=(0,), converter=_seeds)
-    controllers: tuple[str, ...] = attrs.field(factory=tuple, converter=tuple)
+    controllers: tuple[str, ...] = attrs.field(factory=tuple, converter=_names)
     include: tuple[tuple[tuple[str, Any], ...], ...] = attrs.field(factory=tuple, converter=_include)
 
     @base.validator
@@ -367,7 +395,7 @@ def _build(base: RunConfig, point: Mapping[str, Any], seed: int) -> RunConfig:
     for name, value in point.items():
         if name in RUN_AXES:
             fields[name] = value
-        elif name in PARAM_AXES or _controller_param(name) is not None:
+        elif name in PARAM_AXES or name in FAULT_AXES or _controller_param(name) is not None:
             params[name] = value
         else:
             raise unknown_parameter(name)

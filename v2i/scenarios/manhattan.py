@@ -468,6 +468,8 @@ def manhattan_grid(
     if junctions is not None:
         if isinstance(junctions, str):
             junctions = [junctions]
+        if not isinstance(junctions, Iterable) or not all(isinstance(j, str) for j in junctions):
+            raise ConfigError(f"junctions must be junction ids (strings), got {junctions!r}")
         chosen = frozenset(junctions)
         valid = [j.id for j in network.junctions]
         unknown = sorted(chosen - set(valid))

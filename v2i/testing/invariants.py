@@ -48,6 +48,9 @@ def conflicting_greens(records: Iterable[Mapping[str, Any]]) -> list[dict[str, A
 def bad_indicators(result: Any) -> list[str]:
     """The indicators of ``result`` that are NaN, infinite or negative, and a broken vehicle count.
 
+    Counters of the comm backend, the protocol and the faults are checked
+    too; ``traffic_extra`` (the traffic backend's settings) is not.
+
     Parameters
     ----------
     result : Result or dict
@@ -62,12 +65,12 @@ def bad_indicators(result: Any) -> list[str]:
     d = result if isinstance(result, Mapping) else result.to_dict()
     out = []
     for k, val in d.items():
+        if k == "traffic_extra":
+            continue  # the traffic backend's settings (SUMO's time_to_teleport -1: disabled), not indicators
         values = val.items() if isinstance(val, Mapping) else [(k, val)]
         for name, x in values:
             if isinstance(x, bool) or not isinstance(x, (int, float)):
                 continue
-            if k in ("traffic_extra", "comm_extra") and isinstance(x, float) and math.isnan(x):
-                continue  # a backend's own setting may be nan (not an indicator)
             if math.isnan(x) or math.isinf(x) or x < 0:
                 out.append(f"{name}={x!r}")
     if d["inserted"] != d["ended"] + d["running"]:

@@ -165,7 +165,7 @@ ENTRIES = [
     ("V2IParams", V2IParams, _fields(V2IParams)),
     ("RunConfig", RunConfig, _fields(RunConfig)),
     ("Experiment", Experiment, ["name", "base", "grid", "seeds", "controllers", "include"]),
-    ("single_junction", single_junction, ["demand", "penetration", "duration", "equipped", "edge_length", "speed_limit",
+    ("single_junction", single_junction, ["demand", "penetration", "duration", "equipped_junctions", "edge_length", "speed_limit",
                                           "cycle", "yellow", "step_length"]),
     ("manhattan_grid", manhattan_grid, ["equipped_junctions", "penetration", "duration", "junctions", "rows", "cols",
                                         "step_length", "spacing", "speed_limit", "cycle", "yellow"]),

@@ -36,7 +36,7 @@ def runs(draw):
             demand=draw(st.floats(0.0, 1500.0)),
             penetration=penetration,
             duration=duration,
-            equipped=draw(st.booleans()),
+            equipped_junctions=draw(st.sampled_from([0.0, 1.0])),
             edge_length=draw(st.sampled_from([120.0, 300.0])),
         )
     else:

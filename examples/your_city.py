@@ -53,6 +53,7 @@ def main() -> None:
             "change",
         )
         rows = []
+        program: dict[tuple[str, str], object] = {}
         for name, path in cases.items():
             for traffic in a.traffic.split(","):
                 try:
@@ -63,11 +64,41 @@ def main() -> None:
                 except V2IError as err:
                     rows.append((name, traffic, f"error: {err}", "", "", "", ""))
                     continue
+                program[name, traffic] = p
                 tp, te = p.mean_travel_time, e.mean_travel_time
                 change = f"{100 * (te - tp) / tp:+.1f} %" if tp and te else "n/a"
                 rows.append((name, traffic, p.ended, e.ended, _fmt(tp), _fmt(te), change))
                 print(f"{name} on {traffic} done", file=sys.stderr, flush=True)
         print(markdown_table(head, rows, align="llrrrrr"))
+        if {"sumo", "ca"} <= set(a.traffic.split(",")):
+            print()
+            print(automaton_vs_sumo(program, list(cases)))
+
+
+def automaton_vs_sumo(program, names) -> str:
+    """The automaton against SUMO, both running each light's own program: ended vehicles and mean travel time."""
+    head = ("scenario", "ended SUMO", "ended automaton", "change", "travel time SUMO (s)", "automaton (s)", "change")
+    rows = []
+    for name in names:
+        s, c = program.get((name, "sumo")), program.get((name, "ca"))
+        if s is None or c is None:
+            continue
+        rows.append(
+            (
+                name,
+                s.ended,
+                c.ended,
+                _change(c.ended, s.ended),
+                _fmt(s.mean_travel_time),
+                _fmt(c.mean_travel_time),
+                _change(c.mean_travel_time, s.mean_travel_time),
+            )
+        )
+    return markdown_table(head, rows, align="lrrrrrr")
+
+
+def _change(x, ref) -> str:
+    return f"{100 * (x - ref) / ref:+.1f} %" if x is not None and ref else "n/a"
 
 
 def _fmt(x) -> str:

@@ -14,7 +14,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from .convert import finite_or_none, json_default
+from .convert import finite_or_none, json_default, parse
 from .errors import V2IError
 from .registry import RegistryError
 
@@ -35,9 +35,12 @@ _FLAGS = {
     "net_file": "--net",
     "trace": "--trace",
     "grid_size": "--grid",
+    "sumocfg": "--sumocfg",
+    "routes": "--routes",
+    "additional": "--additional",
 }
 #: Fields whose name may open any message (never the subject of a sentence about something else).
-_ALWAYS_FLAG = ("trace", "net_file")
+_ALWAYS_FLAG = ("trace", "net_file", "sumocfg", "routes", "additional")
 
 
 class CliError(Exception):
@@ -66,7 +69,7 @@ class _Parser(argparse.ArgumentParser):
 def _flag_message(msg: str) -> str:
     """Name the flag rather than the field: ``penetration must ...`` -> ``--penetration must ...``."""
     for field, flag in _FLAGS.items():
-        for verb in (" must", " does not", " (") if field not in _ALWAYS_FLAG else (" ",):
+        for verb in (" must", " does not", " (") if field not in _ALWAYS_FLAG else (" ", ":"):
             if msg.startswith(field + verb):
                 return flag + msg[len(field) :]
     return msg
@@ -80,15 +83,28 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
     p.add_argument(
         "--scenario",
         default=None,
-        help="single-junction (the default), grid (the paper's two, docs/scenarios.md) or net "
-        "(implied by --net); which options apply to which: docs/configuration.md",
+        help="single-junction (the default), grid (the paper's two, docs/scenarios.md), net "
+        "(implied by --net) or sumo (implied by --sumocfg or --routes); which options apply to which: "
+        "docs/configuration.md",
     )
     p.add_argument(
         "--net",
         dest="net_file",
         metavar="FILE.net.xml",
-        help="import a SUMO network (implies --scenario net; applies to net only)",
+        help="import a SUMO network (implies --scenario net; applies to net only; with --routes or "
+        "--additional, scenario sumo)",
     )
+    p.add_argument(
+        "--sumocfg",
+        metavar="FILE.sumocfg",
+        help="a SUMO user's own scenario, run as its files are (implies --scenario sumo; applies to sumo only)",
+    )
+    p.add_argument(
+        "--routes",
+        metavar="FILE[,FILE]",
+        help="SUMO route files, with --net (implies --scenario sumo: the net is used as it is)",
+    )
+    p.add_argument("--additional", metavar="FILE[,FILE]", help="SUMO additional files, with --net (scenario sumo)")
     p.add_argument(
         "--traffic", default=DEFAULTS["traffic"], help="traffic backend: ca (built-in automaton), sumo, highway"
     )
@@ -173,23 +189,24 @@ def parse_params(items: Sequence[str]) -> dict[str, str]:
 
 
 def parse_equipped(text: str | None) -> float | tuple[str, ...] | None:
+    """``--equipped-junctions``: a share, or comma-separated junction ids (None: not given)."""
     if text is None:
         return None
-    try:
-        return float(text)
-    except ValueError:
-        ids = tuple(s.strip() for s in text.split(",") if s.strip())
-        if not ids:
-            raise CliError(f"--equipped-junctions expects a ratio or junction ids, got {text!r}") from None
-        return ids
+    return parse("--equipped-junctions", text, float | tuple[str, ...])
 
 
 def scenario_of(args: argparse.Namespace) -> str | None:
-    """``--scenario``, or ``net`` when only ``--net`` is given (a conflict is the resolver's to refuse)."""
+    """``--scenario``, or the one the files imply (a conflict is the resolver's to refuse).
+
+    ``--grid`` implies ``grid``; ``--sumocfg``, ``--routes`` or ``--additional``
+    imply ``sumo`` (the user's files as they are); ``--net`` alone implies ``net``.
+    """
     if args.scenario is not None:
         return args.scenario
     if getattr(args, "grid_size", None) is not None:
         return "grid"
+    if any(getattr(args, name, None) for name in ("sumocfg", "routes", "additional")):
+        return "sumo"
     return "net" if args.net_file else None
 
 
@@ -210,6 +227,9 @@ def config_from_args(args: argparse.Namespace, **overrides: Any):
         params=parse_params(args.param),
         net_file=args.net_file,
         grid_size=getattr(args, "grid_size", None),
+        sumocfg=getattr(args, "sumocfg", None),
+        routes=getattr(args, "routes", None),
+        additional=getattr(args, "additional", None),
     )
     kw = {k: val for k, val in kw.items() if val is not None}
     if getattr(args, "seed", None) is not None:
@@ -262,52 +282,13 @@ def _fmt(key: str, fmt: str, value: Any) -> str:
     return fmt.format(value)
 
 
-def _sumo_files_parts(args: argparse.Namespace):
-    """``--sumocfg`` or ``--net`` with ``--routes``/``--additional``: the user's SUMO files as they are."""
-    from .resolve import resolve
-    from .scenarios.from_sumo import from_sumo
-
-    if args.sumocfg and (args.net_file or args.routes or args.additional):
-        raise CliError("--sumocfg names its own files: give it alone, or --net with --routes/--additional")
-    if not args.sumocfg and not args.net_file:
-        raise CliError("--routes and --additional need --net FILE.net.xml")
-    eq = parse_equipped(args.equipped_junctions)
-    kw: dict[str, Any] = dict(
-        penetration=0.5 if args.penetration is None else args.penetration,
-        duration=args.duration,
-        step_length=args.step_length,
-        demand=args.demand,
-        equipped_junctions=1.0 if eq is None else eq,
-    )
-    sc = (
-        from_sumo(args.sumocfg, **kw)
-        if args.sumocfg
-        else from_sumo(net=args.net_file, routes=args.routes, additional=args.additional, **kw)
-    )
-    parts = resolve(
-        scenario=sc,
-        traffic=args.traffic,
-        comm=args.comm,
-        controller=args.controller,
-        source=args.source,
-        params=parse_params(args.param),
-        seed=args.seed,
-        trace=args.trace,
-    )
-    return sc.name, parts
-
-
 def cmd_run(args: argparse.Namespace) -> int:
     from .resolve import resolve
     from .simulation import Simulation
 
-    t0 = time.perf_counter()
-    if args.sumocfg or args.routes or args.additional:
-        name, parts = _sumo_files_parts(args)
-    else:
-        cfg = config_from_args(args)
-        parts = resolve(cfg, trace=args.trace)  # every name, value and output path checked before the run
-        name = cfg.scenario
+    cfg = config_from_args(args)
+    parts = resolve(cfg, trace=args.trace)  # every name, value, file and output path checked before the run
+    name = parts.scenario.name if cfg.scenario == "sumo" else cfg.scenario
     t0 = time.perf_counter()
     result = Simulation(parts).run()
     d = result.to_dict()
@@ -404,11 +385,6 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="ROWSxCOLS",
         help="a Manhattan grid of that size (implies --scenario grid; default 4x4, the paper's)",
     )
-    run.add_argument("--sumocfg", metavar="FILE.sumocfg", help="a SUMO user's own scenario, run as its files are")
-    run.add_argument(
-        "--routes", metavar="FILE[,FILE]", help="SUMO route files (with --net; the net is then used as it is)"
-    )
-    run.add_argument("--additional", metavar="FILE[,FILE]", help="SUMO additional files (with --net)")
     run.add_argument("--trace", metavar="PATH.jsonl", help="write signal changes (and elections) as JSON lines")
     run.add_argument("--json", action="store_true", help="print one JSON object")
     run.set_defaults(func=cmd_run)

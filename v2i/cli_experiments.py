@@ -151,7 +151,7 @@ def experiment_from_args(args: argparse.Namespace):
     """The Experiment of ``v2i sweep``: the TOML file if any, overridden by the flags."""
     import attrs
 
-    from .cli import CliError, parse_equipped, parse_params
+    from .cli import CliError, parse_equipped, parse_params, scenario_of
     from .experiments.spec import Experiment, coerce_value, parse_assignment
 
     if args.seeds is not None and args.seeds < 1:
@@ -173,12 +173,16 @@ def experiment_from_args(args: argparse.Namespace):
         "duration",
         "step_length",
         "net_file",
+        "sumocfg",
+        "routes",
+        "additional",
     ):
         value = getattr(args, name, None)
         if value is not None:
             overrides[name] = value
-    if args.net_file and args.scenario is None:
-        overrides["scenario"] = "net"  # --net implies it; with another --scenario the resolver refuses the pair
+    if args.scenario is None and scenario_of(args) is not None:
+        # --net implies net, --sumocfg or --routes sumo (with another --scenario the resolver refuses the pair)
+        overrides["scenario"] = scenario_of(args)
     eq = parse_equipped(args.equipped_junctions)
     if eq is not None:
         overrides["equipped_junctions"] = eq

@@ -6,6 +6,8 @@ import argparse
 import json
 import math
 
+from .convert import finite_or_none, json_default, parse
+
 
 def register(subparsers) -> None:
     """Add the ``validate-comm`` command to the CLI's subparsers."""
@@ -60,24 +62,11 @@ AGAINST = ("ns3",)
 
 def _print(d: dict, as_json: bool, keys=None) -> None:
     if as_json:
-        print(json.dumps(d, default=_json_default))
+        print(json.dumps(finite_or_none(d), default=json_default))
         return
     for k in keys or d:
         val = d[k]
         print(f"{k:32s} {val:.6g}" if isinstance(val, float) else f"{k:32s} {val}")
-
-
-def _json_default(o):
-    if isinstance(o, float) and not math.isfinite(o):
-        return None
-    try:
-        import numpy as np
-
-        if isinstance(o, np.generic):
-            return o.item()
-    except ImportError:  # pragma: no cover
-        pass
-    return str(o)
 
 
 def _saturation(args: argparse.Namespace) -> int:
@@ -145,15 +134,11 @@ def _pdr(args: argparse.Namespace) -> int:
 
 def _calibrate(args: argparse.Namespace) -> int:
     from .comm.calibration import calibrate
-    from .errors import ConfigError
 
-    try:
-        loads = tuple(int(x) for x in args.loads.split(",") if x.strip())
-    except ValueError:
-        raise ConfigError(f"--loads must be comma-separated integers (vehicles), got {args.loads!r}") from None
+    loads = tuple(parse("--loads", x, int) for x in parse("--loads", args.loads, tuple[str, ...]))
     out = calibrate(loads=loads, radius=args.radius, approaches=args.approaches, duration=args.duration, seed=args.seed)
     if args.json:
-        print(json.dumps(out, default=_json_default))
+        print(json.dumps(finite_or_none(out), default=json_default))
         return 0
     print(
         f"{out['parameter']}: default {out['default']:.3g}, fitted {out['fitted']:.3g} "
@@ -199,7 +184,7 @@ def _compare(args: argparse.Namespace) -> int:
         comm.BACKENDS.get(m)  # an unknown name fails here, with the closest one
     out = compare(cfg, models)
     if args.json:
-        print(json.dumps(out, default=_json_default))
+        print(json.dumps(finite_or_none(out), default=json_default))
         return 0
     names = list(out["models"])
     keys = [k for k in next(iter(out["models"].values())) if k != "comm_extra"]

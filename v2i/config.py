@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 from collections.abc import Mapping
 from typing import Any
 
@@ -34,6 +35,11 @@ DEFAULTS: dict[str, str] = {
 }
 
 
+#: Settings added after stores were first written: left out of ``to_dict`` (and so of
+#: the configuration key) when not given, so that existing stores resume.
+_LATER_SETTINGS = ("grid_size", "sumocfg", "routes", "additional")
+
+
 def _frozen_mapping(value: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]:
     if value is None:
         return ()
@@ -54,6 +60,19 @@ def _check_equipped(inst, attr, value) -> None:
     if isinstance(value, tuple):
         return
     v.probability(inst, attr, value)
+
+
+def _path(value):
+    return os.fspath(value) if isinstance(value, os.PathLike) else value
+
+
+def _files(value):
+    """Route or additional files: None, or a tuple of paths (text may list several, comma-separated)."""
+    if value is None:
+        return None
+    items = [value] if isinstance(value, (str, os.PathLike)) else list(value)
+    out = tuple(p.strip() for item in items for p in os.fspath(item).split(",") if p.strip())
+    return out or None
 
 
 def _equipped(value):
@@ -100,6 +119,12 @@ class RunConfig:
     grid_size : str or None
         ``"ROWSxCOLS"`` of ``scenario="grid"`` (None: the paper's 4 x 4;
         docs/experiments.md, "Grids of any size").
+    sumocfg : str or None
+        Path of a SUMO ``.sumocfg`` for ``scenario="sumo"``: the user's own
+        files, run as they are (docs/backends.md).
+    routes, additional : tuple of str or None
+        SUMO route and additional files for ``scenario="sumo"`` with
+        ``net_file`` (text may list several, comma-separated).
     """
 
     scenario: str = attrs.field(default=DEFAULTS["scenario"], validator=v.name)
@@ -117,8 +142,11 @@ class RunConfig:
     step_length: float | None = attrs.field(default=None)
     seed: int = attrs.field(default=0, validator=v.non_negative_int)
     params: tuple[tuple[str, Any], ...] = attrs.field(factory=tuple, converter=_frozen_mapping)
-    net_file: str | None = None
+    net_file: str | None = attrs.field(default=None, converter=_path)
     grid_size: str | None = None
+    sumocfg: str | None = attrs.field(default=None, converter=_path)
+    routes: tuple[str, ...] | None = attrs.field(default=None, converter=_files)
+    additional: tuple[str, ...] | None = attrs.field(default=None, converter=_files)
 
     @demand.validator
     def _demand(self, attr, value) -> None:
@@ -147,8 +175,11 @@ class RunConfig:
 
     def to_dict(self) -> dict[str, Any]:
         d = attrs.asdict(self, recurse=False)
-        if d["grid_size"] is None:  # absent, as before the setting existed: keys and stored rows unchanged
-            d.pop("grid_size")
+        for name in _LATER_SETTINGS:
+            if d[name] is None:  # absent, as before the setting existed: keys and stored rows unchanged
+                d.pop(name)
+            elif isinstance(d[name], tuple):
+                d[name] = list(d[name])
         d["params"] = dict(self.params)
         d["equipped_junctions"] = (
             list(self.equipped_junctions) if isinstance(self.equipped_junctions, tuple) else self.equipped_junctions

@@ -159,6 +159,22 @@ def json_default(o: Any) -> Any:
     return str(o)
 
 
+def number_or_none(x: Any, *, bools: bool = True) -> float | None:
+    """``x`` as a float for a numeric column (the store's indicator columns, the tables), or None.
+
+    Numbers (numpy's included), numeric text and, with ``bools``, booleans
+    become floats; None, NaN and anything that is no number (a list, a word)
+    become None.
+    """
+    if x is None or (not bools and isinstance(x, bool)):
+        return None
+    try:
+        f = float(x)
+    except (TypeError, ValueError):
+        return None
+    return None if math.isnan(f) else f
+
+
 def finite_or_none(d: Any) -> Any:
     """``d`` with non-finite floats replaced by None, recursively (JSON has no inf/nan)."""
     if isinstance(d, float) and not math.isfinite(d):
@@ -170,4 +186,4 @@ def finite_or_none(d: Any) -> Any:
     return d
 
 
-__all__ = ["field_types", "finite_or_none", "from_text", "json_default", "parse"]
+__all__ = ["field_types", "finite_or_none", "from_text", "json_default", "number_or_none", "parse"]

@@ -109,9 +109,10 @@ def resolve(run: RunConfig | Mapping[str, Any] | None = None, /, **keywords: Any
     scenario : Scenario or str
         A Scenario, or a registered scenario name (``v2i.scenarios.SCENARIOS``)
         built from the run settings ``demand``, ``penetration``,
-        ``equipped_junctions``, ``duration``, ``step_length``, ``net_file``
-        (None: the scenario's default; a setting that does not apply to the
-        scenario is refused).
+        ``equipped_junctions``, ``duration``, ``step_length``, ``net_file``,
+        ``grid_size``, ``sumocfg``, ``routes``, ``additional``
+        (``v2i.scenarios.SETTINGS``; None: the scenario's default; a setting
+        that does not apply to the scenario is refused).
     traffic, comm : str or instance
         Registry name (``v2i.traffic.BACKENDS``, ``v2i.comm.BACKENDS``) or a
         backend instance; ``traffic_options`` / ``comm_options`` are the

@@ -36,7 +36,7 @@ from .comm.base import CommBackend
 from .control.base import Decision, Zones, program_timing
 from .control.fixed import FixedCycle
 from .control.program import Program
-from .control.signal import SignalHead
+from .control.signal import SignalHead, approach_colors
 from .control.sources import Observer, PerfectSource
 from .errors import ConfigError, SimulationError, V2IError
 from .faults import FaultInjector
@@ -96,8 +96,10 @@ class Simulation:
         checked (folder exists, writable) before anything runs.
     **settings
         Run settings of a scenario given by name: ``demand``, ``penetration``,
-        ``equipped_junctions``, ``duration``, ``step_length``, ``net_file``
-        (``Simulation("grid", penetration=0.8)``).
+        ``equipped_junctions``, ``duration``, ``step_length``, ``net_file``,
+        ``grid_size``, ``sumocfg``, ``routes``, ``additional``
+        (``Simulation("grid", penetration=0.8)``, ``Simulation("sumo",
+        sumocfg="city.sumocfg")``).
 
     Raises
     ------
@@ -244,6 +246,10 @@ class Simulation:
             self.traffic, "capabilities", ()
         )
         self._native = [runs_programs and getattr(c, "native", False) for c in self.controllers]
+        # A light the backend runs itself (an actuated program may stretch or skip phases): the
+        # trace records what it shows, read back from the backend, not the head's static program.
+        self._native_idx = [k for k, n in enumerate(self._native) if n]
+        self._native_shown: dict[int, dict[str, str]] = {}
         self._intervals = np.array([c.interval for c in self.controllers], float)
         self.next_decide = np.where(np.isfinite(self._intervals), 0.0, np.inf)
         # A request answers a decision; an open-loop controller (interval inf)
@@ -369,6 +375,8 @@ class Simulation:
             changes = h.advance(t)
             if changes:
                 self._head_changed[k] = True
+            if self._native[k]:
+                continue  # its trace records what the backend shows (_record_native_signals)
             for tc, colors in changes:
                 self._record({"kind": "signal", "t": round(tc, 9), "junction": h.junction.id, "state": colors})
 
@@ -381,7 +389,7 @@ class Simulation:
             colors = h.colors(t)
             links = h.link_state(t)
             if (colors, links) != self._shown[k]:
-                if self._shown[k] is None:
+                if self._shown[k] is None and not self._native[k]:
                     self._record({"kind": "signal", "t": t, "junction": h.junction.id, "state": colors})
                 if self._native[k]:
                     pass  # the backend runs the light's own program
@@ -401,6 +409,8 @@ class Simulation:
         dt = self.scenario.step_length
         self._advance_heads(t0)
         self._show_signals(t0)
+        if self._trace is not None and self._native_idx:
+            self._record_native_signals(t0)
         while self._tick_index * self.tick < t0 + dt - _EPS:
             tau = self._tick_index * self.tick
             if tau >= t0 - _EPS:
@@ -418,6 +428,16 @@ class Simulation:
         if self._trace is not None:
             self._record(trace_records.sample(self))
         self._wall += _time.perf_counter() - w0
+
+    def _record_native_signals(self, t: float) -> None:
+        """Trace the lights the backend runs itself as they are now (SUMO's state, read through libsumo)."""
+        net = self.scenario.network
+        for k in self._native_idx:
+            junction = net.junctions[k]
+            colors = approach_colors(junction, self.traffic.signal_state(junction.id))
+            if colors != self._native_shown.get(k):
+                self._native_shown[k] = colors
+                self._record({"kind": "signal", "t": t, "junction": junction.id, "state": colors})
 
     def _pump(self, tau: float, rounds: int = 4) -> None:
         """Handle what the channel delivered by ``tau``, and the answers it causes at once."""

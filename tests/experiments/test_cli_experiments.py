@@ -48,7 +48,7 @@ def test_sweep_with_flags_then_results_csv(tmp_path, capsys):
     rows = list(csv.DictReader(io.StringIO(capsys.readouterr().out)))
     assert len(rows) == 8
     cols = list(rows[0])
-    assert cols[:13] == [
+    assert cols[:17] == [
         "scenario",
         "traffic",
         "comm",
@@ -61,6 +61,10 @@ def test_sweep_with_flags_then_results_csv(tmp_path, capsys):
         "duration",
         "step_length",
         "net_file",
+        "grid_size",
+        "sumocfg",
+        "routes",
+        "additional",
         "seed",
     ]
     assert {r["protocol"] for r in rows} == {"paper"}

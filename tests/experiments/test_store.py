@@ -66,7 +66,7 @@ def test_records_columns_parameters_first_then_run_keys(tmp_path):
             _done(s, RunConfig(penetration=0.5, seed=seed, params={"d_min": 80.0}))
         recs = s.records()
         cols = s.columns()
-    assert cols[:13] == [
+    assert cols[:17] == [
         "scenario",
         "traffic",
         "comm",
@@ -79,6 +79,10 @@ def test_records_columns_parameters_first_then_run_keys(tmp_path):
         "duration",
         "step_length",
         "net_file",
+        "grid_size",
+        "sumocfg",
+        "routes",
+        "additional",
         "seed",
     ]
     assert cols.index("d_min") < cols.index("ended") < cols.index("status")

@@ -79,6 +79,37 @@ def test_program_is_what_bare_sumo_runs():
     assert len(set(states)) >= 4
 
 
+def test_trace_of_program_is_what_sumo_showed():
+    """An actuated program's trace is SUMO's state read back each step, not the static phases of the files."""
+    import io
+    import json
+
+    from v2i.control.signal import approach_colors
+
+    d = SHIPPED["cross"].parent / "cross"
+    sc = from_sumo(
+        net=d / "cross.net.xml", routes=d / "cross.rou.xml", additional=d / "cross.tls_opt.add.xml", duration=200.0
+    )
+    buf = io.StringIO()
+    sim = Simulation(sc, traffic="sumo", comm="ideal", controller="program", seed=0, trace=buf)
+    (junction,) = sc.network.junctions
+    shown, static = [], []
+    while sim.time < sc.duration - 1e-9:
+        t = sim.time
+        for seen, state in (
+            (shown, approach_colors(junction, sim.traffic.signal_state(junction.id))),
+            (static, sim.heads[0].colors(t)),  # the program as its files give it, which the trace showed before
+        ):
+            if not seen or seen[-1][1] != state:
+                seen.append((t, state))
+        sim.step()
+    sim.close()
+    recs = [json.loads(line) for line in buf.getvalue().splitlines()]
+    traced = [(r["t"], r["state"]) for r in recs if r["kind"] == "signal"]
+    assert traced == shown and len(traced) > 4
+    assert traced != static  # the actuated program stretched or cut its phases
+
+
 def test_picture_of_a_shipped_net():
     sc = from_sumo(SHIPPED["cross_demo"], duration=100.0)
     (j,) = sc.network.junctions

@@ -21,6 +21,31 @@ from .base import SignalTiming
 GREEN, YELLOW, RED = "G", "y", "r"
 
 
+def approach_colors(junction: Junction, links: str) -> dict[str, str]:
+    """Colour of every incoming edge of ``junction`` for a state string over its links.
+
+    An approach is green (``"G"``) while one of its links is green, else
+    yellow (``"y"``) while one of its links is yellow, else red (``"r"``);
+    links of crossings and bicycle-only lanes are not approaches.
+
+    Parameters
+    ----------
+    junction : Junction
+        A light with links (``junction.links``, as a SUMO light has them).
+    links : str
+        One SUMO signal letter per link (``"GGrry"``).
+    """
+    out = dict.fromkeys(junction.incoming, RED)
+    for link, c in zip(junction.links, links):
+        if link.from_edge not in out:
+            continue  # a crossing's or a bicycle lane's link
+        if c in GREEN_LETTERS:
+            out[link.from_edge] = GREEN
+        elif c in "yY" and out[link.from_edge] == RED:
+            out[link.from_edge] = YELLOW
+    return out
+
+
 class SignalHead:
     """The light of one junction.
 
@@ -110,15 +135,7 @@ class SignalHead:
         """
         links = self.link_state(t)
         if links is not None:
-            out = dict.fromkeys(self.junction.incoming, RED)
-            for link, c in zip(self.junction.links, links):
-                if link.from_edge not in out:
-                    continue  # a crossing's or a bicycle lane's link
-                if c in GREEN_LETTERS:
-                    out[link.from_edge] = GREEN
-                elif c in "yY" and out[link.from_edge] == RED:
-                    out[link.from_edge] = YELLOW
-            return out
+            return approach_colors(self.junction, links)
         green = self.junction.phases[self.phase].green
         if self.target is None:
             return {e: GREEN if e in green else RED for e in self.junction.incoming}

@@ -21,7 +21,8 @@ from typing import Any
 
 import numpy as np
 
-from .tables import LABELS, PairedTable, _axis, _float, _key, _order, _value
+from ..convert import number_or_none
+from .tables import LABELS, PairedTable, _axis, _key, _order, _value
 
 #: The one-junction indicators of the paper's surfaces (docs/scenarios.md), in its order.
 JUNCTION_INDICATORS = (
@@ -64,7 +65,7 @@ def mean_grid(
         if r.get("status", "done") != "done":
             continue
         k = (_key(r.get(x)), _key(r.get(y)))
-        v = _float(r.get(indicator))
+        v = number_or_none(r.get(indicator), bools=False)
         acc.setdefault(k, [])
         if v is not None:
             acc[k].append(v)

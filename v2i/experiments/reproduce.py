@@ -38,6 +38,7 @@ from typing import Any, TextIO
 import attrs
 
 from ..config import RunConfig
+from ..convert import json_default
 from ..errors import ConfigError
 from . import figures, tables
 from .progress import Progress
@@ -217,7 +218,7 @@ def reproduce(
         "files": {str(p.relative_to(out)): _sha256(p) for p in [out / "results.sqlite", *written]},
     }
     (out / "manifest.json").write_text(
-        json.dumps(manifest, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8"
+        json.dumps(manifest, indent=2, sort_keys=True, default=json_default) + "\n", encoding="utf-8"
     )
     written.append(out / "manifest.json")
     if echo is not None:

@@ -45,6 +45,7 @@ import attrs
 
 from .. import validate as v
 from ..config import RunConfig
+from ..convert import field_types, from_text
 from ..errors import ConfigError, UnknownBackend
 from ..faults import PARAMS as FAULT_PARAMS
 from ..params import V2IParams, coerce
@@ -56,8 +57,8 @@ PARAM_AXES = tuple(attrs.fields_dict(V2IParams))
 #: Faults a grid axis may sweep (into ``RunConfig.params`` too; docs/faults.md).
 FAULT_AXES = tuple(FAULT_PARAMS)
 
-_FLOAT_FIELDS = ("demand", "penetration", "duration", "step_length")
-_OPTIONAL_FIELDS = ("source", "demand", "duration", "step_length", "net_file")
+#: RunConfig fields whose type is a number (float, or float | None): an integer there is a float.
+_FLOAT_FIELDS = tuple(n for n, kind in field_types(RunConfig).items() if kind in (float, float | None))
 _TOML_KEYS = ("name", "seeds", "controllers", "base", "grid", "include", "description")
 
 
@@ -71,26 +72,12 @@ def coerce_value(name: str, value: Any) -> Any:
         name), or the text is not a value of the field's type.
     """
     if name in RUN_AXES:
-        if isinstance(value, str):
-            text = value.strip()
-            if name in _OPTIONAL_FIELDS and text.lower() in ("none", "default", ""):
-                return None
-            if name in _FLOAT_FIELDS:
-                try:
-                    return float(text)
-                except ValueError:
-                    raise ConfigError(f"{name} must be a number, got {value!r}") from None
-            if name == "equipped_junctions":
-                try:
-                    return float(text)
-                except ValueError:
-                    # ids of the equipped junctions, joined by '+' (e.g. J0+J5)
-                    return tuple(s for s in text.split("+") if s)
-            return text
-        if name == "equipped_junctions" and isinstance(value, list):
-            return tuple(value)
+        if isinstance(value, list):  # a TOML array: junction ids, route files
+            value = tuple(value)
+        # Text is converted to the field's declared type; ids of equipped junctions are joined by '+' (J0+J5).
+        value = from_text(RunConfig, name, value, sep="+")
         if isinstance(value, int) and not isinstance(value, bool) and name in _FLOAT_FIELDS:
-            return float(value)
+            return float(value)  # 300 and 300.0 are one configuration (one key in the store)
         return value
     if name in PARAM_AXES:
         return coerce(V2IParams, name, value)

@@ -32,7 +32,6 @@ missing; everything else works on plain dicts.
 from __future__ import annotations
 
 import json
-import math
 import sqlite3
 import time
 from collections.abc import Iterable, Iterator, Mapping
@@ -41,8 +40,10 @@ from typing import Any
 
 from .. import __version__
 from ..config import RunConfig
+from ..convert import json_default, number_or_none
 from ..errors import BackendUnavailable, ConfigError
 from ..result import CONTRACT_KEYS
+from ..scenarios import SETTINGS
 
 #: Layout version of the file. Bump it whenever a column or a meaning changes;
 #: a store with another version is refused rather than silently mixed.
@@ -53,22 +54,9 @@ SCHEMA_VERSION = 1
 #: docs/indicators.md), written once there.
 INDICATOR_COLUMNS = CONTRACT_KEYS[CONTRACT_KEYS.index("inserted") : CONTRACT_KEYS.index("messages_delivered") + 1]
 
-#: RunConfig fields, in the order of the CSV's first columns.
-CONFIG_COLUMNS = (
-    "scenario",
-    "traffic",
-    "comm",
-    "protocol",
-    "controller",
-    "source",
-    "demand",
-    "penetration",
-    "equipped_junctions",
-    "duration",
-    "step_length",
-    "net_file",
-    "seed",
-)
+#: RunConfig fields, in the order of the CSV's first columns: the layers, then the run
+#: settings of the scenarios (v2i.scenarios.SETTINGS), then the seed.
+CONFIG_COLUMNS = ("scenario", "traffic", "comm", "protocol", "controller", "source", *SETTINGS, "seed")
 
 _SCHEMA = f"""
 CREATE TABLE IF NOT EXISTS meta (
@@ -105,32 +93,7 @@ class IncompatibleStore(ConfigError):
 def _dumps(obj: Any) -> str:
     # sort_keys: byte-identical JSON for identical values, whatever the order
     # they were produced in (the pool returns results in completion order).
-    return json.dumps(obj, sort_keys=True, default=_json_default)
-
-
-def _json_default(o: Any) -> Any:
-    try:
-        import numpy as np
-
-        if isinstance(o, np.generic):
-            return o.item()
-        if isinstance(o, np.ndarray):
-            return o.tolist()
-    except ImportError:  # pragma: no cover - numpy is a core dependency
-        pass
-    if isinstance(o, (set, frozenset, tuple)):
-        return list(o)
-    return str(o)
-
-
-def _number(x: Any) -> float | None:
-    if x is None or isinstance(x, bool):
-        return None if x is None else float(x)
-    try:
-        f = float(x)
-    except (TypeError, ValueError):
-        return None
-    return None if math.isnan(f) else f
+    return json.dumps(obj, sort_keys=True, default=json_default)
 
 
 class Store:
@@ -252,7 +215,7 @@ class Store:
             "finished_at": _now(),
         }
         for c in INDICATOR_COLUMNS:
-            row[c] = _number(result.get(c)) if result else None
+            row[c] = number_or_none(result.get(c)) if result else None
         cols = list(row)
         updates = ", ".join(f"{c} = excluded.{c}" for c in cols if c not in ("config_key", "seed"))
         sql = (

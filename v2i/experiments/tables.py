@@ -35,6 +35,7 @@ from typing import Any
 import attrs
 import numpy as np
 
+from ..convert import number_or_none
 from ..errors import ConfigError
 from ..markdown import markdown_table
 
@@ -348,7 +349,7 @@ def _values_by_cell(
                 f"several runs for {rows}={key[0]}, {cols}={key[1]}, seed {r['seed']}: the table needs one "
                 "configuration per cell (filter the records by the other parameters first)"
             )
-        per_seed[r["seed"]] = _float(r.get(indicator))
+        per_seed[r["seed"]] = number_or_none(r.get(indicator), bools=False)
     return values
 
 
@@ -451,7 +452,7 @@ def summary_table(
         cells = [_value(c, _key(g[0].get(c))) for c in varying]
         cells += [str(len(done)), str(len(g) - len(done))]
         for ind in indicators:
-            n, mean, std, _, _ = describe([_float(r.get(ind)) for r in done])
+            n, mean, std, _, _ = describe([number_or_none(r.get(ind), bools=False) for r in done])
             cells.append("n/a" if n == 0 else _pm(mean, std, n))
         table_rows.append(cells)
     return markdown_table(head, table_rows)
@@ -474,16 +475,6 @@ def _order(x: Any) -> tuple:
     if isinstance(x, float):
         return (1, x, "")
     return (2, 0.0, str(x))
-
-
-def _float(x: Any) -> float | None:
-    if x is None or isinstance(x, bool):
-        return None
-    try:
-        f = float(x)
-    except (TypeError, ValueError):
-        return None
-    return None if math.isnan(f) else f
 
 
 def _axis(name: str) -> str:

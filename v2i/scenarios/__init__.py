@@ -18,6 +18,11 @@ scenario                  run settings that apply
 ``net``                   net_file (required), demand (veh/h per entry lane),
                           penetration, equipped_junctions, duration (3600 s),
                           step_length (1 s)
+``sumo``                  sumocfg, or net_file with routes and additional
+                          (the user's files as they are), demand (random trips
+                          where the files have no vehicles), penetration,
+                          equipped_junctions, duration (the configuration's),
+                          step_length
 ========================  ==========================================================
 """
 
@@ -36,7 +41,18 @@ from .single_junction import single_junction
 from .sumo_net import from_sumo_net
 
 #: Run settings a scenario may take (``RunConfig`` fields, ``--flags``).
-SETTINGS = ("demand", "penetration", "equipped_junctions", "duration", "step_length", "net_file", "grid_size")
+SETTINGS = (
+    "demand",
+    "penetration",
+    "equipped_junctions",
+    "duration",
+    "step_length",
+    "net_file",
+    "grid_size",
+    "sumocfg",
+    "routes",
+    "additional",
+)
 
 
 @attrs.frozen
@@ -62,7 +78,11 @@ class ScenarioBuilder:
         given = {k: val for k, val in settings.items() if val is not None}
         extra = [k for k in given if k not in self.applies]
         if extra:
-            raise ConfigError(f"{extra[0]} does not apply to scenario {name!r} (it takes: {', '.join(self.applies)})")
+            takers = [n for n in SCENARIOS.names() if extra[0] in SCENARIOS.get(n).applies]
+            hint = f"; scenario {' or '.join(map(repr, takers))} takes it" if takers else ""
+            raise ConfigError(
+                f"{extra[0]} does not apply to scenario {name!r} (it takes: {', '.join(self.applies)}){hint}"
+            )
         missing = [k for k in self.required if k not in given]
         if missing:
             raise ConfigError(f"scenario {name!r} needs {missing[0]}")
@@ -89,6 +109,22 @@ def _net(*, net_file, equipped_junctions=None, **kw) -> Scenario:
     return from_sumo_net(net_file, **kw)
 
 
+def _sumo_files(*, sumocfg=None, net_file=None, routes=None, additional=None, **kw) -> Scenario:
+    from .from_sumo import from_sumo
+
+    if sumocfg is not None and (net_file is not None or routes or additional):
+        raise ConfigError(
+            "sumocfg names its own net, route and additional files: give it alone, "
+            "or net_file with routes and additional"
+        )
+    if sumocfg is None and net_file is None:
+        raise ConfigError(
+            "scenario 'sumo' needs sumocfg, or net_file (with routes and additional): routes and "
+            "additional files need the net they run on"
+        )
+    return from_sumo(sumocfg, net=net_file, routes=routes, additional=additional, **kw)
+
+
 SCENARIOS: Registry[ScenarioBuilder] = Registry("scenario", axis="scenarios", error=UnknownBackend)
 SCENARIOS.register(
     "single-junction",
@@ -106,6 +142,24 @@ SCENARIOS.register(
         _net, ("net_file", "demand", "penetration", "equipped_junctions", "duration", "step_length"), ("net_file",)
     ),
     help="a SUMO .net.xml (--net FILE) with random fringe-to-fringe trips",
+)
+SCENARIOS.register(
+    "sumo",
+    ScenarioBuilder(
+        _sumo_files,
+        (
+            "sumocfg",
+            "net_file",
+            "routes",
+            "additional",
+            "demand",
+            "penetration",
+            "equipped_junctions",
+            "duration",
+            "step_length",
+        ),
+    ),
+    help="a SUMO user's own files as they are: --sumocfg FILE, or --net FILE --routes FILE[,FILE] (docs/backends.md)",
 )
 
 

@@ -165,9 +165,9 @@ def _existing(path: Path, where: str) -> Path:
 def files_from_paths(net, routes=(), additional=(), *, where: str = "") -> SumoFiles:
     """:class:`SumoFiles` from a net and optional route and additional files (each must exist)."""
     pre = f"{where}: " if where else ""
-    net = _existing(Path(net), f"{pre}--net")
-    routes = tuple(_existing(Path(r), f"{pre}--routes") for r in _as_list(routes))
-    additional = tuple(_existing(Path(a), f"{pre}--additional") for a in _as_list(additional))
+    net = _existing(Path(net), f"{pre}net_file")
+    routes = tuple(_existing(Path(r), f"{pre}routes") for r in _as_list(routes))
+    additional = tuple(_existing(Path(a), f"{pre}additional") for a in _as_list(additional))
     return SumoFiles(net=net, routes=routes, additional=additional)
 
 
@@ -191,7 +191,7 @@ def read_sumocfg(path: str | os.PathLike) -> SumoFiles:
     """
     path = Path(path)
     if not path.is_file():
-        raise ConfigError(f"--sumocfg: no such file {str(path)!r}")
+        raise ConfigError(f"sumocfg: no such file {str(path)!r}")
     try:
         root = ET.parse(path).getroot()
     except ET.ParseError as e:

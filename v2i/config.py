@@ -68,11 +68,22 @@ def _path(value):
 
 def _files(value):
     """Route or additional files: None, or a tuple of paths (text may list several, comma-separated)."""
-    if value is None:
-        return None
-    items = [value] if isinstance(value, (str, os.PathLike)) else list(value)
-    out = tuple(p.strip() for item in items for p in os.fspath(item).split(",") if p.strip())
+    if isinstance(value, (str, os.PathLike)):
+        value = [value]
+    if not isinstance(value, (list, tuple)) or not all(isinstance(x, (str, os.PathLike)) for x in value):
+        return value  # not paths: the validator names the setting
+    out = tuple(p.strip() for item in value for p in os.fspath(item).split(",") if p.strip())
     return out or None
+
+
+def _check_path(inst, attr, value) -> None:
+    if value is not None and not isinstance(value, str):
+        raise ConfigError(f"{attr.name} must be the path of a file, got {value!r}")
+
+
+def _check_files(inst, attr, value) -> None:
+    if value is not None and not (isinstance(value, tuple) and all(isinstance(x, str) for x in value)):
+        raise ConfigError(f"{attr.name} must be a path, comma-separated paths or a list of paths, got {value!r}")
 
 
 def _equipped(value):
@@ -144,9 +155,9 @@ class RunConfig:
     params: tuple[tuple[str, Any], ...] = attrs.field(factory=tuple, converter=_frozen_mapping)
     net_file: str | None = attrs.field(default=None, converter=_path)
     grid_size: str | None = None
-    sumocfg: str | None = attrs.field(default=None, converter=_path)
-    routes: tuple[str, ...] | None = attrs.field(default=None, converter=_files)
-    additional: tuple[str, ...] | None = attrs.field(default=None, converter=_files)
+    sumocfg: str | None = attrs.field(default=None, converter=_path, validator=_check_path)
+    routes: tuple[str, ...] | None = attrs.field(default=None, converter=_files, validator=_check_files)
+    additional: tuple[str, ...] | None = attrs.field(default=None, converter=_files, validator=_check_files)
 
     @demand.validator
     def _demand(self, attr, value) -> None:

@@ -22,6 +22,10 @@ class ConnectionTable:
         self.opened_at = np.zeros(capacity)
 
     def add(self, src: np.ndarray, dst: np.ndarray, t: float) -> np.ndarray:
+        """Append connections ``src[i] -> dst[i]`` opened at ``t`` (s); return their ids (int64).
+
+        The arrays grow (doubling) when full; a new connection is :data:`OPENING`.
+        """
         k = int(np.size(src))
         if self.n + k > self.src.size:
             cap = max(2 * self.src.size, self.n + k)

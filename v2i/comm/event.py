@@ -176,6 +176,7 @@ class EventLevel80211p(RadioModel):
 
     # -- set-up ----------------------------------------------------------------
     def attach(self, rsu_ids, rsu_xy, params=None, rng=None) -> None:
+        """Start fresh with fixed RSU nodes: ids and (n, 2) positions (m), the radio parameters and the comm stream."""
         self._attach_radio(params, rng)
         p, m = self.params, self.mac_params
         self.basic = m.basic_rate_bps
@@ -290,6 +291,7 @@ class EventLevel80211p(RadioModel):
 
     # -- positions -----------------------------------------------------------------
     def update_positions(self, ids, xy, t) -> None:
+        """Set the vehicle nodes present at ``t`` (s) and their (n, 2) positions (m); nodes absent now are gone."""
         t, ids, xy = position_args(ids, xy, t)
         self._run(t)
         # Slots of nodes gone at the previous update are free now (their frames have ended).
@@ -348,6 +350,7 @@ class EventLevel80211p(RadioModel):
         self.now = max(self.now, until)
 
     def advance(self, until) -> Delivered:
+        """Run the model up to ``until`` (s); return the messages and connection events delivered meanwhile."""
         until = check_time(until)
         self._run(until)
         msgs = join(self._out, MESSAGE_DTYPE)
@@ -359,6 +362,7 @@ class EventLevel80211p(RadioModel):
         return Delivered(msgs[np.argsort(msgs["recv"], kind="stable")], ev[np.argsort(ev["t"], kind="stable")])
 
     def stats(self) -> CommStats:
+        """Counters of the run so far (messages, bytes, delays in s, connections, model-specific extras)."""
         return self._stats
 
     # -- MAC: queues and contention -------------------------------------------------
@@ -519,8 +523,10 @@ class EventLevel80211p(RadioModel):
         self._far_max = float(self._far_tab.max())  # mW, the most a far sender adds at one receiver
 
     def _far_mw(self, src, dst) -> np.ndarray:
-        """mW, mean power of senders ``src`` at receivers ``dst`` (slots, broadcast together)
-        where the pair is beyond the near set and above the interference cutoff; 0 elsewhere."""
+        """mW, mean power of senders ``src`` at receivers ``dst`` (slots, broadcast together).
+
+        Non-zero where the pair is beyond the near set and above the interference cutoff; 0 elsewhere.
+        """
         xy = self.xy
         d = np.hypot(xy[src, 0] - xy[dst, 0], xy[src, 1] - xy[dst, 1])
         if self._far_one:
@@ -615,8 +621,10 @@ class EventLevel80211p(RadioModel):
                     self._freeze(e, t)
 
     def _overlapping(self, f: _Frame) -> list[int]:
-        """Slots of the senders of every frame that overlapped ``f`` in time (on the air at its
-        start, or started before its end), once per frame."""
+        """Slots of the senders of every frame that overlapped ``f`` in time, once per frame.
+
+        A frame overlaps ``f`` if it was on the air at its start or started before its end.
+        """
         later = self._log[f.fid - self._log_base :]
         return f.over + later if f.over is not None else later
 
@@ -679,8 +687,10 @@ class EventLevel80211p(RadioModel):
                 self._ack_timeout_at(data)
 
     def _receptions(self, f: _Frame) -> tuple[np.ndarray, bool]:
-        """Unlock the receivers of ``f``; return the slots that decoded a broadcast, and whether a unicast's
-        addressee decoded it."""
+        """Unlock the receivers of ``f``.
+
+        Returns the slots that decoded a broadcast, and whether a unicast's addressee decoded it.
+        """
         fid = f.fid
         cand = f.cand
         # Receptions of this frame: the candidates still locked on it (not lost to their own sending).
@@ -830,6 +840,7 @@ class EventLevel80211p(RadioModel):
             self._push(when, _APP, row_fn, later[i : i + 1].copy())
 
     def broadcast(self, msgs, t) -> None:
+        """UDP broadcast of each row of ``msgs`` from ``msgs['src']``, handed over at ``max(t, row['sent'])`` (s)."""
         t = check_time(t)
         if msgs.size == 0:
             return
@@ -846,6 +857,7 @@ class EventLevel80211p(RadioModel):
             self._stats.dropped += 1
 
     def unicast(self, msgs, t) -> None:
+        """UDP unicast of each row of ``msgs`` to ``msgs['dst']``, handed over at ``max(t, row['sent'])`` (s)."""
         t = check_time(t)
         if msgs.size == 0:
             return
@@ -866,6 +878,7 @@ class EventLevel80211p(RadioModel):
 
     # -- TCP ------------------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
+        """Open TCP connections ``src[i] -> dst[i]`` at ``t`` (s); return their ids (int64)."""
         t, src, dst = connect_args(src, dst, t)
         self._run(t)
         ids = self.conns.add(src, dst, t)
@@ -895,6 +908,7 @@ class EventLevel80211p(RadioModel):
                 pass  # counted when the connection breaks or the segment is retransmitted
 
     def send(self, msgs, t) -> None:
+        """Send each row of ``msgs`` over its TCP connection ``msgs['conn']``, handed over at ``max(t, row['sent'])`` (s)."""
         t = check_time(t)
         if msgs.size == 0:
             return
@@ -1030,6 +1044,7 @@ class EventLevel80211p(RadioModel):
         self._out.append(out)
 
     def close(self, conns, t) -> None:
+        """Close connections ``conns`` at ``t`` (s) (FIN); each peer gets an ``Event.CLOSED``."""
         t = check_time(t)
         self._run(t)
         for cid in np.atleast_1d(np.asarray(conns, np.int64)).tolist():

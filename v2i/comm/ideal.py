@@ -100,6 +100,7 @@ class IdealComm:
 
     # -- set-up and positions -------------------------------------------------
     def attach(self, rsu_ids, rsu_xy, params=None, rng=None) -> None:
+        """Start fresh with fixed RSU nodes: ids and (n, 2) positions (m), the radio parameters and the comm stream."""
         if isinstance(self._range_arg, str):
             self.range_m = self.link_budget_range(params if params is not None else V2IParams())
         self.nodes = NodePositions(np.asarray(rsu_ids, np.int64), np.asarray(rsu_xy, float))
@@ -126,6 +127,7 @@ class IdealComm:
         return now
 
     def update_positions(self, ids, xy, t) -> None:
+        """Set the vehicle nodes present at ``t`` (s) and their (n, 2) positions (m); nodes absent now are gone."""
         self._catch_up(t)
         gone = self.nodes.update(np.asarray(ids, np.int64), np.asarray(xy, float))
         if gone.size:
@@ -135,6 +137,7 @@ class IdealComm:
 
     # -- UDP ------------------------------------------------------------------
     def broadcast(self, msgs, t) -> None:
+        """UDP broadcast of each row of ``msgs`` from ``msgs['src']``, handed over at ``max(t, row['sent'])`` (s)."""
         if msgs.size == 0:
             return
         now = self._defer(BROADCAST, msgs, t)
@@ -158,6 +161,7 @@ class IdealComm:
         self._out.append(out)
 
     def unicast(self, msgs, t) -> None:
+        """UDP unicast of each row of ``msgs`` to ``msgs['dst']``, handed over at ``max(t, row['sent'])`` (s)."""
         if msgs.size == 0:
             return
         now = self._defer(UNICAST, msgs, t)
@@ -177,6 +181,7 @@ class IdealComm:
 
     # -- TCP ------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
+        """Open TCP connections ``src[i] -> dst[i]`` at ``t`` (s); return their ids (int64)."""
         self._catch_up(t)
         src = np.asarray(src, np.int64)
         dst = np.asarray(dst, np.int64)
@@ -192,6 +197,7 @@ class IdealComm:
         return ids
 
     def send(self, msgs, t) -> None:
+        """Send each row of ``msgs`` over its TCP connection ``msgs['conn']``, handed over at ``max(t, row['sent'])`` (s)."""
         if msgs.size == 0:
             return
         now = self._defer(SEND, msgs, t)
@@ -229,6 +235,7 @@ class IdealComm:
         self._out.append(out)
 
     def close(self, conns, t) -> None:
+        """Close connections ``conns`` at ``t`` (s) (FIN); each peer gets an ``Event.CLOSED``."""
         self._catch_up(t)
         conns = np.asarray(conns, np.int64)
         conns = conns[self.conns.valid(conns)]
@@ -238,6 +245,7 @@ class IdealComm:
         self._emit(conns, np.full(conns.size, Event.CLOSED), t)
 
     def advance(self, until) -> Delivered:
+        """Run the model up to ``until`` (s); return the messages and connection events delivered meanwhile."""
         self._catch_up(until)
         if not self._out and not self._events:
             return _EMPTY
@@ -253,6 +261,7 @@ class IdealComm:
         return Delivered(msgs, events)
 
     def stats(self) -> CommStats:
+        """Counters of the run so far (messages, bytes, delays in s, connections, model-specific extras)."""
         return self._stats
 
     # -- helpers --------------------------------------------------------------

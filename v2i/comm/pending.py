@@ -98,8 +98,10 @@ class RowPool:
         return out
 
     def take_due(self, until: float) -> dict[str, np.ndarray]:
-        """The rows whose key is at most ``until`` (s), column by column in the order they were added;
-        the others stay queued, in their order. Parts wholly due or wholly later are not copied."""
+        """The rows whose key is at most ``until`` (s), column by column in the order they were added.
+
+        The others stay queued, in their order. Parts wholly due or wholly later are not copied.
+        """
         cols = list(self._parts)
         keys = self._parts[self._key_col]
         due: dict[str, list[np.ndarray]] = {k: [] for k in cols}
@@ -135,6 +137,7 @@ class RowPool:
             self.min_key = min(self.min_key, float(key.min()))
 
     def size(self) -> int:
+        """The number of rows queued."""
         first = next(iter(self._parts.values()))
         return sum(p.size for p in first)
 
@@ -179,6 +182,7 @@ class PendingRows:
         return self._pool.size()
 
     def add(self, op: int, msgs: np.ndarray, tau: np.ndarray) -> None:
+        """Queue rows ``msgs`` for operation ``op`` (broadcast, unicast, send), to be handed over at ``tau`` (s)."""
         if msgs.size:
             self._pool.add(op=np.full(msgs.size, op, np.int8), msg=msgs, tau=np.asarray(tau, float))
 

@@ -102,6 +102,7 @@ def check_rate(rate_bps: float, name: str = "rate") -> float:
 
 
 def check_ac(ac: str) -> str:
+    """The EDCA access category ``ac`` if it is one of :data:`EDCA`'s, else a ConfigError listing them."""
     if ac not in EDCA:
         raise ConfigError(f"access category must be one of {', '.join(EDCA)}, got {ac!r}")
     return ac

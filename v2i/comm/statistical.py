@@ -156,9 +156,11 @@ class Statistical80211p(RadioModel):
         *,
         hidden_window: float = 2.0,
     ) -> None:
-        """``hidden_window``: frames, the vulnerable window of a reception to a hidden sender, in
-        airtimes of the frame received (2: the hidden frame may start from one airtime before
-        to the end of it, for frames of equal length)."""
+        """Set up the model; ``hidden_window`` is the vulnerable window of a reception to a hidden sender.
+
+        ``hidden_window`` is in airtimes of the frame received (2: the hidden frame may start from one
+        airtime before to the end of it, for frames of equal length).
+        """
         super().__init__(propagation, mac, tcp)
         hidden_window = float(hidden_window)
         if not (math.isfinite(hidden_window) and hidden_window >= 0):
@@ -167,6 +169,7 @@ class Statistical80211p(RadioModel):
 
     # -- set-up ----------------------------------------------------------------
     def attach(self, rsu_ids, rsu_xy, params=None, rng=None) -> None:
+        """Start fresh with fixed RSU nodes: ids and (n, 2) positions (m), the radio parameters and the comm stream."""
         self._attach_radio(params, rng)
         p, m = self.params, self.mac_params
         self.tx_dbm = p.tx_power_dbm
@@ -278,6 +281,7 @@ class Statistical80211p(RadioModel):
 
     # -- positions and MAC load ------------------------------------------------
     def update_positions(self, ids, xy, t) -> None:
+        """Set the vehicle nodes present at ``t`` (s) and their (n, 2) positions (m); nodes absent now are gone."""
         t, ids, xy = position_args(ids, xy, t)
         # Everything handed over so far is drawn with the positions it was handed over under.
         self._due(t, drain=True)
@@ -578,6 +582,7 @@ class Statistical80211p(RadioModel):
         return ok
 
     def broadcast(self, msgs, t) -> None:
+        """UDP broadcast of each row of ``msgs`` from ``msgs['src']``, handed over at ``max(t, row['sent'])`` (s)."""
         t = check_time(t)
         if msgs.size == 0:
             return
@@ -672,6 +677,7 @@ class Statistical80211p(RadioModel):
         return mi[keep], ri[keep], lam[keep], q[keep]
 
     def unicast(self, msgs, t) -> None:
+        """UDP unicast of each row of ``msgs`` to ``msgs['dst']``, handed over at ``max(t, row['sent'])`` (s)."""
         t = check_time(t)
         if msgs.size == 0:
             return
@@ -684,6 +690,7 @@ class Statistical80211p(RadioModel):
 
     # -- TCP ---------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
+        """Open TCP connections ``src[i] -> dst[i]`` at ``t`` (s); return their ids (int64)."""
         t, src, dst = connect_args(src, dst, t)
         self._due(t)
         ids = self.conns.add(src, dst, t)
@@ -695,6 +702,7 @@ class Statistical80211p(RadioModel):
         return ids
 
     def send(self, msgs, t) -> None:
+        """Send each row of ``msgs`` over its TCP connection ``msgs['conn']``, handed over at ``max(t, row['sent'])`` (s)."""
         t = check_time(t)
         if msgs.size == 0:
             return
@@ -937,6 +945,7 @@ class Statistical80211p(RadioModel):
         self._stats.dropped += int((~ok).sum())
 
     def close(self, conns, t) -> None:
+        """Close connections ``conns`` at ``t`` (s) (FIN); each peer gets an ``Event.CLOSED``."""
         t = check_time(t)
         self._due(t)
         conns = np.atleast_1d(np.asarray(conns, np.int64))
@@ -1027,6 +1036,7 @@ class Statistical80211p(RadioModel):
         return busy
 
     def advance(self, until) -> Delivered:
+        """Run the model up to ``until`` (s); return the messages and connection events delivered meanwhile."""
         until = check_time(until)
         self._due(until)
         if min(self._ev.min_key, self._udp.min_key, self._pool_wake) > until:
@@ -1124,6 +1134,7 @@ class Statistical80211p(RadioModel):
         return out
 
     def stats(self) -> CommStats:
+        """Counters of the run so far (messages, bytes, delays in s, connections, model-specific extras)."""
         self._flush()
         if self._p_samples:
             self._stats.extra["mean_collision_probability"] = self._p_sum / self._p_samples

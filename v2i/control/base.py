@@ -79,6 +79,7 @@ class SignalTiming:
 
     @property
     def clearance(self) -> float:
+        """s, yellow plus all-red between two states."""
         return self.yellow + self.all_red
 
     def yellow_after(self, phase: int) -> float:
@@ -104,7 +105,9 @@ class Controller(Protocol):
     #: Information sources this controller can read.
     sources: frozenset[str]
 
-    def decide(self, view: JunctionView, t: float) -> Decision | None: ...
+    def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """The decision at ``t`` (s) from the junction's ``view``, or None to keep the light as it runs."""
+        ...
 
 
 def phase_pressure(junction: Junction, weights: np.ndarray) -> np.ndarray:

@@ -174,6 +174,11 @@ class Election:
         return int(math.floor(t / self._period + 1e-9)) % len(self.junction.phases)
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """Elect a lead vehicle at ``t`` (s) by Algorithm 1 and request its phase, or None.
+
+        None while the view is not synchronised, for a light with one phase, and when
+        no vehicle wins (docs/model.md).
+        """
         if not view.synchronised or len(self.junction.phases) < 2:
             return None  # a light with one phase has nothing to elect for
         ids, dist = leads(view)

@@ -25,4 +25,5 @@ class FixedCycle:
         self.timing: SignalTiming = program_timing(junction)
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """None: the open-loop program runs each state to its maximum duration (s)."""
         return None

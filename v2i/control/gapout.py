@@ -84,7 +84,7 @@ class GapOut(ActuatedController):
     default_source = "detectors"
 
     def extending(self, view: JunctionView) -> np.ndarray:
-        """Per approach: does a vehicle arriving within ``passage_time`` hold the green?"""
+        """Per approach: whether a vehicle arriving within ``passage_time`` (s) holds the green."""
         if view.detectors is not None:
             return view.detectors.gap < self.p.passage_time
         kv = view.vehicles
@@ -97,12 +97,13 @@ class GapOut(ActuatedController):
         return np.bincount(kv.approach[hit].astype(np.int64), minlength=n) > 0
 
     def calls(self, view: JunctionView) -> np.ndarray:
-        """Per approach: is a vehicle waiting for (or approaching) it within ``far``?"""
+        """Per approach: whether a vehicle is waiting for (or approaching) it within ``far`` (m)."""
         if view.count is not None:
             return view.count > 0
         return np.zeros(len(view.junction.incoming), bool)
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """Switch to the next called phase when the green has run its ``min_green`` (s) and gapped out, else None."""
         if view.in_clearance or view.phase_age < self.p.min_green:
             return None
         green = self._phase_of == view.phase

@@ -92,6 +92,7 @@ class MaxPressure(ActuatedController):
     default_source = "detectors"
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """The phase of largest pressure at ``t`` (s) if it beats the current phase's, else None (hold)."""
         if view.in_clearance:
             return None
         pr = pressures(view, len(self.junction.phases), self._phase_of)

@@ -122,9 +122,11 @@ class SignalHead:
     # -- queries ---------------------------------------------------------------
     @property
     def in_clearance(self) -> bool:
+        """Whether the light is in the yellow or all-red before a new state."""
         return self.target is not None
 
     def age(self, t: float) -> float:
+        """s, time since the current state's green onset at ``t`` (s)."""
         return t - self.onset
 
     def colors(self, t: float) -> dict[str, str]:

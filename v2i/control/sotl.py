@@ -98,6 +98,7 @@ class SOTL(ActuatedController):
         self._green = None
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """Apply the SOTL rules at ``t`` (s): the red phases' counters (veh*s) against ``threshold``, or None."""
         n = len(self.junction.phases)
         if view.phase != self._green:  # a new green: its counter starts again
             self._green = view.phase

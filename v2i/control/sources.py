@@ -92,6 +92,7 @@ class PerfectSource:
                 self.out_junction[network.edge_index[e]] = k
 
     def known_vehicles(self, junction: int, vs: VehicleStates) -> KnownVehicles:
+        """Ground truth: every vehicle on junction ``junction``'s incoming and outgoing edges, from ``vs``."""
         on = vs.edge >= 0  # SUMO reports -1 on lanes it cannot map (never on the junction's own edges)
         e_all = np.where(on, vs.edge, 0)
         inc = on & (self.in_junction[e_all] == junction)
@@ -141,6 +142,7 @@ class EdgeCounts:
         self.queue = np.zeros(n)
 
     def update(self, vs: VehicleStates) -> None:
+        """Count, per edge, the vehicles of ``vs`` within ``zones.far`` and ``zones.near`` (m) of its end, and the halting ones."""
         z, n = self.zones, self.length.size
         on = vs.edge >= 0
         e = vs.edge[on].astype(np.int64)
@@ -278,6 +280,7 @@ class Observer:
         self.edges = self.detectors.edges if self.detectors is not None else EdgeCounts(network, zones)
 
     def update(self, vs: VehicleStates, t: float) -> None:
+        """Feed the vehicle states after a traffic step at ``t`` (s) to the run's source (detectors or edge counts)."""
         if self.source == "none":
             return
         if self.detectors is not None:

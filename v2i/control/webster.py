@@ -236,4 +236,5 @@ class Webster:
         )
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """None: Webster's plan is fixed at construction (its state durations, s, are the timing)."""
         return None

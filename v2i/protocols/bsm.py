@@ -168,6 +168,7 @@ class BsmProtocol:
         *,
         app_rng: np.random.Generator | None = None,
     ) -> None:
+        """Start fresh: RSUs at the junctions ``equipped`` (indices), ``n_trips`` possible vehicles, application tick ``tick`` (s)."""
         # BSM phases keep the control stream they have always used; app_rng is the paper's report clocks'.
         self.network = network
         self.p = params
@@ -192,6 +193,7 @@ class BsmProtocol:
 
     # -- vehicles ----------------------------------------------------------------------
     def observe(self, vehicles: VehicleStates, t: float) -> None:
+        """Take the GPS fixes at ``t`` (s) of the vehicles now in the network (positions in m, speeds in m/s)."""
         eq = vehicles.equipped
         ids = vehicles.id[eq].astype(np.int64)
         order = np.argsort(ids)
@@ -208,6 +210,7 @@ class BsmProtocol:
         self.next_bsm[self.ids[new]] = t + self.phase[self.ids[new]]
 
     def tick(self, comm: Any, t: float) -> None:
+        """Do the periodic work at ``t`` (s): RSU advertisements, the OBUs' messages due within the tick."""
         self.rsus.tick(comm, t)
         if self.ids.size == 0:
             return
@@ -240,6 +243,7 @@ class BsmProtocol:
         self._sent += int(k.size)
 
     def receive(self, delivered: Delivered, comm: Any, t: float) -> None:
+        """Handle what the comm backend delivered by ``t`` (s)."""
         msgs = delivered.messages
         if msgs.size == 0:
             return
@@ -271,16 +275,20 @@ class BsmProtocol:
             self.requests.append((j, int(self._edge_of[j][a]), float(t)))
 
     def take_requests(self) -> list[tuple[int, int, float]]:
+        """Green requests since the last call: (junction index, incoming edge index, time in s)."""
         out, self.requests = self.requests, []
         return out
 
     def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
+        """The RSU map of ``junction`` at ``t`` (s) as a controller's observation."""
         return self.rsus.known_vehicles(junction, t)
 
     def synchronised(self, junction: int, t: float) -> bool:
+        """Whether every record of the junction's map is recent enough at ``t`` (s) to decide on."""
         return self.rsus.synchronised(junction, t)
 
     def table(self, t: float) -> KnownTable:
+        """Every RSU map at ``t`` (s) in one table (for controllers that decide for all junctions at once)."""
         return self.rsus.table(t)
 
     def malformed_rejected(self) -> dict[str, int]:
@@ -288,6 +296,7 @@ class BsmProtocol:
         return self.rsus.screen.counts()
 
     def stats(self) -> dict[str, Any]:
+        """The BSM counters: sent, bytes sent, receptions at RSUs and their mean delay (s, None if none)."""
         return {
             "bsm_sent": self._sent,
             "bsm_bytes_sent": self._sent * self.size_bytes,

@@ -674,6 +674,7 @@ class CellularAutomaton:
             self._link_signals(junction, links)
 
     def counts(self) -> TrafficCounts:
+        """Vehicles inserted, ended, running and waiting so far."""
         self._require()
         due = int(np.searchsorted(self._depart, self.time + _EPS, side="right"))
         return TrafficCounts(
@@ -684,6 +685,7 @@ class CellularAutomaton:
         )
 
     def trip_log(self) -> TripLog:
+        """Insertion and arrival times (s) of every trip so far (nan where not yet)."""
         self._require()
         return TripLog(inserted=self._log_in.copy(), arrived=self._log_arr.copy())
 

@@ -435,6 +435,7 @@ class HighwayEnvBackend:
             self._set_edge_colour(self._net.edge_index[eid], _SIG[colour])
 
     def counts(self) -> TrafficCounts:
+        """Vehicles inserted, ended, running and waiting so far."""
         self._require()
         due = int(np.searchsorted(self._depart, self._t + _EPS, side="right"))
         return TrafficCounts(
@@ -442,6 +443,7 @@ class HighwayEnvBackend:
         )
 
     def trip_log(self) -> TripLog:
+        """Insertion and arrival times (s) of every trip so far (nan where not yet)."""
         self._require()
         return TripLog(inserted=self._log_in.copy(), arrived=self._log_arr.copy())
 

@@ -121,6 +121,7 @@ class SumoVehicleType:
     speed_dev: float = attrs.field(default=0.0, validator=v.non_negative)
 
     def xml(self, type_id: str, equipped: bool) -> str:
+        """The ``vType`` element of this type as ``type_id``, coloured and tagged by ``equipped``."""
         color = "0,200,0" if equipped else "200,200,0"
         return (
             f'  <vType id="{type_id}" vClass="passenger" carFollowModel="Krauss" accel="{self.accel}" '
@@ -390,6 +391,7 @@ class SumoBackend:
     # -- protocol --------------------------------------------------------------
     @property
     def time(self) -> float:
+        """s, current simulated time."""
         return self._time
 
     def step(self, dt: float) -> None:
@@ -532,6 +534,7 @@ class SumoBackend:
         return self._running().trafficlight.getRedYellowGreenState(junction)
 
     def counts(self) -> TrafficCounts:
+        """Vehicles inserted, ended, running and waiting so far."""
         running = self._n_inserted - self._n_arrived
         due = int(np.searchsorted(self.trips.depart, self._time, side="right")) if len(self.trips) else 0
         return TrafficCounts(
@@ -539,6 +542,7 @@ class SumoBackend:
         )
 
     def trip_log(self) -> TripLog:
+        """Insertion and arrival times (s) of every trip so far (nan where not yet)."""
         return TripLog(inserted=self._inserted.copy(), arrived=self._arrived.copy())
 
 

@@ -94,6 +94,7 @@ def binary(name: str) -> Path:
 
 
 def sumo_version() -> str:
+    """The installed ``eclipse-sumo`` version (``"unknown"`` without package metadata)."""
     try:
         import importlib.metadata
 

@@ -1,5 +1,6 @@
-"""The road-side unit application of the ``paper`` protocol (docs/model.md, "The election loop", steps 1 and 5-8),
-for all equipped junctions.
+"""The road-side unit application of the ``paper`` protocol, for all equipped junctions.
+
+docs/model.md, "The election loop", steps 1 and 5-8 (intervals in s):
 
 * Advertise: broadcast the junction's coordinates every ``beacon_interval``.
 * Keep the RSU map (one :class:`~v2i.protocols.paper.dynamic_map.DynamicMap` table for
@@ -145,10 +146,12 @@ class IntersectionApp:
             self.map.remove(down["dst"], down["src"])
 
     def take_requests(self) -> list[tuple[int, int, float]]:
+        """Green requests since the last call: (junction index, incoming edge index, time in s)."""
         out, self.requests = self.requests, []
         return out
 
     def synchronised(self, junction: int, t: float) -> bool:
+        """Whether every record of the junction's map is recent enough at ``t`` (s) to decide on."""
         return bool(self._snapshot(t)[0][junction])
 
     def _snapshot(self, t: float):

@@ -49,34 +49,43 @@ class PaperProtocol:
         *,
         app_rng: np.random.Generator | None = None,
     ) -> None:
+        """Start fresh: RSUs at the junctions ``equipped`` (indices), ``n_trips`` possible vehicles, application tick ``tick`` (s)."""
         self.vehicle_app = VehicleApp(n_trips, params, tick=tick, rng=app_rng)
         self.rsu_app = IntersectionApp(network, equipped, params, rng=rng, tick=tick)
 
     def observe(self, vehicles: VehicleStates, t: float) -> None:
+        """Take the GPS fixes at ``t`` (s) of the vehicles now in the network (positions in m, speeds in m/s)."""
         eq = vehicles.equipped
         self.vehicle_app.observe(vehicles.id[eq], vehicles.x[eq], vehicles.y[eq], vehicles.edge[eq], vehicles.speed[eq])
 
     def tick(self, comm: Any, t: float) -> None:
+        """Do the periodic work at ``t`` (s): RSU advertisements, the OBUs' messages due within the tick."""
         self.rsu_app.tick(comm, t)
         self.vehicle_app.tick(comm, t)
 
     def receive(self, delivered: Delivered, comm: Any, t: float) -> None:
+        """Handle what the comm backend delivered by ``t`` (s)."""
         self.vehicle_app.receive(delivered.messages, delivered.events, comm, t)
         self.rsu_app.receive(delivered.messages, delivered.events)
 
     def elected(self, comm: Any, junctions: np.ndarray, vehicles: np.ndarray, t: float) -> None:
+        """Tell vehicle ``vehicles[i]`` (trip row) it was elected at junction ``junctions[i]`` at ``t`` (s)."""
         self.rsu_app.send_elected(comm, junctions, vehicles, t)
 
     def take_requests(self) -> list[tuple[int, int, float]]:
+        """Green requests since the last call: (junction index, incoming edge index, time in s)."""
         return self.rsu_app.take_requests()
 
     def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
+        """The RSU map of ``junction`` at ``t`` (s) as a controller's observation."""
         return self.rsu_app.known_vehicles(junction, t)
 
     def synchronised(self, junction: int, t: float) -> bool:
+        """Whether every record of the junction's map is recent enough at ``t`` (s) to decide on."""
         return self.rsu_app.synchronised(junction, t)
 
     def table(self, t: float) -> KnownTable:
+        """Every RSU map at ``t`` (s) in one table (for controllers that decide for all junctions at once)."""
         return self.rsu_app.table(t)
 
     def malformed_rejected(self) -> dict[str, int]:
@@ -84,4 +93,5 @@ class PaperProtocol:
         return self.rsu_app.screen.counts()
 
     def stats(self) -> dict[str, Any]:
+        """No counters of its own: the paper protocol's are the comm backend's (TCP reports, connections)."""
         return {}  # its counters are the comm backend's (TCP reports, connections)

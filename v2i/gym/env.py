@@ -106,6 +106,7 @@ class AgentController:
         self.zones = Zones(near=min(40.0, far), far=far)
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
+        """None: the agent's action is applied through ``Simulation.act``, not here."""
         return None
 
 
@@ -191,6 +192,11 @@ class V2IEnv(gymnasium.Env):
 
     # -- gymnasium API ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
+        """Start a new episode; return ``(observation, info)``.
+
+        ``seed`` seeds ``self.np_random``, which draws the Simulation's seed, so
+        the same seed gives the same episode; ``options`` is unused.
+        """
         super().reset(seed=seed)
         if self.sim is not None:  # the drawing (and a human window) stays across episodes
             self.sim.close()
@@ -213,6 +219,13 @@ class V2IEnv(gymnasium.Env):
         return self._obs(), self._info()
 
     def step(self, action):
+        """Apply ``action`` (a phase index per junction) for ``action_interval`` s of traffic.
+
+        Returns ``(observation, reward, terminated, truncated, info)``: the
+        reward is summed over the traffic steps (veh*s for ``waiting``, s for
+        ``delay``; see the module docstring); ``truncated`` at the scenario's
+        duration, never ``terminated``.
+        """
         if self.sim is None:
             raise V2IError("call reset() before step()")
         if self.sim.time >= self.scenario.duration - 1e-9:
@@ -250,6 +263,7 @@ class V2IEnv(gymnasium.Env):
         return img if self.render_mode == "rgb_array" else None
 
     def close(self) -> None:
+        """Close the Simulation and the renderer; safe to call twice."""
         if self.sim is not None:
             self.sim.close()
             self.sim = None

@@ -75,6 +75,10 @@ class ScenarioBuilder:
     required: tuple[str, ...] = ()
 
     def __call__(self, name: str, settings: Mapping[str, Any]) -> Scenario:
+        """The scenario ``name`` built from ``settings`` (None values: not given).
+
+        Raises ConfigError for a setting it does not take or a required one missing.
+        """
         given = {k: val for k, val in settings.items() if val is not None}
         extra = [k for k in given if k not in self.applies]
         if extra:

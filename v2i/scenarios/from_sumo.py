@@ -73,10 +73,16 @@ class RandomTripsTool:
     begin: float = 0.0
 
     def generate(self, network, duration, rng):
+        """``(depart s, origin, destination)`` of the trips randomTrips draws for ``[0, duration)`` (s)."""
         depart, origin, destination, _ = self.expand(network, duration, rng)
         return depart, origin, destination
 
     def expand(self, network, duration: float, rng: np.random.Generator):
+        """``(depart s, origin, destination, specs)`` of SUMO's ``randomTrips.py`` on the net for ``[0, duration)`` (s).
+
+        The tool runs with a seed drawn from ``rng`` and ``--validate`` (duarouter
+        routes every trip); ConfigError naming the net if it finds no trip.
+        """
         seed = int(rng.integers(0, 2**31 - 1))
         with tempfile.TemporaryDirectory(prefix="v2i-trips-") as tmp:
             trips = Path(tmp) / "trips.trips.xml"

@@ -163,6 +163,7 @@ class FileDemand:
     begin: float = 0.0
 
     def generate(self, network, duration, rng):
+        """``(depart s, origin, destination)`` of the files' vehicles departing in ``[0, duration)`` (s)."""
         depart, origin, destination, _ = self.expand(network, duration, rng)
         return depart, origin, destination
 

@@ -19,10 +19,18 @@ from ..traffic.base import GREEN, TrafficCounts, TripLog, VehicleStates
 
 
 class FreeFlowTraffic:
+    """A pure-Python traffic backend for unit tests: vehicles drive their routes at the speed limit.
+
+    No car following; a vehicle stops at the end of an edge whose light is not
+    green. It records every ``set_signal`` call in ``signal_calls`` as
+    ``(t s, junction, state)``.
+    """
+
     name = "free-flow-fake"
     capabilities = frozenset()
 
     def load(self, scenario: Scenario, trips: Trips, rng) -> None:
+        """Start fresh with ``scenario``'s network and the run's ``trips`` (routes by breadth-first search)."""
         net = scenario.network
         self.net = net
         self.trips = trips
@@ -61,14 +69,17 @@ class FreeFlowTraffic:
 
     @property
     def time(self) -> float:
+        """s, current simulated time."""
         return self.t
 
     def set_signal(self, junction: str, state, links=None) -> None:
+        """Show ``state`` (incoming edge id -> colour) at ``junction``; the call is recorded."""
         self.signal_calls.append((self.t, junction, dict(state)))
         for e, c in state.items():
             self.open[self.net.edge_index[e]] = c == GREEN
 
     def step(self, dt: float) -> None:
+        """Advance by ``dt`` s: insert due vehicles, move each at its edge's speed limit (m/s)."""
         due = (self.state == 0) & (self.trips.depart <= self.t + 1e-9)
         self.state[due] = 1
         self.inserted[due] = self.t
@@ -94,6 +105,7 @@ class FreeFlowTraffic:
         self.t += dt
 
     def vehicles(self) -> VehicleStates:
+        """Vehicles in the network now (positions in m, speeds in m/s)."""
         idx = np.flatnonzero(self.state == 1)
         edge = np.array([self.routes[i][self.leg[i]] for i in idx], dtype=np.int32)
         x = np.zeros(idx.size)
@@ -113,13 +125,16 @@ class FreeFlowTraffic:
         )
 
     def counts(self) -> TrafficCounts:
+        """Vehicles inserted, ended, running and waiting so far."""
         ins = int(np.sum(self.state > 0))
         ended = int(np.sum(self.state == 2))
         waiting = int(np.sum((self.state == 0) & (self.trips.depart <= self.t)))
         return TrafficCounts(inserted=ins, ended=ended, running=ins - ended, waiting=waiting)
 
     def trip_log(self) -> TripLog:
+        """Insertion and arrival times (s) of every trip so far (nan where not yet)."""
         return TripLog(inserted=self.inserted.copy(), arrived=self.arrived.copy())
 
     def close(self) -> None:
+        """Nothing to release."""
         pass

@@ -71,6 +71,7 @@ class Recorder:
         self.tee = tee
 
     def write(self, text: str) -> int:
+        """Read trace lines ``text`` (JSON records) into the current lights and elections; return its length."""
         if self.tee is not None:
             self.tee.write(text)
         for line in text.splitlines():
@@ -84,6 +85,7 @@ class Recorder:
         return len(text)
 
     def flush(self) -> None:
+        """Flush ``tee`` if given."""
         if self.tee is not None:
             self.tee.flush()
 

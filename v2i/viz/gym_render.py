@@ -23,6 +23,7 @@ RENDER_MODES = ("rgb_array", "human")
 
 
 def check_mode(mode: str | None) -> None:
+    """Raise ConfigError for an unknown ``mode``, BackendUnavailable for ``human`` without a display."""
     if mode is not None and mode not in RENDER_MODES:
         raise ConfigError(f"render_mode must be one of {', '.join(RENDER_MODES)} or None, got {mode!r}")
     if mode == "human" and not has_display():
@@ -32,6 +33,7 @@ def check_mode(mode: str | None) -> None:
 
 
 def has_display() -> bool:
+    """Whether a window can be shown (on Linux: ``DISPLAY`` or ``WAYLAND_DISPLAY`` is set)."""
     if sys.platform.startswith("linux"):
         return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
     return True
@@ -47,10 +49,12 @@ class EnvRenderer:
         self._window = None
 
     def new_episode(self) -> Recorder:
+        """A fresh :class:`~v2i.viz.animate.Recorder` for the episode's trace."""
         self.recorder = Recorder()
         return self.recorder
 
     def draw(self, sim) -> np.ndarray:
+        """The scene of ``sim`` now as an (H, W, 3) uint8 array (also shown in a window in ``human`` mode)."""
         if self._r is None:
             net = sim.scenario.network
             rsus = [net.junctions[k].id for k in sim.equipped_idx.tolist()] if sim.v2i_active else []
@@ -74,6 +78,7 @@ class EnvRenderer:
         plt.pause(0.001)
 
     def close(self) -> None:
+        """Close the figure and the window, if any."""
         if self._r is not None:
             self._r.close()
             self._r = None

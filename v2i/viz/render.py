@@ -238,6 +238,7 @@ class Renderer:
         return int(round(h - py)), int(round(px))
 
     def close(self) -> None:
+        """Clear the figure."""
         self.fig.clf()
 
 

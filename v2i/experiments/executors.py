@@ -61,11 +61,25 @@ class RunExecutor(Protocol):
     name: str
     capacity: int
 
-    def submit(self, fn: Callable[[Any], Any], arg: Any) -> cf.Future: ...
-    def is_worker_loss(self, exc: BaseException) -> bool: ...
-    def restart(self) -> None: ...
-    def describe(self) -> dict[str, Any]: ...
-    def close(self) -> None: ...
+    def submit(self, fn: Callable[[Any], Any], arg: Any) -> cf.Future:
+        """Start ``fn(arg)``; a :class:`concurrent.futures.Future` of its result."""
+        ...
+
+    def is_worker_loss(self, exc: BaseException) -> bool:
+        """Whether ``exc`` means a worker process died (the run is suspect, not failed)."""
+        ...
+
+    def restart(self) -> None:
+        """Replace a broken pool so that the sweep can go on."""
+        ...
+
+    def describe(self) -> dict[str, Any]:
+        """The executor's provenance for the store (name, workers, ...)."""
+        ...
+
+    def close(self) -> None:
+        """Release the workers (waits for the runs in flight where the executor can)."""
+        ...
 
 
 def default_workers() -> int:
@@ -83,6 +97,7 @@ class Sequential:
     capacity = 1
 
     def submit(self, fn, arg) -> cf.Future:
+        """Run ``fn(arg)`` now, in this process; a completed Future (its result or its exception)."""
         fut: cf.Future = cf.Future()
         fut.set_running_or_notify_cancel()
         try:
@@ -93,15 +108,19 @@ class Sequential:
         return fut
 
     def is_worker_loss(self, exc: BaseException) -> bool:
+        """False: there is no worker process to lose."""
         return False
 
     def restart(self) -> None:
+        """Nothing to restart."""
         pass
 
     def describe(self) -> dict[str, Any]:
+        """``{"executor": "sequential", "workers": 1}``."""
         return {"executor": self.name, "workers": 1}
 
     def close(self) -> None:
+        """Nothing to release."""
         pass
 
 
@@ -161,12 +180,15 @@ class LocalPool:
         return cf.ProcessPoolExecutor(**kwargs)
 
     def submit(self, fn, arg) -> cf.Future:
+        """Start ``fn(arg)`` on the process pool; its Future."""
         return self._pool.submit(fn, arg)
 
     def is_worker_loss(self, exc: BaseException) -> bool:
+        """Whether ``exc`` is a broken pool (a worker died)."""
         return isinstance(exc, BrokenProcessPool)
 
     def restart(self) -> None:
+        """Shut the broken pool down and start a new one with the same workers."""
         self._pool.shutdown(wait=False, cancel_futures=True)
         self._pool = self._new_pool()
 
@@ -175,9 +197,11 @@ class LocalPool:
         return [p.pid for p in list(getattr(self._pool, "_processes", {}).values()) if p.is_alive()]
 
     def describe(self) -> dict[str, Any]:
+        """Name, number of workers and multiprocessing start method."""
         return {"executor": self.name, "workers": self.capacity, "start_method": self._ctx.get_start_method()}
 
     def close(self) -> None:
+        """Shut the pool down, cancelling what has not started."""
         self._pool.shutdown(wait=True, cancel_futures=True)
 
 
@@ -234,14 +258,17 @@ class DaskExecutor:
 
     @property
     def client(self):
+        """The ``distributed.Client`` of the cluster."""
         return self._client
 
     @property
     def capacity(self) -> int:
+        """Runs the cluster can run at once: its total worker threads (at least 1)."""
         # Total threads of the cluster: as many runs in flight as it can run at once.
         return max(1, sum(self._client.nthreads().values()))
 
     def submit(self, fn, arg) -> cf.Future:
+        """Submit ``fn(arg)`` to the cluster (``pure=False``, with ``retries``); a stdlib Future of it."""
         dfut = self._client.submit(fn, arg, pure=False, retries=self.retries)
         fut: cf.Future = cf.Future()
         fut.set_running_or_notify_cancel()
@@ -259,14 +286,17 @@ class DaskExecutor:
         return fut
 
     def is_worker_loss(self, exc: BaseException) -> bool:
+        """False: Dask's scheduler already retried a run whose worker died (``KilledWorker``)."""
         # KilledWorker: the scheduler already retried allowed-failures times;
         # another resubmission would most likely kill another worker.
         return False
 
     def restart(self) -> None:
+        """Nothing to restart: Dask replaces lost workers itself."""
         pass
 
     def describe(self) -> dict[str, Any]:
+        """Name, address, scheduler, number of workers and threads."""
         info = self._client.scheduler_info()
         return {
             "executor": self.name,
@@ -278,6 +308,7 @@ class DaskExecutor:
         }
 
     def close(self) -> None:
+        """Close the client, and the cluster if this executor started it."""
         self._client.close()
         if self._cluster is not None:
             self._cluster.close()
@@ -301,23 +332,28 @@ class ExternalExecutor:
         self.capacity = capacity or int(getattr(executor, "_max_workers", 0) or default_workers())
 
     def submit(self, fn, arg) -> cf.Future:
+        """Start ``fn(arg)`` on the caller's executor; its Future."""
         return self._executor.submit(fn, arg)
 
     def is_worker_loss(self, exc: BaseException) -> bool:
+        """Whether ``exc`` is a broken process pool (a worker died)."""
         return isinstance(exc, BrokenProcessPool)
 
     def restart(self) -> None:
+        """Raise BackendUnavailable: the caller's broken pool cannot be restarted from the sweep."""
         raise BackendUnavailable(
             "a worker of the caller's executor died and the pool is broken; it cannot be restarted from the sweep"
         )
 
     def describe(self) -> dict[str, Any]:
+        """The executor's class and number of workers."""
         return {
             "executor": f"{type(self._executor).__module__}.{type(self._executor).__qualname__}",
             "workers": self.capacity,
         }
 
     def close(self) -> None:
+        """Nothing: the caller owns the executor and closes it."""
         pass
 
 

@@ -111,6 +111,7 @@ class Progress:
         self._bar: tqdm | None = None
 
     def start(self, *, total: int, skipped: int = 0) -> None:
+        """Start the clock and the bar for ``total`` runs, of which ``skipped`` were already in the store."""
         self.total, self.skipped = total, skipped
         self._t0 = time.monotonic()
         if not self.enabled:
@@ -135,6 +136,7 @@ class Progress:
 
     @property
     def finished(self) -> int:
+        """Runs finished: skipped, done and failed."""
         return self.skipped + self.done + self.failed
 
     def eta(self) -> float | None:
@@ -146,6 +148,7 @@ class Progress:
         return rate * (self.total - self.finished)
 
     def text(self) -> str:
+        """The status line: finished / total, done, failed, running, and the ETA."""
         eta = self.eta()
         return (
             f"{self.finished:>{len(str(self.total))}}/{self.total}  done {self.skipped + self.done}  "
@@ -153,6 +156,7 @@ class Progress:
         )
 
     def update(self, *, done: int, failed: int, running: int) -> None:
+        """Set the counts and redraw: at most about 10 times per second, or a line per tenth of the runs when not interactive."""
         self.done, self.failed, self.running = done, failed, running
         if not self.enabled:
             return
@@ -180,6 +184,7 @@ class Progress:
             self._line(message)
 
     def close(self) -> None:
+        """Close the bar and write the final line with the elapsed time."""
         if not self.enabled:
             return
         elapsed = format_duration(time.monotonic() - self._t0)

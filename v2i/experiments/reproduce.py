@@ -100,6 +100,7 @@ def grid_experiment(
 
 
 def experiment(which: str, **kw: Any) -> Experiment:
+    """The :class:`~v2i.experiments.Experiment` of ``v2i reproduce which`` (``junction`` or ``grid``), with ``kw`` passed on."""
     if which == "junction":
         return junction_experiment(**kw)
     if which == "grid":

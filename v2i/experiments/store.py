@@ -164,6 +164,7 @@ class Store:
         return _Transaction(self._db)
 
     def close(self) -> None:
+        """Close the database."""
         self._db.close()
 
     def __enter__(self) -> Store:
@@ -232,14 +233,17 @@ class Store:
         return {(k, s) for k, s in self._db.execute("SELECT config_key, seed FROM runs WHERE status = 'done'")}
 
     def statuses(self) -> dict[tuple[str, int], str]:
+        """``(configuration key, seed) -> status`` of every stored run."""
         return {(k, s): st for k, s, st in self._db.execute("SELECT config_key, seed, status FROM runs")}
 
     def count(self, status: str | None = None) -> int:
+        """The number of stored runs, of one ``status`` if given."""
         if status is None:
             return self._db.execute("SELECT COUNT(*) FROM runs").fetchone()[0]
         return self._db.execute("SELECT COUNT(*) FROM runs WHERE status = ?", (status,)).fetchone()[0]
 
     def meta(self) -> dict[str, str]:
+        """The store's metadata (name -> value)."""
         return dict(self._db.execute("SELECT name, value FROM meta"))
 
     def rows(self, *, status: str | None = None) -> Iterator[dict[str, Any]]:

@@ -164,6 +164,7 @@ class SweepReport:
 
     @property
     def ok(self) -> bool:
+        """Whether no run failed."""
         return self.failed == 0
 
     def summary(self, limit: int = 10) -> str:
@@ -179,6 +180,11 @@ class SweepReport:
 
 
 def describe_run(cfg: RunConfig, names: tuple[str, ...] | None = None) -> str:
+    """One line naming a run: ``name=value`` of ``names`` and the seed.
+
+    By default: the scenario, the layers, the demand settings and the parameters set (None values left out;
+    the default protocol ``paper`` goes unsaid).
+    """
     d = cfg.to_dict()
     params = d.pop("params")
     d.update(params)

@@ -162,13 +162,16 @@ class PairedTable:
 
     @property
     def label(self) -> str:
+        """The indicator's label for titles (its name if it has none)."""
         return LABELS.get(self.indicator, self.indicator)
 
     def cell(self, row: Any, col: Any) -> Cell | None:
+        """The cell at (``row``, ``col``), or None if no run gave it."""
         return self.cells.get((row, col))
 
     # -- text forms --------------------------------------------------------------
     def caption(self) -> str:
+        """The caption: what a cell shows, the baseline, the confidence interval and the test."""
         test = "Wilcoxon signed-rank" if self.test == "wilcoxon" else "paired t-test"
         return (
             f"{self.label}: mean ± std over {self.n_seeds} seed{'s' if self.n_seeds != 1 else ''}; in brackets the change against "
@@ -177,6 +180,7 @@ class PairedTable:
         )
 
     def to_markdown(self) -> str:
+        """The table as Markdown, with its caption."""
         head = [f"{_axis(self.rows)} \\ {_axis(self.cols)}", *(_value(self.cols, c) for c in self.col_values)]
         align = "l" + "r" * len(self.col_values)
 
@@ -201,6 +205,7 @@ class PairedTable:
         )
 
     def to_latex(self) -> str:
+        """The table as a LaTeX ``table`` environment, with its caption and label."""
         spec = "l" + "r" * len(self.col_values)
         cols = [_value(self.cols, c).replace("%", r"\%") for c in self.col_values]
         out = [
@@ -392,6 +397,7 @@ def _paired_change(cur: PerSeed, base: PerSeed, test: str) -> dict[str, Any]:
 
 
 def tables_markdown(tables: Sequence[PairedTable], title: str | None = None) -> str:
+    """The tables as one Markdown document, under ``title`` if given."""
     parts = [f"# {title}", ""] if title else []
     for t in tables:
         parts += [t.to_markdown(), ""]
@@ -399,10 +405,12 @@ def tables_markdown(tables: Sequence[PairedTable], title: str | None = None) -> 
 
 
 def tables_latex(tables: Sequence[PairedTable]) -> str:
+    """The tables as LaTeX, one ``table`` environment each."""
     return "\n\n".join(t.to_latex() for t in tables) + "\n"
 
 
 def tables_csv(tables: Sequence[PairedTable]) -> str:
+    """The tables as CSV, one row per cell (columns: the union of the cells' fields)."""
     rows = [r for t in tables for r in t.csv_rows()]
     cols: list[str] = []
     for r in rows:

@@ -179,6 +179,7 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
 
 
 def parse_params(items: Sequence[str]) -> dict[str, str]:
+    """``--param NAME=VALUE`` items as ``{NAME: VALUE}`` (strings; CliError for an item without ``=``)."""
     out: dict[str, str] = {}
     for item in items:
         name, sep, value = item.partition("=")
@@ -283,6 +284,7 @@ def _fmt(key: str, fmt: str, value: Any) -> str:
 
 
 def cmd_run(args: argparse.Namespace) -> int:
+    """``v2i run``: one run from the flags; prints its indicators (``--json``: one JSON object)."""
     from .resolve import resolve
     from .simulation import Simulation
 
@@ -370,6 +372,7 @@ def _num(x: Any, fmt: str = "{:.1f}") -> str:
 
 # -- entry point --------------------------------------------------------------------
 def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of the ``v2i`` command and all its subcommands (the CLI reference is generated from it)."""
     from . import __version__
 
     parser = _Parser(prog="v2i", description="Traffic-light control driven by V2I communication.")
@@ -416,6 +419,7 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``v2i``: the command's exit status (2 and one ``error:`` line for bad input)."""
     try:
         parser = build_parser()
         args = parser.parse_args(argv)

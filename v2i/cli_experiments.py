@@ -204,6 +204,7 @@ def experiment_from_args(args: argparse.Namespace):
 
 
 def cmd_sweep(args: argparse.Namespace) -> int:
+    """``v2i sweep``: every run of the experiment is checked, then the missing ones run into the store."""
     from .experiments.store import Store
     from .experiments.sweep import run_sweep
 
@@ -262,6 +263,7 @@ def _print_summary(records, params) -> None:
 
 
 def cmd_results(args: argparse.Namespace) -> int:
+    """``v2i results``: a store read back as a summary table, the paired tables of the paper, or CSV."""
     from .experiments import tables
     from .experiments.store import Store
 
@@ -362,6 +364,7 @@ def _check_indicators(indicators: list[str], columns: list[str]) -> None:
 
 
 def cmd_reproduce(args: argparse.Namespace) -> int:
+    """``v2i reproduce junction|grid``: the paper's sweep, its tables and its surfaces."""
     from .cli import CliError
     from .experiments.reproduce import reproduce
 

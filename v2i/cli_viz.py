@@ -42,6 +42,7 @@ def register(subparsers) -> None:
 
 
 def cmd_animate(args: argparse.Namespace) -> int:
+    """``v2i animate``: a run drawn to a GIF or MP4, one frame every ``--every`` s of simulated time."""
     from .cli import config_from_args
     from .resolve import resolve
     from .viz.animate import animate, check_output, check_rates, check_window, simulation_for
@@ -76,6 +77,7 @@ def cmd_animate(args: argparse.Namespace) -> int:
 
 
 def cmd_plot_run(args: argparse.Namespace) -> int:
+    """``v2i plot-run``: one run's trace over time (light states, elections, vehicles per RSU, queues) to a PNG."""
     from .viz.plot_run import plot_run
 
     out = plot_run(args.trace, args.out, junctions=args.junction)

@@ -177,6 +177,7 @@ class RunConfig:
     # -- views -----------------------------------------------------------------
     @property
     def param_dict(self) -> dict[str, Any]:
+        """The ``params`` overrides as a plain dict (name -> value)."""
         return dict(self.params)
 
     def v2i_params(self) -> V2IParams:
@@ -185,6 +186,7 @@ class RunConfig:
         return V2IParams.from_dict({k: val for k, val in self.params if k in names})
 
     def to_dict(self) -> dict[str, Any]:
+        """The TOML/JSON form of the run (inverse of :meth:`from_dict`)."""
         d = attrs.asdict(self, recurse=False)
         for name in _LATER_SETTINGS:
             if d[name] is None:  # absent, as before the setting existed: keys and stored rows unchanged
@@ -199,6 +201,7 @@ class RunConfig:
 
     @classmethod
     def from_dict(cls, d: Mapping[str, Any]) -> RunConfig:
+        """The run described by ``d``; ConfigError naming an unknown key (with the closest one)."""
         fields = attrs.fields_dict(cls)
         unknown = sorted(set(d) - set(fields))
         if unknown:

@@ -131,6 +131,7 @@ class V2IParams:
         return evolve_checked(self, values)
 
     def to_dict(self) -> dict[str, Any]:
+        """The parameters as a plain dict (name -> value, in their units)."""
         return attrs.asdict(self)
 
 

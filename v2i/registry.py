@@ -215,6 +215,7 @@ class Registry(Generic[T]):
         return [(n, self.get(n)) for n in self.names()]
 
     def values(self) -> list[T]:
+        """Registered objects, in registration order (lazy ones imported now)."""
         return [obj for _, obj in self.items()]
 
     def help(self, name: str) -> str:

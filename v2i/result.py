@@ -156,6 +156,7 @@ def _plain(extra: dict) -> dict:
 
 
 def mean_or_none(values: np.ndarray) -> float | None:
+    """The mean of ``values``, or None if there are none."""
     values = np.asarray(values, float)
     return float(values.mean()) if values.size else None
 

@@ -31,6 +31,7 @@ class Streams:
 
     @classmethod
     def from_seed(cls, seed: int) -> Streams:
+        """The run's independent streams, spawned from ``numpy.random.SeedSequence(seed)`` (``seed`` an integer >= 0)."""
         if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or seed < 0:
             raise ConfigError(f"seed must be an integer >= 0, got {seed!r}")
         children = np.random.SeedSequence(int(seed)).spawn(len(STREAMS))

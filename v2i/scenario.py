@@ -309,19 +309,23 @@ class Network:
 
     @cached_property
     def junction_index(self) -> dict[str, int]:
+        """Junction id -> its index in ``junctions``."""
         return {j.id: i for i, j in enumerate(self.junctions)}
 
     @cached_property
     def node_by_id(self) -> dict[str, Node]:
+        """Node id -> the node."""
         return {n.id: n for n in self.nodes}
 
     def edge(self, edge_id: str) -> Edge:
+        """The edge ``edge_id`` (ConfigError if there is none)."""
         try:
             return self.edges[self.edge_index[edge_id]]
         except KeyError:
             raise ConfigError(f"unknown edge {edge_id!r}") from None
 
     def junction(self, junction_id: str) -> Junction:
+        """The junction ``junction_id`` (ConfigError listing the junctions if there is none)."""
         try:
             return self.junctions[self.junction_index[junction_id]]
         except KeyError:
@@ -415,6 +419,7 @@ class ConstantHeadway:
     flows: tuple[Flow, ...] = attrs.field(converter=tuple)
 
     def generate(self, network, duration, rng):
+        """Return ``(depart, origin, destination)`` arrays (s, edge index, edge index) for ``[0, duration)`` (s)."""
         deps, ori, dst = [], [], []
         for f in self.flows:
             if f.rate <= 0:
@@ -450,6 +455,7 @@ class RandomTrips:
     blocks: tuple[ZoneTrips, ...] = attrs.field(converter=tuple)
 
     def generate(self, network, duration, rng):
+        """Return ``(depart, origin, destination)`` arrays (s, edge index, edge index) for ``[0, duration)`` (s)."""
         deps, ori, dst = [], [], []
         idx = network.edge_index
         for b in self.blocks:
@@ -468,6 +474,7 @@ class TripList:
     rows: tuple[tuple[float, str, str], ...] = attrs.field(converter=tuple)
 
     def generate(self, network, duration, rng):
+        """Return ``(depart, origin, destination)`` arrays (s, edge index, edge index) for ``[0, duration)`` (s)."""
         idx = network.edge_index
         return (
             np.array([r[0] for r in self.rows], dtype=float),

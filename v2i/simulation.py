@@ -591,6 +591,7 @@ class Simulation:
             self.close()
 
     def close(self) -> None:
+        """Keep the trip log, release the backends and close the trace; safe to call twice."""
         if self._closed:
             return
         self._closed = True

@@ -69,6 +69,7 @@ class VehicleStates:
 
     @classmethod
     def empty(cls) -> VehicleStates:
+        """No vehicle (zero-length columns of the right dtypes)."""
         f = np.zeros(0)
         return cls(
             id=np.zeros(0, np.int64),
@@ -115,6 +116,7 @@ class KnownVehicles:
 
     @classmethod
     def empty(cls) -> KnownVehicles:
+        """No known vehicle (zero-length columns of the right dtypes)."""
         z = np.zeros(0)
         return cls(
             id=np.zeros(0, np.int64),
@@ -357,4 +359,5 @@ class Delivered:
 
     @classmethod
     def empty(cls) -> Delivered:
+        """Nothing delivered (no message, no event)."""
         return cls(np.zeros(0, MESSAGE_DTYPE), np.zeros(0, EVENT_DTYPE))

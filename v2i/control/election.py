@@ -229,8 +229,9 @@ def elect_batch(
     synchronised : ndarray of bool
         Whether each deciding junction's map is synchronised.
     d_min : float
-        m.
+        m, a challenger closer than this may be elected (as in :func:`elect`).
     alpha : float
+        The priority lead counts as far beyond ``alpha * d_min`` (dimensionless, > 1).
 
     Returns
     -------

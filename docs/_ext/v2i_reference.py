@@ -1,6 +1,6 @@
 """Reference tables generated from the code when the docs are built.
 
-Two directives, for reStructuredText pages:
+Directives for reStructuredText pages:
 
 ``.. v2i-params::``
     One section per attrs class of the package whose fields are checked
@@ -25,6 +25,14 @@ Two directives, for reStructuredText pages:
     the code raises, obtained by calling the check with a value that breaks
     it (for a field, the first of a few usual bad values its validator
     refuses), never written by hand.
+
+``.. v2i-indicators::``
+    Every field of :class:`v2i.result.Result` with its unit and definition,
+    read from :data:`v2i.result.INDICATORS`, and what each registered
+    traffic backend, comm backend and protocol produced for it in one short
+    probe run each (:data:`PROBE`), run while the page is built: null
+    values, the counters of the ``*_extra`` fields, and a table of the
+    values themselves.
 
 Options of ``v2i-params``: ``:package:`` (default ``v2i``) and ``:exclude:``
 (comma-separated module prefixes, default ``v2i.testing``).
@@ -458,6 +466,152 @@ class InputsDirective(SphinxDirective):
         return _parse(self, inputs_rst(modules))
 
 
+#: The probe runs of ``v2i-indicators``: this base run, then each registered name of each axis
+#: swapped in alone, and the base run under the open-loop ``fixed`` controller.
+PROBE = {
+    "scenario": "single-junction",
+    "demand": 600.0,
+    "penetration": 0.5,
+    "duration": 90.0,
+    "controller": "election",
+    "traffic": "ca",
+    "comm": "statistical",
+    "protocol": "paper",
+    "seed": 0,
+}
+_GROUPS = (
+    ("traffic", "Traffic"),
+    ("communication", "Communication"),
+    ("protocol", "Protocol"),
+    ("faults", "Faults"),
+    ("description", "What ran"),
+)
+
+
+def probe_runs() -> list[tuple[str, str, Any]]:
+    """(axis, name, Result or the reason it did not run) for every probe run."""
+    import attrs as _attrs
+
+    from v2i import comm, protocols, traffic
+    from v2i.config import RunConfig
+    from v2i.errors import BackendUnavailable, IncompatibleBackends
+    from v2i.resolve import run_config
+
+    base = RunConfig(**PROBE)
+    changes: list[tuple[str, str, dict[str, Any]]] = []
+    for axis, registry in (("traffic", traffic.BACKENDS), ("comm", comm.BACKENDS), ("protocol", protocols.PROTOCOLS)):
+        for name in registry.names():
+            changes.append((axis, name, {axis: name}))
+    changes.append(("controller", "fixed", {"controller": "fixed"}))
+    out = []
+    seen: dict[Any, Any] = {}
+    for axis, name, change in changes:
+        cfg = _attrs.evolve(base, **change)
+        if cfg not in seen:  # the base run is the probe of its own names on every axis: run once
+            try:
+                seen[cfg] = run_config(cfg)
+            except (BackendUnavailable, IncompatibleBackends) as e:
+                seen[cfg] = f"not run: {e}"
+        out.append((axis, name, seen[cfg]))
+    return out
+
+
+def _value_text(value: Any) -> str:
+    if value is None:
+        return "null"
+    if isinstance(value, bool):
+        return str(value)
+    if isinstance(value, float):
+        return f"{value:.4g}"
+    if isinstance(value, dict):
+        return f"{len(value)} keys" if value else "{}"
+    return str(value)
+
+
+def indicators_rst() -> list[str]:
+    """reStructuredText of the indicator reference: definitions, probe nulls, extras, values."""
+    from v2i.result import INDICATORS
+
+    runs = probe_runs()
+    done = [(axis, name, r) for axis, name, r in runs if not isinstance(r, str)]
+
+    def col(axis: str, name: str) -> str:
+        return f"{axis} ``{name}``"
+
+    out: list[str] = []
+    for group, title in _GROUPS:
+        members = [i for i in INDICATORS if i.group == group]
+        if not members:
+            continue
+        out += [title, "-" * len(title), ""]
+        out += [
+            ".. list-table::",
+            "   :header-rows: 1",
+            "   :widths: 22 10 48 20",
+            "",
+            "   * - indicator",
+            "     - unit",
+            "     - definition",
+            "     - null in the probe runs",
+        ]
+        for ind in members:
+            nulls = [col(a, n) for a, n, r in done if getattr(r, ind.name) is None]
+            where = ", ".join(nulls) if nulls else "never"
+            definition = ind.definition[:1].upper() + ind.definition[1:] + "."
+            unit = ind.unit if ind.unit else ""
+            out += [f"   * - ``{ind.name}``", f"     - {unit}", f"     - {definition}", f"     - {where}"]
+        out.append("")
+    out += ["Counters of each part", "---------------------", ""]
+    out += [
+        "The keys of ``comm_extra`` (set by the comm backend), ``protocol_extra`` (the protocol) and",
+        "``traffic_extra`` (the traffic backend) in each probe run.",
+        "",
+        ".. list-table::",
+        "   :header-rows: 1",
+        "   :widths: 16 28 28 28",
+        "",
+        "   * - probe run",
+        "     - ``comm_extra``",
+        "     - ``protocol_extra``",
+        "     - ``traffic_extra``",
+    ]
+    for axis, name, r in done:
+        cells = [
+            ", ".join(f"``{k}``" for k in sorted(getattr(r, f))) or "(none)"
+            for f in ("comm_extra", "protocol_extra", "traffic_extra")
+        ]
+        out += [f"   * - {col(axis, name)}", *(f"     - {c}" for c in cells)]
+    out.append("")
+    out += ["Values in the probe runs", "------------------------", ""]
+    base = ", ".join(f"{k} ``{v}``" for k, v in PROBE.items())
+    out += [
+        f"Each column is one run of {PROBE['duration']:g} s: the base run ({base}) with the part named",
+        "in the column header swapped in alone (``fixed``: the open-loop controller, which reads no",
+        "V2I message). Short runs: the values show what each part produces, not results to compare.",
+        "",
+    ]
+    skipped = [(a, n, r) for a, n, r in runs if isinstance(r, str)]
+    for a, n, why in skipped:
+        out += [f"* {a} ``{n}``: {why}", ""]
+    numeric = [i for i in INDICATORS if i.group != "description" and not i.name.endswith("_extra")]
+    widths = " ".join(["22"] + [str(max(6, 78 // max(1, len(done))))] * len(done))
+    out += [".. list-table::", "   :header-rows: 1", f"   :widths: {widths}", "", "   * - indicator"]
+    out += [f"     - {col(a, n)}" for a, n, _ in done]
+    for ind in numeric:
+        out += [f"   * - ``{ind.name}``"] + [f"     - {_value_text(getattr(r, ind.name))}" for _, _, r in done]
+    out.append("")
+    return out
+
+
+class IndicatorsDirective(SphinxDirective):
+    has_content = False
+
+    def run(self) -> list[nodes.Node]:
+        result = importlib.import_module("v2i.result")
+        self.env.note_dependency(result.__file__)
+        return _parse(self, indicators_rst())
+
+
 def _parse(directive: SphinxDirective, lines: list[str]) -> list[nodes.Node]:
     node = nodes.section()
     node.document = directive.state.document
@@ -514,5 +668,6 @@ def setup(app):
     app.add_directive("v2i-params", ParamsDirective)
     app.add_directive("v2i-errors", ErrorsDirective)
     app.add_directive("v2i-inputs", InputsDirective)
+    app.add_directive("v2i-indicators", IndicatorsDirective)
     app.connect("missing-reference", resolve_reexport)
     return {"version": "1", "parallel_read_safe": True, "parallel_write_safe": True}

@@ -7,8 +7,9 @@ list of seeds; :func:`~v2i.experiments.run_sweep` runs every missing
 (configuration, seed) pair on the local cores or on a Dask cluster and records
 each in a SQLite :class:`~v2i.experiments.Store`, one row per run with every
 indicator and its provenance. Same seed, same inputs: the same numbers on any
-executor. This page runs a small sweep three ways, resumes it, and reads the
-store with pandas (:doc:`/experiments` has the whole story).
+executor. This page runs a small sweep on the local cores, in one process and
+on a Dask cluster of two workers, resumes it, and reads the store with pandas
+(:doc:`/experiments` has the whole story).
 """
 
 # %%
@@ -37,9 +38,7 @@ workdir = Path(tempfile.mkdtemp())
 # ----------------------------------------
 #
 # ``workers=None`` takes every core; ``executor="sequential"`` runs in this
-# process (handy in a debugger). ``dask="local"`` would start a Dask
-# ``LocalCluster``, and ``dask="tcp://host:8786"`` uses a running scheduler,
-# with the same store and the same rows.
+# process (handy in a debugger).
 pool = run_sweep(exp, workdir / "pool.sqlite", progress=False)
 print(f"pool: {pool.done} runs done, {pool.failed} failed")
 seq = run_sweep(exp, workdir / "sequential.sqlite", executor="sequential", progress=False)
@@ -59,6 +58,25 @@ def indicators(path):
 
 a, b = indicators(workdir / "pool.sqlite"), indicators(workdir / "sequential.sqlite")
 print("identical on both executors:", a.equals(b))
+
+# %%
+# On a Dask cluster
+# -----------------
+#
+# ``dask="tcp://host:8786"`` sends the runs to a running Dask scheduler, so a
+# sweep spreads over as many machines as the cluster has (each worker needs
+# v2i installed; the store stays with the caller, which writes each result as
+# it comes back). Here the cluster is a ``LocalCluster`` of two worker
+# processes, one thread each, started for the purpose; ``dask="local"`` would
+# start one itself (``workers=`` processes). The dashboard of a real cluster
+# shows the runs as tasks.
+from distributed import LocalCluster
+
+with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+    on_dask = run_sweep(exp, workdir / "dask.sqlite", dask=cluster.scheduler_address, progress=False)
+print(f"dask: {on_dask.done} runs done, {on_dask.failed} failed")
+print("identical on Dask:", indicators(workdir / "dask.sqlite").equals(a))
+print("executor:", {k: v for k, v in on_dask.executor.items() if k in ("executor", "workers", "threads")})
 
 # %%
 # Resuming

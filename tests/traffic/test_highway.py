@@ -5,7 +5,7 @@ free-flow travel time within 5 %. Saturation flow: highway-env's IDM
 parameters cap a 13.89 m/s lane at about 1,250 veh/h in equilibrium
 (``IDMParameters.capacity``), well below the automaton's and SUMO's queue
 discharge (about 1,980 veh/h); the test checks the discharge against that
-bound rather than against the other backends (docs/traffic.md).
+bound rather than against the other backends (docs/backends.md).
 """
 
 from __future__ import annotations
@@ -299,7 +299,7 @@ def test_saturation_flow_is_the_idm_capacity():
     q = _saturation_flow("highway")
     cap = IDMParameters().capacity(13.89)
     assert 0.85 * cap <= q <= 1.05 * cap, (q, cap)
-    # below the automaton's: highway-env's drivers keep a 1.5 s time gap (docs/traffic.md)
+    # below the automaton's: highway-env's drivers keep a 1.5 s time gap (docs/backends.md)
     assert q < _saturation_flow("ca")
 
 

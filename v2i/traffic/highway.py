@@ -2,7 +2,7 @@
 
 Between the automaton (fast, coarse) and SUMO (detailed, heavy), this backend
 lets a user ask whether a conclusion depends on the car-following model. See
-``docs/traffic.md`` (section "highway-env") for the model, its parameters and
+``docs/backends.md`` (section "Traffic: highway-env") for the model, its parameters and
 its measured agreement with the other backends.
 
 Network

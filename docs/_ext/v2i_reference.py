@@ -538,6 +538,16 @@ def indicators_rst() -> list[str]:
     def col(axis: str, name: str) -> str:
         return f"{axis} ``{name}``"
 
+    # One column per distinct run: the base run is the probe of its own name on every axis.
+    distinct: list[tuple[str, Any]] = []
+    for axis, name, r in done:
+        for k, (label, other) in enumerate(distinct):
+            if other is r:
+                distinct[k] = (f"{label}, {col(axis, name)}", r)
+                break
+        else:
+            distinct.append((col(axis, name), r))
+
     out: list[str] = []
     for group, title in _GROUPS:
         members = [i for i in INDICATORS if i.group == group]
@@ -558,7 +568,7 @@ def indicators_rst() -> list[str]:
             nulls = [col(a, n) for a, n, r in done if getattr(r, ind.name) is None]
             where = ", ".join(nulls) if nulls else "never"
             definition = ind.definition[:1].upper() + ind.definition[1:] + "."
-            unit = ind.unit if ind.unit else ""
+            unit = "dimensionless" if ind.unit == "-" else ind.unit  # a lone "-" would be a bullet list
             out += [f"   * - ``{ind.name}``", f"     - {unit}", f"     - {definition}", f"     - {where}"]
         out.append("")
     out += ["Counters of each part", "---------------------", ""]
@@ -575,30 +585,31 @@ def indicators_rst() -> list[str]:
         "     - ``protocol_extra``",
         "     - ``traffic_extra``",
     ]
-    for axis, name, r in done:
+    for label, r in distinct:
         cells = [
             ", ".join(f"``{k}``" for k in sorted(getattr(r, f))) or "(none)"
             for f in ("comm_extra", "protocol_extra", "traffic_extra")
         ]
-        out += [f"   * - {col(axis, name)}", *(f"     - {c}" for c in cells)]
+        out += [f"   * - {label}", *(f"     - {c}" for c in cells)]
     out.append("")
     out += ["Values in the probe runs", "------------------------", ""]
     base = ", ".join(f"{k} ``{v}``" for k, v in PROBE.items())
     out += [
-        f"Each column is one run of {PROBE['duration']:g} s: the base run ({base}) with the part named",
-        "in the column header swapped in alone (``fixed``: the open-loop controller, which reads no",
-        "V2I message). Short runs: the values show what each part produces, not results to compare.",
+        f"Each column is one run of {PROBE['duration']:g} s. The first is the base run ({base}),",
+        "the probe of its own names; each other column swaps the part named in its header in alone",
+        "(controller ``fixed``: the open-loop program, which reads no V2I message). Short runs: the",
+        "values show what each part produces, not results to compare.",
         "",
     ]
     skipped = [(a, n, r) for a, n, r in runs if isinstance(r, str)]
     for a, n, why in skipped:
         out += [f"* {a} ``{n}``: {why}", ""]
     numeric = [i for i in INDICATORS if i.group != "description" and not i.name.endswith("_extra")]
-    widths = " ".join(["22"] + [str(max(6, 78 // max(1, len(done))))] * len(done))
+    widths = " ".join(["22"] + [str(max(6, 78 // max(1, len(distinct))))] * len(distinct))
     out += [".. list-table::", "   :header-rows: 1", f"   :widths: {widths}", "", "   * - indicator"]
-    out += [f"     - {col(a, n)}" for a, n, _ in done]
+    out += [f"     - {label}" for label, _ in distinct]
     for ind in numeric:
-        out += [f"   * - ``{ind.name}``"] + [f"     - {_value_text(getattr(r, ind.name))}" for _, _, r in done]
+        out += [f"   * - ``{ind.name}``"] + [f"     - {_value_text(getattr(r, ind.name))}" for _, r in distinct]
     out.append("")
     return out
 

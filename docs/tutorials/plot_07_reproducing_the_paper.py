@@ -118,13 +118,14 @@ print(res.stdout)
 # Paired statistics, by hand
 # --------------------------
 #
-# Why paired: the same seed draws the same vehicles (which ones are equipped,
-# the radio's randomness) at every penetration rate, because each layer has
-# its own random stream (:doc:`/model`). The difference between two cells of
-# the same seed is then the effect of the change alone, and its spread over
-# the seeds is much smaller than the spread of either cell. The table's
-# bracket is the mean of the per-seed relative changes, not the change of the
-# means. Recomputed from the store for one cell, demand 300 veh/h per lane,
+# Why paired: one seed gives the same vehicles at every penetration rate, and
+# its equipped fleet at a lower rate is a subset of the one at a higher rate
+# (a vehicle is equipped when its own uniform draw is below the rate,
+# :doc:`/model`). The difference between two cells of the same seed is then
+# the effect of the change without the luck of the draw, and its spread over
+# the seeds can be much smaller than either cell's. The table's bracket is
+# the mean of the per-seed relative changes, not the change of the means.
+# Recomputed from the store for one cell, demand 300 veh/h per lane,
 # penetration 50 %:
 import numpy as np
 from scipy import stats

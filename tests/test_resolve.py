@@ -251,3 +251,34 @@ def test_one_default_radio_for_run_simulation_sweep_and_demo():
     sim = Simulation(single_junction(duration=10))
     assert sim.comm.name == DEFAULTS["comm"]
     sim.close()
+
+
+def test_variant_params_of_the_election_s_readings():
+    from v2i.resolve import variant_params
+
+    assert variant_params("default") == {} and variant_params(None) == {}
+    assert variant_params("priority_clock=restart+on_failure=program") == {
+        "priority_clock": "restart",
+        "on_failure": "program",
+    }
+    with pytest.raises(ConfigError, match="did you mean 'lead'"):
+        variant_params("leed=closest")
+    with pytest.raises(ConfigError, match="reading lead must be one of"):
+        variant_params("lead=nearest")
+    with pytest.raises(ConfigError, match="READING=VALUE"):
+        variant_params("lead")
+
+
+def test_a_reading_at_its_default_keeps_the_configuration_key():
+    assert RunConfig(params={"lead": "approaching"}).key() == RunConfig().key()
+    assert RunConfig(params={"lead": "closest"}).key() != RunConfig().key()
+
+
+def test_cli_variant_is_recorded_and_bad_ones_exit_2(capsys):
+    import json
+
+    assert main(["run", "--duration", "30", "--variant", "on_failure=program", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["readings"]["on_failure"] == "program"
+    assert main(["run", "--duration", "30", "--variant", "map_sync=maybe"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("error: reading map_sync must be one of") and err.count("\n") == 1

@@ -176,6 +176,30 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
         metavar="NAME=VALUE",
         help="override a V2IParams field or a controller parameter (repeatable)",
     )
+    p.add_argument(
+        "--variant",
+        action="append",
+        default=[],
+        metavar="READING=VALUE",
+        help="a reading of the election (priority_clock, lead, map_sync, on_failure; docs/model.md) (repeatable)",
+    )
+
+
+def run_params(args: argparse.Namespace) -> dict[str, str]:
+    """``--variant`` readings and ``--param`` overrides of a command, merged (a clash is an error)."""
+    from .resolve import variant_params
+
+    out: dict[str, str] = {}
+    for item in getattr(args, "variant", None) or []:
+        for name, value in variant_params(item).items():
+            if out.get(name, value) != value:
+                raise CliError(f"--variant gives {name} twice ({out[name]!r} and {value!r})")
+            out[name] = value
+    for name, value in parse_params(args.param).items():
+        if name in out and out[name] != value:
+            raise CliError(f"--param {name}={value} contradicts --variant {name}={out[name]}")
+        out[name] = value
+    return out
 
 
 def parse_params(items: Sequence[str]) -> dict[str, str]:
@@ -225,7 +249,7 @@ def config_from_args(args: argparse.Namespace, **overrides: Any):
         demand=args.demand,
         duration=args.duration,
         step_length=args.step_length,
-        params=parse_params(args.param),
+        params=run_params(args),
         net_file=args.net_file,
         grid_size=getattr(args, "grid_size", None),
         sumocfg=getattr(args, "sumocfg", None),

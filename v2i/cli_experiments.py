@@ -151,7 +151,7 @@ def experiment_from_args(args: argparse.Namespace):
     """The Experiment of ``v2i sweep``: the TOML file if any, overridden by the flags."""
     import attrs
 
-    from .cli import CliError, parse_equipped, parse_params, scenario_of
+    from .cli import CliError, parse_equipped, run_params, scenario_of
     from .experiments.spec import Experiment, coerce_value, parse_assignment
 
     if args.seeds is not None and args.seeds < 1:
@@ -187,8 +187,9 @@ def experiment_from_args(args: argparse.Namespace):
     if eq is not None:
         overrides["equipped_junctions"] = eq
     params = dict(exp.base.params)
-    params.update({k: coerce_value(k, val) for k, val in parse_params(args.param).items()})
-    base = attrs.evolve(exp.base, **overrides, params=params) if (overrides or args.param) else exp.base
+    given = run_params(args)
+    params.update({k: coerce_value(k, val) for k, val in given.items()})
+    base = attrs.evolve(exp.base, **overrides, params=params) if (overrides or given) else exp.base
     grid = dict(exp.grid)
     for item in args.grid:
         name, values = parse_assignment(item)

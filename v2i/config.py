@@ -21,7 +21,7 @@ import attrs
 from . import validate as v
 from .convert import json_default
 from .errors import ConfigError
-from .params import V2IParams
+from .params import V2IParams, reading_defaults
 from .validate import checked_init
 
 #: Defaults of a run description, shared by ``RunConfig``, ``Simulation``,
@@ -222,5 +222,9 @@ class RunConfig:
         # the key without it: the default protocol keeps that key.
         if d["protocol"] == DEFAULTS["protocol"]:
             d.pop("protocol")
+        # Likewise the election's readings: today's reading, given or not, is
+        # the configuration every store written before them holds.
+        today = reading_defaults()
+        d["params"] = {k: val for k, val in d["params"].items() if today.get(k, None) != val}
         blob = json.dumps(d, sort_keys=True, default=json_default)
         return hashlib.sha256(blob.encode()).hexdigest()[:16]

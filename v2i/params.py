@@ -19,6 +19,20 @@ from .convert import from_text
 from .errors import ConfigError
 from .validate import checked_init, did_you_mean
 
+#: The election's open readings (docs/model.md, "Readings of the algorithm"):
+#: parameter name -> its values, today's behaviour (the default) first.
+READINGS: dict[str, tuple[str, ...]] = {
+    "priority_clock": ("program", "offset", "restart"),
+    "lead": ("approaching", "closest", "within_d_min"),
+    "map_sync": ("all", "approach", "none"),
+    "on_failure": ("keep", "program"),
+}
+
+
+def reading_defaults() -> dict[str, str]:
+    """Today's reading of each open point of the algorithm (name -> default value)."""
+    return {name: values[0] for name, values in READINGS.items()}
+
 
 @checked_init
 @attrs.frozen(kw_only=True)
@@ -79,6 +93,26 @@ class V2IParams:
         Hz, channel width (10 MHz).
     data_rate_bps : float
         bit/s, PHY rate of data frames (27 Mbit/s).
+    priority_clock : str
+        Reading of the election's priority clock (docs/model.md, "Readings of
+        the algorithm"): ``"program"`` (default) alternates on the open-loop
+        program's clock from t = 0; ``"offset"`` on that clock shifted by a
+        per-junction offset drawn from the seed; ``"restart"`` restarts it at
+        every green onset, so the approach that has been red has priority.
+    lead : str
+        Reading of "lead vehicle": ``"approaching"`` (default) the closest
+        vehicle not yet past the stop line; ``"closest"`` the closest vehicle
+        of the approach whether approaching or leaving; ``"within_d_min"`` the
+        closest approaching vehicle nearer than ``d_min``, none otherwise.
+    map_sync : str
+        Reading of "synchronised map": ``"all"`` (default) every vehicle of
+        the map heard within ``map_timeout``; ``"approach"`` per approach (an
+        approach with a vehicle not heard in time has no lead); ``"none"`` the
+        election never waits.
+    on_failure : str
+        Reading of a failed election (no vehicle elected): ``"keep"``
+        (default) the light keeps its state; ``"program"`` the RSU requests
+        the phase of the open-loop program at that time.
     """
 
     position_send_interval: float = attrs.field(default=0.5, validator=v.positive)  # s
@@ -102,6 +136,10 @@ class V2IParams:
     frequency_hz: float = attrs.field(default=5.890e9, validator=v.positive)  # Hz
     bandwidth_hz: float = attrs.field(default=10e6, validator=v.positive)  # Hz
     data_rate_bps: float = attrs.field(default=27e6, validator=v.positive)  # bit/s
+    priority_clock: str = attrs.field(default="program", validator=v.one_of(*READINGS["priority_clock"]))
+    lead: str = attrs.field(default="approaching", validator=v.one_of(*READINGS["lead"]))
+    map_sync: str = attrs.field(default="all", validator=v.one_of(*READINGS["map_sync"]))
+    on_failure: str = attrs.field(default="keep", validator=v.one_of(*READINGS["on_failure"]))
 
     def __attrs_post_init__(self) -> None:
         if self.min_state_duration > self.max_state_duration:

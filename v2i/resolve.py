@@ -51,7 +51,7 @@ from .control.sources import SOURCES
 from .errors import ConfigError, IncompatibleBackends
 from .faults import Faults
 from .options import backend_kwargs, split
-from .params import V2IParams, coerce
+from .params import READINGS, V2IParams, coerce
 from .scenario import Scenario
 
 #: Relative tolerance on "the duration is a whole number of steps" (float rounding of e.g. 0.1 s steps).
@@ -389,6 +389,55 @@ def _controller_options(name: str, factory: Any, options: dict[str, Any], *, fro
             f"{v.did_you_mean(bad, attrs.fields_dict(V2IParams))}"
         )
     return dict(options)  # a factory of the user's own, without a Params class: its own signature judges
+
+
+def variant_params(variant: str | Mapping[str, Any] | None) -> dict[str, str]:
+    """The parameters of a variant of the election's readings (docs/model.md, "Readings of the algorithm").
+
+    Parameters
+    ----------
+    variant : str, mapping or None
+        ``"READING=VALUE"``, several joined with ``+``
+        (``"priority_clock=restart+on_failure=program"``), ``"default"``
+        (today's readings: no parameter), or a mapping reading -> value.
+
+    Returns
+    -------
+    dict
+        Reading -> value, to merge into a run's ``params``.
+
+    Raises
+    ------
+    ConfigError
+        Not a reading (with the closest name), a value the reading does not
+        have, or a reading given twice.
+    """
+    if variant is None:
+        return {}
+    if isinstance(variant, Mapping):
+        items = [(str(k), str(val)) for k, val in variant.items()]
+    else:
+        text = str(variant).strip()
+        if text in ("", "default"):
+            return {}
+        items = []
+        for part in text.split("+"):
+            name, sep, value = part.partition("=")
+            if not sep or not name.strip() or not value.strip():
+                raise ConfigError(f"variant expects READING=VALUE[+READING=VALUE...] or 'default', got {text!r}")
+            items.append((name.strip(), value.strip()))
+    out: dict[str, str] = {}
+    for name, value in items:
+        if name not in READINGS:
+            raise ConfigError(
+                f"unknown reading {name!r} in variant (readings: {', '.join(READINGS)}){v.did_you_mean(name, READINGS)}"
+            )
+        if value not in READINGS[name]:
+            raise ConfigError(f"reading {name} must be one of {', '.join(map(repr, READINGS[name]))}, got {value!r}")
+        if name in out and out[name] != value:
+            raise ConfigError(f"reading {name} given twice in variant ({out[name]!r} and {value!r})")
+        out[name] = value
+    return out
 
 
 def check_time_grid(duration: float, step_length: float) -> None:

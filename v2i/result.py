@@ -177,6 +177,13 @@ INDICATORS = (
         "fallback); with or without, ``malformed_rejected.REASON`` for each reason the RSUs rejected a "
         "message for (empty: no fault, nothing rejected)",
     ),
+    Indicator(
+        "readings",
+        "",
+        "description",
+        "the election's readings of the run, ``priority_clock``, ``lead``, ``map_sync`` and ``on_failure`` "
+        '(docs/model.md, "Readings of the algorithm")',
+    ),
 )
 
 
@@ -231,6 +238,7 @@ class Result:
     protocol: str = "paper"
     protocol_extra: dict = attrs.field(factory=dict)
     faults: dict = attrs.field(factory=dict)
+    readings: dict = attrs.field(factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dict (the CLI's ``--json`` object)."""

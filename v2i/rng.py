@@ -14,7 +14,7 @@ from .errors import ConfigError
 
 #: Order of the spawned children; append only, never reorder (it would change
 #: every published result).
-STREAMS = ("demand", "traffic", "comm", "control", "app", "faults")
+STREAMS = ("demand", "traffic", "comm", "control", "app", "faults", "priority")
 
 
 @attrs.frozen
@@ -28,6 +28,7 @@ class Streams:
     control: np.random.Generator
     app: np.random.Generator  # the V2I application's timers (report phases)
     faults: np.random.Generator  # injected faults (malformed messages; v2i.faults)
+    priority: np.random.Generator  # the election's priority-clock offsets (priority_clock="offset")
 
     @classmethod
     def from_seed(cls, seed: int) -> Streams:

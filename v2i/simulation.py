@@ -40,7 +40,7 @@ from .control.signal import SignalHead, approach_colors
 from .control.sources import Observer, PerfectSource
 from .errors import ConfigError, SimulationError, V2IError
 from .faults import FaultInjector
-from .params import V2IParams
+from .params import READINGS, V2IParams
 from .protocols.base import V2IProtocol
 from .resolve import Parts, resolve
 from .result import Result, action_interval, mean_or_none
@@ -245,6 +245,13 @@ class Simulation:
         runs_programs = getattr(sc, "sumo", None) is not None and "programs" in getattr(
             self.traffic, "capabilities", ()
         )
+        if self.params.priority_clock == "offset":
+            # One offset per junction (network order) from its own stream, so
+            # the reading shifts no other draw.
+            offsets = self.streams.priority.uniform(0.0, self.params.cycle_duration, len(net.junctions))
+            for ctl, off in zip(self.controllers, offsets.tolist()):
+                if hasattr(ctl, "clock_offset"):
+                    ctl.clock_offset = off
         self._native = [runs_programs and getattr(c, "native", False) for c in self.controllers]
         # A light the backend runs itself (an actuated program may stretch or skip phases): the
         # trace records what it shows, read back from the backend, not the head's static program.
@@ -321,7 +328,8 @@ class Simulation:
         groups: dict[type, np.ndarray] = {}
         for k in np.flatnonzero(np.isfinite(self._intervals)).tolist():
             cls = type(self.controllers[k])
-            if getattr(cls, "decide_batch", None) is not None:
+            # A controller may decline the batch (an Election under another reading).
+            if getattr(cls, "decide_batch", None) is not None and getattr(self.controllers[k], "decide_batch", None):
                 groups.setdefault(cls, np.zeros(len(self.controllers), bool))[k] = True
         return [(cls.decide_batch, mask) for cls, mask in groups.items()]
 
@@ -627,6 +635,7 @@ class Simulation:
             protocol=_name(self.protocol),
             protocol_extra=dict(self.protocol.stats()) if self.v2i_active else {},
             faults=self._fault_counts(),
+            readings={name: getattr(self.params, name) for name in READINGS},
         )
 
     def _fault_counts(self) -> dict[str, Any]:

@@ -1,10 +1,13 @@
+import functools
+
 import numpy as np
 import pytest
 
 from v2i.control.base import JunctionView, KnownVehicles
 from v2i.control.election import Election, elect, leads
-from v2i.params import V2IParams
+from v2i.params import V2IParams, reading_defaults
 from v2i.scenarios import single_junction
+from v2i.simulation import Simulation
 
 D, A = 100.0, 2.0
 
@@ -73,3 +76,145 @@ def test_election_decision_and_unsynchronised_map():
 def test_election_timing_follows_params():
     ctl = Election(single_junction().network.junctions[0], V2IParams(min_state_duration=10, max_state_duration=30))
     assert ctl.timing.min_state == 10 and ctl.timing.max_state == (30, 30) and ctl.interval == 0.5
+
+
+# -- the readings of the algorithm (docs/model.md, "Readings of the algorithm") ------------------
+
+
+def _junction():
+    return single_junction().network.junctions[0]
+
+
+def test_today_s_readings_are_the_defaults():
+    p = V2IParams()
+    assert (p.priority_clock, p.lead, p.map_sync, p.on_failure) == ("program", "approaching", "all", "keep")
+    assert reading_defaults() == {
+        "priority_clock": "program",
+        "lead": "approaching",
+        "map_sync": "all",
+        "on_failure": "keep",
+    }
+    assert Election(_junction(), p).decide_batch is not None
+    assert Election(_junction(), V2IParams(lead="closest")).decide_batch is None  # decided from the view
+
+
+def test_a_reading_outside_its_values_is_refused():
+    with pytest.raises(ValueError, match="priority_clock must be one of 'program', 'offset', 'restart', got 'red'"):
+        V2IParams(priority_clock="red")
+
+
+def test_restarted_priority_clock_gives_priority_to_the_red_approach():
+    ctl = Election(_junction(), V2IParams(priority_clock="restart"))
+
+    def at(phase, age):
+        return JunctionView(
+            junction=_junction(),
+            t=0.0,
+            phase=phase,
+            phase_age=age,
+            in_clearance=False,
+            next_phase=None,
+            vehicles=KnownVehicles.empty(),
+        )
+
+    # priority passes to the other phase at the green onset, back after half a cycle of the same state
+    assert [ctl.priority_phase(100.0, at(0, a)) for a in (0.0, 20.0, 44.9, 45.0)] == [1, 1, 1, 0]
+    assert ctl.priority_phase(100.0, at(1, 3.0)) == 0
+    # the program's clock would say phase 0 at t = 10 whatever the light shows
+    assert Election(_junction(), V2IParams()).priority_phase(10.0, at(0, 3.0)) == 0
+
+
+def test_offset_priority_clock_shifts_the_program_s_clock():
+    ctl = Election(_junction(), V2IParams(priority_clock="offset"))
+    ctl.clock_offset = 30.0
+    assert [ctl.priority_phase(t) for t in (0.0, 14.5, 15.0, 59.5, 60.0)] == [0, 0, 1, 1, 0]
+
+
+def test_lead_readings():
+    # approach 0: a leaving vehicle at 3 m and approaching ones at 20 and 150 m
+    v = _view([1, 2, 3, 4], [0, 0, 0, 1], [3, 20, 150, 120], [False, True, True, True])
+    assert leads(v)[0].tolist() == [2, 4]
+    assert leads(v, "closest")[0].tolist() == [1, 4]
+    ids, dist = leads(v, "within_d_min", 100.0)
+    assert ids.tolist() == [2, -1] and dist[1] == np.inf
+
+
+def test_within_d_min_lead_lets_a_near_challenger_beat_a_priority_lead_beyond_d_min():
+    # priority approach 0 lead at 150 m (beyond d_min, not beyond alpha * d_min), challenger at 40 m
+    v = _view([1, 2], [0, 1], [150, 40], [True, True], t=10.0)
+    assert Election(_junction(), V2IParams()).decide(v, 10.0).elect == 1
+    assert Election(_junction(), V2IParams(lead="within_d_min")).decide(v, 10.0).elect == 2
+
+
+def test_map_sync_readings():
+    j = _junction()
+    kv = KnownVehicles(
+        id=np.array([1, 2], np.int64),
+        approach=np.array([0, 1]),
+        distance=np.array([250.0, 40.0]),
+        approaching=np.array([True, True]),
+        speed=np.full(2, np.nan),
+        age=np.array([0.0, 3.0]),  # the challenger was last heard 3 s ago (map_timeout 2 s)
+    )
+    view = JunctionView(
+        junction=j,
+        t=10.0,
+        phase=0,
+        phase_age=10.0,
+        in_clearance=False,
+        next_phase=None,
+        vehicles=kv,
+        synchronised=False,
+    )
+    assert Election(j, V2IParams()).decide(view, 10.0) is None  # the whole map waits
+    # per approach: the stale challenger's approach has no lead, the priority lead is elected
+    assert Election(j, V2IParams(map_sync="approach")).decide(view, 10.0).elect == 1
+    # never wait: the challenger near, the priority lead far
+    assert Election(j, V2IParams(map_sync="none")).decide(view, 10.0).elect == 2
+
+
+def test_a_failed_election_falls_back_to_the_program():
+    empty = _view([], [], [], [], t=50.0)
+    assert Election(_junction(), V2IParams()).decide(empty, 50.0) is None
+    d = Election(_junction(), V2IParams(on_failure="program")).decide(empty, 50.0)
+    assert d.elect is None and d.phase == 1  # 45 s <= t < 90 s: the program shows phase 1
+    unsync = _view([1], [0], [30], [True], t=100.0, sync=False)
+    assert Election(_junction(), V2IParams(on_failure="program")).decide(unsync, 100.0).phase == 0
+
+
+@functools.cache
+def _cached_run(items):
+    sc = single_junction(400, 1.0, duration=240)
+    return Simulation(sc, comm="statistical", seed=2, params=V2IParams(**dict(items))).run()
+
+
+def _run(**params):
+    return _cached_run(tuple(sorted(params.items())))
+
+
+def test_default_readings_given_explicitly_are_today_s_run():
+    today = _run()
+    given = _run(priority_clock="program", lead="approaching", map_sync="all", on_failure="keep")
+    a, b = today.to_dict(), given.to_dict()
+    a.pop("wall_time_s"), b.pop("wall_time_s")
+    assert a == b
+    assert a["readings"] == reading_defaults()
+
+
+@pytest.mark.parametrize("reading", ["priority_clock=offset", "priority_clock=restart", "on_failure=program"])
+def test_every_reading_is_deterministic_and_keeps_the_traffic(reading):
+    name, value = reading.split("=")
+    r1, today = _run(**{name: value}), _run()
+    r2 = _cached_run.__wrapped__(((name, value),))  # a second, uncached run
+    assert r1.readings[name] == value
+    assert (r1.ended, r1.mean_travel_time, r1.mean_action_interval) == (
+        r2.ended,
+        r2.mean_travel_time,
+        r2.mean_action_interval,
+    )
+    assert r1.inserted == today.inserted  # same vehicles: the reading draws from its own stream
+
+
+def test_restart_reading_changes_the_light_more_often():
+    # at 400 veh/h with everyone heard, today's reading mostly elects the priority lead
+    assert _run(priority_clock="restart").mean_action_interval < _run().mean_action_interval

@@ -20,7 +20,7 @@ import math
 
 import numpy as np
 
-from ..params import V2IParams
+from ..params import V2IParams, reading_defaults
 from ..scenario import Junction
 from ..types import KnownTable
 from .base import Decision, JunctionView, SignalTiming
@@ -50,16 +50,35 @@ def elect(p, v, d_p: float, d_v: float, d_min: float, alpha: float):
     return p
 
 
-def leads(view: JunctionView) -> tuple[np.ndarray, np.ndarray]:
+def leads(view: JunctionView, rule: str = "approaching", d_min: float = math.inf) -> tuple[np.ndarray, np.ndarray]:
     """Per approach of the junction: the lead vehicle's id (-1 if none) and distance (m, inf if none).
 
-    The lead is the closest *approaching* vehicle on (or heading for) that approach.
+    Parameters
+    ----------
+    view : JunctionView
+    rule : str
+        What counts as a lead (``V2IParams.lead``, docs/model.md "Readings of
+        the algorithm"): ``"approaching"`` the closest vehicle still
+        approaching; ``"closest"`` the closest vehicle of the approach,
+        approaching or not; ``"within_d_min"`` the closest approaching vehicle
+        nearer than ``d_min``.
+    d_min : float
+        m, used by ``"within_d_min"`` only.
+
+    Returns
+    -------
+    ids, dist : ndarray
+        Per approach (``junction.incoming`` order).
     """
     n = len(view.junction.incoming)
     ids = np.full(n, -1, np.int64)
     dist = np.full(n, np.inf)
     kv = view.vehicles
-    ok = kv.approaching & (kv.approach >= 0)
+    ok = kv.approach >= 0
+    if rule != "closest":
+        ok = ok & kv.approaching
+    if rule == "within_d_min":
+        ok = ok & (kv.distance < d_min)
     if ok.any():
         a, d, vid = kv.approach[ok], kv.distance[ok], kv.id[ok]
         order = np.lexsort((vid, d, a))  # by approach, then distance (ties: lowest id)
@@ -68,6 +87,15 @@ def leads(view: JunctionView) -> tuple[np.ndarray, np.ndarray]:
         ids[a[first]] = vid[first]
         dist[a[first]] = d[first]
     return ids, dist
+
+
+def stale_approaches(view: JunctionView, map_timeout: float) -> np.ndarray:
+    """Per approach: some vehicle of it in the map was not heard within ``map_timeout`` (s)."""
+    kv = view.vehicles
+    stale = np.zeros(len(view.junction.incoming), bool)
+    late = (kv.age > map_timeout + 1e-9) & (kv.approach >= 0)  # the map's own rule (DynamicMap.synchronised)
+    stale[kv.approach[late]] = True
+    return stale
 
 
 class Election:
@@ -79,7 +107,14 @@ class Election:
     params : V2IParams
         Uses ``election_interval``, ``cycle_duration``, ``d_min``, ``alpha``,
         ``min_state_duration``, ``max_state_duration``, ``yellow_duration``,
-        ``all_red_duration``.
+        ``all_red_duration``, ``map_timeout`` and the readings
+        ``priority_clock``, ``lead``, ``map_sync``, ``on_failure``.
+
+    Attributes
+    ----------
+    clock_offset : float
+        s, shift of the priority clock (``priority_clock="offset"``; the
+        simulation draws it per junction from the seed's ``priority`` stream).
     """
 
     sources = frozenset({"v2i", "perfect"})
@@ -99,6 +134,11 @@ class Election:
         )
         self._phase_of = np.array([junction.phase_of(e) for e in junction.incoming])
         self._period = params.cycle_duration / n
+        self.clock_offset = 0.0
+        # The batch decision implements today's readings only; another
+        # reading decides junction by junction from the full view.
+        if any(getattr(params, name) != value for name, value in reading_defaults().items()):
+            self.decide_batch = None
 
     def __init_subclass__(cls, **kwargs) -> None:
         # A subclass that changes the decision no longer matches the batch
@@ -169,27 +209,64 @@ class Election:
             elect_out[sel], phase_out[sel] = winner, phase
         return elect_out, phase_out
 
-    def priority_phase(self, t: float) -> int:
-        """Phase whose approaches have priority at time ``t`` (s)."""
+    def priority_phase(self, t: float, view: JunctionView | None = None) -> int:
+        """Phase whose approaches have priority at time ``t`` (s).
+
+        With ``priority_clock="restart"`` the clock restarts at the current
+        state's green onset (``view.phase_age`` before ``t``) and priority goes
+        first to the phase after ``view.phase``; without a view it is the
+        program's clock.
+        """
+        n = len(self.junction.phases)
+        clock = self.params.priority_clock
+        if clock == "restart" and view is not None:
+            return (view.phase + 1 + int(math.floor(view.phase_age / self._period + 1e-9))) % n
+        if clock == "offset":
+            t = t + self.clock_offset
+        return int(math.floor(t / self._period + 1e-9)) % n
+
+    def program_phase(self, t: float) -> int:
+        """Phase the open-loop program shows at ``t`` (s): equal shares of ``cycle_duration`` from t = 0."""
         return int(math.floor(t / self._period + 1e-9)) % len(self.junction.phases)
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
-        """Elect a lead vehicle at ``t`` (s) by Algorithm 1 and request its phase, or None.
+        """Algorithm 1 at one junction under the run's readings (docs/model.md, section 7).
 
-        None while the view is not synchronised, for a light with one phase, and when
-        no vehicle wins (docs/model.md).
+        Parameters
+        ----------
+        view : JunctionView
+        t : float
+            s.
+
+        Returns
+        -------
+        Decision or None
+            The elected vehicle and its phase; on a failed election None (the
+            light keeps its state) or, with ``on_failure="program"``, the
+            program's phase.
         """
-        if not view.synchronised or len(self.junction.phases) < 2:
+        if len(self.junction.phases) < 2:
             return None  # a light with one phase has nothing to elect for
-        ids, dist = leads(view)
-        prio = self._phase_of == self.priority_phase(t)
+        p_ = self.params
+        if p_.map_sync == "all" and not view.synchronised:
+            return self._failed(t)
+        ids, dist = leads(view, p_.lead, p_.d_min)
+        if p_.map_sync == "approach":
+            stale = stale_approaches(view, p_.map_timeout)
+            ids[stale], dist[stale] = -1, np.inf
+        prio = self._phase_of == self.priority_phase(t, view)
         p, d_p = _closest(ids, dist, prio)
         v, d_v = _closest(ids, dist, ~prio)
-        winner = elect(p, v, d_p, d_v, self.params.d_min, self.params.alpha)
+        winner = elect(p, v, d_p, d_v, p_.d_min, p_.alpha)
         if winner is None:
-            return None
+            return self._failed(t)
         approach = int(np.nonzero(ids == winner)[0][0])
         return Decision(elect=int(winner), phase=int(self._phase_of[approach]))
+
+    def _failed(self, t: float) -> Decision | None:
+        if self.params.on_failure == "program":
+            return Decision(phase=self.program_phase(t))
+        return None
 
 
 def _closest(ids: np.ndarray, dist: np.ndarray, mask: np.ndarray):

@@ -103,8 +103,28 @@ def register(subparsers) -> None:
         choices=("junction", "grid"),
         help="junction: the single-junction surfaces; grid: the Manhattan grid tables (docs/scenarios.md)",
     )
-    rep.add_argument("--traffic", default="sumo", help="traffic backend (default sumo, as in the paper; ca is fast)")
-    rep.add_argument("--comm", default="statistical", help="comm backend: ideal, statistical, event")
+    rep.add_argument(
+        "--traffic",
+        default="sumo",
+        help="traffic backend (default sumo, as in the paper; ca is fast); a comma-separated list (ca,sumo) runs the ladder",
+    )
+    rep.add_argument(
+        "--comm",
+        default="statistical",
+        help="comm backend: ideal, statistical, event; a comma-separated list runs the ladder (docs/conclusions.md)",
+    )
+    rep.add_argument(
+        "--variant",
+        default=None,
+        metavar="READING=VALUE[+...]",
+        help="a reading of the election for every run (docs/model.md, 'Readings of the algorithm')",
+    )
+    rep.add_argument(
+        "--variants",
+        default=None,
+        metavar="V,V,...",
+        help="the ladder over readings: comma-separated variants, 'default' for today's (docs/conclusions.md)",
+    )
     rep.add_argument(
         "--seeds",
         type=int,
@@ -368,10 +388,18 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
     """``v2i reproduce junction|grid``: the paper's sweep, its tables and its surfaces."""
     from .cli import CliError
     from .experiments.reproduce import reproduce
+    from .resolve import variant_params
 
     if args.seeds is not None and args.seeds < 1:
         raise CliError(f"--seeds must be an integer >= 1, got {args.seeds}")
     kw = _executor_kwargs(args)
+    axes = [a for a, text in (("comm", args.comm), ("traffic", args.traffic)) if "," in text]
+    if args.variants is not None:
+        axes.append("variant")
+    if len(axes) > 1:
+        raise CliError(f"reproduce varies one thing at a time: got lists for {' and '.join(axes)}")
+    if axes:
+        return _ladder(args, axes[0], kw)
     rep = reproduce(
         args.which,
         traffic=args.traffic,
@@ -382,9 +410,37 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         progress=False if args.quiet else None,
         echo=sys.stdout,
         command=["v2i", *sys.argv[1:]],
+        params=variant_params(args.variant),
         **kw,
     )
     if rep.sweep.failed:
         print(f"error: {rep.sweep.summary()}", file=sys.stderr)
+        return 1
+    return 0
+
+
+def _ladder(args: argparse.Namespace, axis: str, kw: dict[str, Any]) -> int:
+    """``v2i reproduce`` with a list on one axis: the ladder report (docs/conclusions.md)."""
+    from .experiments.ladder import ladder
+
+    values = {"comm": args.comm, "traffic": args.traffic, "variant": args.variants}[axis]
+    lad = ladder(
+        args.which,
+        axis,
+        values,
+        traffic=args.traffic,
+        comm=args.comm,
+        variant=args.variant,
+        seeds=args.seeds,
+        out=args.out,
+        quick=args.quick,
+        progress=False if args.quiet else None,
+        echo=sys.stdout,
+        command=["v2i", *sys.argv[1:]],
+        **kw,
+    )
+    failed = [r.sweep.summary() for r in lad.reproductions.values() if r.sweep.failed]
+    if failed:
+        print(f"error: {'; '.join(failed)}", file=sys.stderr)
         return 1
     return 0

@@ -31,7 +31,7 @@ import hashlib
 import json
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -54,9 +54,14 @@ GRID_TABLES = ("ended", "running", "mean_travel_time")
 
 
 def junction_experiment(
-    *, traffic: str = "sumo", comm: str = "statistical", seeds: int = 3, quick: bool = False
+    *,
+    traffic: str = "sumo",
+    comm: str = "statistical",
+    seeds: int = 3,
+    quick: bool = False,
+    params: Mapping[str, Any] | None = None,
 ) -> Experiment:
-    """The single junction's surfaces over demand x penetration."""
+    """The single junction's surfaces over demand x penetration (``params``: overrides of every run)."""
     if quick:
         demands, pens, duration = (300.0, 900.0), (0.0, 0.5, 1.0), 120.0
     else:
@@ -72,6 +77,7 @@ def junction_experiment(
             controller="election",
             duration=duration,
             step_length=1.0,
+            params=params,
         ),
         grid={"demand": demands, "penetration": pens},
         seeds=seeds,
@@ -79,9 +85,14 @@ def junction_experiment(
 
 
 def grid_experiment(
-    *, traffic: str = "sumo", comm: str = "statistical", seeds: int = 20, quick: bool = False
+    *,
+    traffic: str = "sumo",
+    comm: str = "statistical",
+    seeds: int = 20,
+    quick: bool = False,
+    params: Mapping[str, Any] | None = None,
 ) -> Experiment:
-    """The Manhattan grid, equipped-junction ratio x penetration, with the fixed-cycle baseline."""
+    """The Manhattan grid, equipped-junction ratio x penetration, with the fixed-cycle baseline (``params``: overrides)."""
     if quick:
         ratios, pens, duration = (0.5, 1.0), (0.5,), 240.0
     else:
@@ -89,7 +100,13 @@ def grid_experiment(
     return Experiment(
         name="paper-grid" + ("-quick" if quick else ""),
         base=RunConfig(
-            scenario="grid", traffic=traffic, comm=comm, controller="election", duration=duration, step_length=1.0
+            scenario="grid",
+            traffic=traffic,
+            comm=comm,
+            controller="election",
+            duration=duration,
+            step_length=1.0,
+            params=params,
         ),
         grid={"equipped_junctions": ratios, "penetration": pens},
         # The baseline of every row: the open-loop fixed cycle (same 90 s
@@ -153,6 +170,7 @@ def reproduce(
     progress: Progress | bool | None = None,
     echo: TextIO | None = None,
     command: Sequence[str] | None = None,
+    params: Mapping[str, Any] | None = None,
 ) -> Reproduction:
     """Run one of the paper's experiments into ``out``: the store, tables, figures and manifest.
 
@@ -173,13 +191,18 @@ def reproduce(
         The small version (tests, a first look).
     echo : file or None
         Where to print the tables (None: nowhere).
+    command : sequence of str or None
+        The command line recorded in the manifest (None: ``sys.argv``).
+    params : mapping or None
+        Parameter overrides of every run (e.g. a reading of the election:
+        ``{"priority_clock": "restart"}``).
     """
     if which not in WHICH:
         raise ConfigError(f"reproduce expects one of {', '.join(WHICH)}, got {which!r}")
     if seeds is None:
         full, small = DEFAULT_SEEDS[which]
         seeds = small if quick else full
-    exp = experiment(which, traffic=traffic, comm=comm, seeds=seeds, quick=quick)
+    exp = experiment(which, traffic=traffic, comm=comm, seeds=seeds, quick=quick, params=params)
     exp.check()  # every run checked before the folder is touched
     out = Path(out) if out is not None else Path(f"reproduce-{which}")
     out.mkdir(parents=True, exist_ok=True)
@@ -193,6 +216,7 @@ def reproduce(
     title = (
         f"{TITLES[which]} ({which}), traffic {traffic}, comm {comm}, "
         f"{len(exp.seeds)} seed(s){', quick' if quick else ''}"
+        + "".join(f", {k}={val}" for k, val in sorted((params or {}).items()))
     )
     tabs, md, written = _write_tables_and_figures(which, done, out, title)
     manifest = {
@@ -201,6 +225,7 @@ def reproduce(
         "quick": quick,
         "traffic": traffic,
         "comm": comm,
+        "params": dict(params or {}),
         "seeds": list(exp.seeds),
         "command": list(command) if command is not None else sys.argv,
         "started_at": started,

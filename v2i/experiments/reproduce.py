@@ -263,13 +263,15 @@ def _run_into_store(exp: Experiment, path: Path, **sweep_options: Any) -> tuple[
     """Run what the store at ``path`` lacks of ``exp``; return the report and this experiment's records.
 
     The store may hold runs of other experiments (a folder reused with other
-    options): only the configurations of ``exp`` are returned.
+    options): only the configurations and seeds of ``exp`` are returned.
     """
     with Store(path) as store:
         report = run_sweep(exp, store, **sweep_options)
         records = store.records()
     keys = {c.key() for c in exp.configs()}
-    return report, [r for r in records if r["config_key"] in keys]
+    # Seeds beyond the experiment's (a folder run earlier with more) are left out too.
+    seeds = set(exp.seeds)
+    return report, [r for r in records if r["config_key"] in keys and r["seed"] in seeds]
 
 
 def _write_tables_and_figures(

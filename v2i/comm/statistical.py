@@ -240,7 +240,7 @@ class Statistical80211p(RadioModel):
         self._fp_stretch = np.ones(self.nodes.ids.size)
         self._fp_load = np.zeros(self.nodes.ids.size)
         self._fp_rate = np.zeros(self.nodes.ids.size)
-        self._hid_in = self._hid_out = None  # see _hidden_tables
+        self._hid = None  # see _hidden_tables
         self._last_update = None
         self._p_samples = 0.0
         self._p_sum = 0.0
@@ -313,7 +313,7 @@ class Statistical80211p(RadioModel):
         """Solve the MAC fixed point once for this position update (``p0``: warm start)."""
         n = self.nodes.ids.size
         self._fp_rate = rate
-        self._hid_in = self._hid_out = None
+        self._hid = None
         if n < 2 or not rate.any():
             self._fp_p = np.zeros(n)
             self._fp_stretch = np.ones(n)
@@ -371,37 +371,18 @@ class Statistical80211p(RadioModel):
         n = self.nodes.ids.size
         if n_rsu == 0 or n < 2:
             return
-        from scipy import sparse  # only with RSUs and traffic: `import v2i` stays light
-
         pairs = pairs_within(self.nodes.xy, self.hidden_range)
         i, j = pairs[:, 0], pairs[:, 1]
         xy = self.nodes.xy
         d = np.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1])
         q = self._reception(i, j, d)  # reciprocal path loss: one value per pair
         c = q if self.cs_dbm == self.sens_dbm else self._reception(i, j, d, self.cs_dbm - self.sens_dbm)
-        diag = np.arange(n)
+        # The entries of the links drawn are computed when asked for (docs/performance.md): the
+        # dense nodes x RSUs products cost O(pairs x RSUs) per update. Imported here: it compiles
+        # with numba, needed only with RSUs and traffic (`import v2i` stays light).
+        from .hidden import HiddenTables
 
-        def sym(v):
-            return sparse.csr_matrix(
-                (np.concatenate([v, v, np.ones(n)]), (np.concatenate([i, j, diag]), np.concatenate([j, i, diag]))),
-                shape=(n, n),
-            )
-
-        def to_rsu(v):
-            # Column j: rate_k v(k, j) for the nodes k near RSU j (RSU rows come first), and rate_j itself.
-            a = np.zeros((n, n_rsu))
-            for lo, hi in ((i, j), (j, i)):
-                near = hi < n_rsu
-                a[lo[near], hi[near]] = rate[lo[near]] * v[near]
-            a[np.arange(n_rsu), np.arange(n_rsu)] = rate[:n_rsu]
-            return a
-
-        Q = sym(q)
-        A = to_rsu(q)
-        C = Q if c is q else sym(c)
-        A_c = A if c is q else to_rsu(c)
-        self._hid_in = np.maximum(A.sum(axis=0)[None, :] - C @ A, 0.0)
-        self._hid_out = np.maximum((Q @ rate)[:, None] - Q @ A_c, 0.0)
+        self._hid = HiddenTables(n, n_rsu, i, j, q, c, rate)
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         k = np.searchsorted(self.nodes.ids, ids)
@@ -459,12 +440,12 @@ class Statistical80211p(RadioModel):
         """frames/s of hidden senders at ``r`` for frames from ``s`` (:meth:`_hidden_tables`)."""
         # Between vehicles: r's neighbours' frames minus those s hears too (and s's own), a crude set difference.
         lam = np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
-        if self._hid_in is not None:
+        if self._hid is not None:
             n_rsu = self.nodes.rsu_ids.size
             to = r_idx < n_rsu
             fr = (s_idx < n_rsu) & ~to
-            lam[to] = self._hid_in[s_idx[to], r_idx[to]]
-            lam[fr] = self._hid_out[r_idx[fr], s_idx[fr]]
+            lam[to] = self._hid.to_rsu(s_idx[to], r_idx[to])
+            lam[fr] = self._hid.from_rsu(s_idx[fr], r_idx[fr])
         return lam
 
     def _hidden(self, s_idx, r_idx, airtime) -> np.ndarray:

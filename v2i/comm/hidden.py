@@ -1,0 +1,148 @@
+"""Hidden-terminal frame rates of the links to and from the RSUs, looked up per link.
+
+:meth:`~v2i.comm.statistical.Statistical80211p._hidden_tables` defines, per
+position update, the rates ``lambda(s -> j)`` and ``lambda(j -> r)`` for an
+RSU ``j`` through two sparse products (``C A`` and ``Q A_c``). Written out as
+dense ``nodes x RSUs`` tables they cost ``O(pairs x RSUs)`` time and
+``O(nodes x RSUs)`` memory per update (300 MB on a 50 x 50 grid), while a
+run reads only the entries of the links it draws. :class:`HiddenTables`
+keeps the symmetric neighbour lists (CSR, columns ascending) and computes an
+entry when it is asked for: the product's sum over the common neighbours of
+the two ends, in ascending neighbour order, which is the order (and so the
+floating-point result) of scipy's CSR product, since the missing terms are
+exact zeros.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _csr(n, i, j, q, c):  # pragma: no cover - compiled
+    """Symmetric CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c``."""
+    cnt = np.ones(n + 1, np.int64)
+    cnt[n] = 0
+    for p in range(i.size):
+        cnt[i[p]] += 1
+        cnt[j[p]] += 1
+    ptr = np.zeros(n + 1, np.int64)
+    for r in range(n):
+        ptr[r + 1] = ptr[r] + cnt[r]
+    fill = ptr[:n].copy()
+    col = np.empty(ptr[n], np.int64)
+    qv = np.empty(ptr[n])
+    cv = np.empty(ptr[n])
+    for r in range(n):
+        col[fill[r]] = r
+        qv[fill[r]] = 1.0
+        cv[fill[r]] = 1.0
+        fill[r] += 1
+    for p in range(i.size):
+        a, b = i[p], j[p]
+        col[fill[a]] = b
+        qv[fill[a]] = q[p]
+        cv[fill[a]] = c[p]
+        fill[a] += 1
+        col[fill[b]] = a
+        qv[fill[b]] = q[p]
+        cv[fill[b]] = c[p]
+        fill[b] += 1
+    for r in range(n):  # insertion sort of each (short) row by column
+        lo, hi = ptr[r], ptr[r + 1]
+        for x in range(lo + 1, hi):
+            kc, kq, kv = col[x], qv[x], cv[x]
+            y = x - 1
+            while y >= lo and col[y] > kc:
+                col[y + 1], qv[y + 1], cv[y + 1] = col[y], qv[y], cv[y]
+                y -= 1
+            col[y + 1], qv[y + 1], cv[y + 1] = kc, kq, kv
+    return ptr, col, qv, cv
+
+
+@njit(cache=True)
+def _row_sums(n_rsu, ptr, col, qv, rate):  # pragma: no cover - compiled
+    """``sum_k A[k, j]`` per RSU ``j`` and ``(Q rate)[r]`` per node, in ascending ``k``."""
+    n = ptr.size - 1
+    a_sum = np.zeros(n_rsu)
+    for jj in range(n_rsu):
+        acc = 0.0
+        for x in range(ptr[jj], ptr[jj + 1]):
+            k = col[x]
+            acc += rate[k] if k == jj else rate[k] * qv[x]
+        a_sum[jj] = acc
+    q_rate = np.zeros(n)
+    for r in range(n):
+        acc = 0.0
+        for x in range(ptr[r], ptr[r + 1]):
+            acc += qv[x] * rate[col[x]]
+        q_rate[r] = acc
+    return a_sum, q_rate
+
+
+@njit(cache=True)
+def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no cover - compiled
+    """``max(base[.] - sum_k left[s, k] A[k, j], 0)`` for each link, ``A[k, j] = rate_k right(k, j)``.
+
+    ``outgoing`` False: ``lambda(s -> j)``, ``base`` indexed by the RSU; True:
+    ``lambda(j -> r)`` with ``s`` the receiver row, ``base`` indexed by it.
+    """
+    out = np.empty(s.size)
+    for p in range(s.size):
+        a, jj = s[p], jr[p]
+        x, xe = ptr[a], ptr[a + 1]
+        y, ye = ptr[jj], ptr[jj + 1]
+        acc = 0.0
+        while x < xe and y < ye:
+            ka, kb = col[x], col[y]
+            if ka < kb:
+                x += 1
+            elif kb < ka:
+                y += 1
+            else:
+                av = rate[ka] if ka == jj else rate[ka] * right[y]
+                acc += left[x] * av
+                x += 1
+                y += 1
+        v = (base[a] if outgoing else base[jj]) - acc
+        out[p] = v if v > 0.0 else 0.0
+    return out
+
+
+class HiddenTables:
+    """The hidden-terminal rates of one position update, for links with an RSU at one end.
+
+    Parameters
+    ----------
+    n, n_rsu : int
+        Nodes in the table, and RSUs (the first ``n_rsu`` rows).
+    i, j : int arrays
+        Node rows of the pairs within the hidden-terminal range, each pair once.
+    q, c : float arrays
+        Per pair, the probability that a frame of one reaches (``q``) or is
+        sensed by (``c``) the other.
+    rate : float array
+        frames/s offered by each node.
+    """
+
+    def __init__(self, n: int, n_rsu: int, i, j, q, c, rate) -> None:
+        i = np.ascontiguousarray(i, np.int64)
+        j = np.ascontiguousarray(j, np.int64)
+        q = np.ascontiguousarray(q, float)
+        c = q if c is q else np.ascontiguousarray(c, float)
+        self.rate = np.ascontiguousarray(rate, float)
+        self.ptr, self.col, self.q, self.c = _csr(n, i, j, q, c)
+        self.a_sum, self.q_rate = _row_sums(n_rsu, self.ptr, self.col, self.q, self.rate)
+
+    def to_rsu(self, s_idx: np.ndarray, rsu_idx: np.ndarray) -> np.ndarray:
+        """frames/s hidden from sender ``s`` at RSU ``j``: ``sum_k A[k, j] - (C A)[s, j]``, at least 0."""
+        s = np.ascontiguousarray(s_idx, np.int64)
+        jr = np.ascontiguousarray(rsu_idx, np.int64)
+        return _lookup(self.ptr, self.col, self.c, self.q, self.a_sum, s, jr, self.rate, False)
+
+    def from_rsu(self, rsu_idx: np.ndarray, r_idx: np.ndarray) -> np.ndarray:
+        """frames/s hidden from RSU ``j`` at receiver ``r``: ``(Q rate)[r] - (Q A_c)[r, j]``, at least 0."""
+        r = np.ascontiguousarray(r_idx, np.int64)
+        jr = np.ascontiguousarray(rsu_idx, np.int64)
+        return _lookup(self.ptr, self.col, self.q, self.c, self.q_rate, r, jr, self.rate, True)

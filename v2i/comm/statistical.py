@@ -71,19 +71,25 @@ HIDDEN_MARGIN_DB = 6.0
 _EMPTY = Delivered.empty()
 
 
-def pairs_within(xy: np.ndarray, r: float) -> np.ndarray:
+def pairs_within(xy: np.ndarray, r: float, compiled: bool = True) -> np.ndarray:
     """Pairs of points at most ``r`` (m) apart, each once as ``(i, j)`` with ``i != j``; shape (k, 2).
 
     A grid of ``r``-wide cells: a pair can only join a cell to itself or to
     one of its eight neighbours, of which four (a half plane) are searched,
-    so each pair is found once. Plain numpy, O(n) per cell neighbourhood:
-    cheaper than building a k-d tree at every position update, and no
-    scipy import.
+    so each pair is found once. O(n) per cell neighbourhood: cheaper than
+    building a k-d tree at every position update. ``compiled`` (default)
+    runs the search as one compiled loop
+    (:func:`~v2i.comm.neighbours.pairs_within_compiled`: the same pairs in
+    the same order); False runs the numpy formulation below.
     """
     xy = np.asarray(xy, float).reshape(-1, 2)
     n = xy.shape[0]
     if n < 2 or not r > 0:
         return np.zeros((0, 2), np.int64)
+    if compiled:
+        from .neighbours import pairs_within_compiled  # numba: imported where first needed
+
+        return pairs_within_compiled(xy, r)
     c = np.floor(xy / r).astype(np.int64)
     c -= c.min(axis=0)
     # Row stride with an empty column on each side, so that y - 1 and y + 1 never alias another row.

@@ -148,16 +148,27 @@ class IdealComm:
             return
         self._stats.udp_sent += msgs.size
         self._stats.extra["frames"] += msgs.size
-        src_ok, src_xy = self.nodes.lookup(msgs["src"])
-        ids, xy = self.nodes.ids, self.nodes.xy
-        d = np.hypot(src_xy[:, None, 0] - xy[None, :, 0], src_xy[:, None, 1] - xy[None, :, 1])
-        hear = (d <= self.range_m) & (msgs["src"][:, None] != ids[None, :]) & src_ok[:, None]
-        mi, ni = np.nonzero(hear)
+        ids = self.nodes.ids
+        if math.isfinite(self.range_m):
+            # The receivers within range of each present sender, from the nodes' spatial index
+            # (NodePositions.within: the pairs, order and distances of the full matrix below).
+            src_ok, rows = self.nodes.index(msgs["src"])
+            sel = np.flatnonzero(src_ok)
+            k, ni, _ = self.nodes.within(rows[sel], self.range_m)
+            mi = sel[k]
+            heard = np.unique(mi).size
+        else:
+            src_ok, src_xy = self.nodes.lookup(msgs["src"])
+            xy = self.nodes.xy
+            d = np.hypot(src_xy[:, None, 0] - xy[None, :, 0], src_xy[:, None, 1] - xy[None, :, 1])
+            hear = (d <= self.range_m) & (msgs["src"][:, None] != ids[None, :]) & src_ok[:, None]
+            mi, ni = np.nonzero(hear)
+            heard = int(np.sum(hear.any(axis=1)))
         out = msgs[mi].copy()
         out["dst"] = ids[ni]
         out["recv"] = tau[mi]
         self._stats.udp_received += out.size
-        self._stats.dropped += int(np.sum(~hear.any(axis=1)))
+        self._stats.dropped += msgs.size - heard
         self._out.append(out)
 
     def unicast(self, msgs, t) -> None:

@@ -64,6 +64,14 @@ class NodePositions:
         self._set(np.concatenate([self.rsu_ids, vehicle_ids]), np.concatenate([self.rsu_xy, vehicle_xy.reshape(-1, 2)]))
         return np.setdiff1d(before, self.ids, assume_unique=True)
 
+    def index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(present mask, row in :attr:`ids`) of ``ids``; the row is meaningless where absent."""
+        ids = np.asarray(ids, np.int64)
+        if self.ids.size == 0:
+            return np.zeros(ids.size, bool), np.zeros(ids.size, np.int64)
+        k = np.minimum(np.searchsorted(self.ids, ids), self.ids.size - 1)
+        return self.ids[k] == ids, k
+
     def lookup(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, (n, 2) positions; nan where absent) of ``ids``."""
         ids = np.asarray(ids, np.int64)

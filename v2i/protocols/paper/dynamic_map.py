@@ -158,28 +158,44 @@ class DynamicMap:
 
     def _insert(self, owner, key, t) -> None:
         k = owner.size
-        add = {
-            "owner": owner,
-            "key": key,
-            "conn": np.full(k, -1, np.int64),
-            "fst": t.copy(),
-            "lst": t.copy(),
-            "x": np.zeros(k),
-            "y": np.zeros(k),
-            "r": np.zeros(k),
-            "cos": np.ones(k),
-            "sin": np.zeros(k),
-            "state": np.full(k, APPROACHING, np.int8),
-            "speed": np.full(k, np.nan),
+        new_ck = self._combine(owner, key)
+        order = np.argsort(new_ck, kind="stable")
+        new_ck = new_ck[order]
+        # Merge into the sorted table: the new keys are absent from it and distinct, so their final
+        # rows are their insertion points shifted by the new rows before them (the order a stable
+        # sort of the concatenation gives), and the old rows fill the others in their order.
+        n = self.ck.size
+        at = np.searchsorted(self.ck, new_ck) + np.arange(k)
+        old = np.ones(n + k, bool)
+        old[at] = False
+
+        def merged(cur, add):
+            out = np.empty((n + k, *cur.shape[1:]), cur.dtype)
+            out[old] = cur
+            out[at] = add
+            return out
+
+        self.ck = merged(self.ck, new_ck)
+        t = t[order]
+        fill = {
+            "owner": owner[order],
+            "key": key[order],
+            "conn": -1,
+            "fst": t,
+            "lst": t,
+            "x": 0.0,
+            "y": 0.0,
+            "r": 0.0,
+            "cos": 1.0,
+            "sin": 0.0,
+            "state": APPROACHING,
+            "speed": np.nan,
         }
-        ck = np.concatenate([self.ck, self._combine(owner, key)])
-        order = np.argsort(ck, kind="stable")
-        self.ck = ck[order]
         for name in self._FIELDS:
-            setattr(self, name, np.concatenate([getattr(self, name), add[name]])[order])
+            setattr(self, name, merged(getattr(self, name), fill[name]))
         for name in ("traj_t", "traj_x", "traj_y"):
-            setattr(self, name, np.concatenate([getattr(self, name), np.full((k, self.depth), np.nan)])[order])
-        self.traj_n = np.concatenate([self.traj_n, np.zeros(k, np.int64)])[order]
+            setattr(self, name, merged(getattr(self, name), np.nan))
+        self.traj_n = merged(self.traj_n, 0)
 
     def remove_rows(self, mask: np.ndarray) -> None:
         """Drop the records where ``mask`` is True."""

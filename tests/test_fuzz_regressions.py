@@ -57,3 +57,9 @@ def test_experiment_fields_of_the_wrong_type(kw, match):
 def test_grid_junctions_must_be_ids():
     with pytest.raises(ConfigError, match="junctions must be junction ids"):
         manhattan_grid(junctions=False)
+
+
+def test_compare_with_no_model(capsys):
+    # StopIteration from reading the first model's row of an empty table
+    assert main(["validate-comm", "compare", "--models", ""]) == 2
+    assert capsys.readouterr().err.strip().startswith("error: models must name at least one comm model")

@@ -13,7 +13,7 @@ import json
 import attrs
 import pytest
 from fuzzing import fuzz
-from hypothesis import given
+from hypothesis import event, given
 from hypothesis import strategies as st
 
 from v2i.scenarios import manhattan_grid, single_junction
@@ -84,6 +84,8 @@ def _run(sc, traffic, comm, kw):
 def test_random_valid_runs_keep_the_invariants(traffic, comm, run):
     """Each traffic backend with a random comm backend (the first example is the simplest run)."""
     sc, kw = run
+    event(f"{traffic} x {comm}")  # shown by --hypothesis-show-statistics
+    event(f"{sc.name} {len(sc.network.junctions)} junction(s), {kw['protocol']}, {kw['controller']}")
     a, recs = _run(sc, traffic, comm, kw)
     assert conflicting_greens(recs) == []
     assert bad_indicators(a) == []

@@ -172,9 +172,18 @@ COMPARE_KEYS = (
 
 
 def compare(cfg, models=("ideal", "statistical", "event")) -> dict:
-    """The same run (a :class:`~v2i.config.RunConfig`) on each comm model, side by side."""
+    """The same run (a :class:`~v2i.config.RunConfig`) on each comm model, side by side.
+
+    Raises
+    ------
+    ConfigError
+        ``models`` names no model.
+    """
+    from .errors import ConfigError
     from .resolve import run_config
 
+    if isinstance(models, str) or not models:
+        raise ConfigError(f"models must name at least one comm model (e.g. ideal,statistical,event), got {models!r}")
     rows = {}
     for name in models:
         res = run_config(attrs.evolve(cfg, comm=name))

@@ -38,6 +38,8 @@ _FLAGS = {
     "sumocfg": "--sumocfg",
     "routes": "--routes",
     "additional": "--additional",
+    "attack": "--attack",
+    "defence": "--defence",
 }
 #: Fields whose name may open any message (never the subject of a sentence about something else).
 _ALWAYS_FLAG = ("trace", "net_file", "sumocfg", "routes", "additional")
@@ -167,6 +169,20 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
         metavar="S",
         help="traffic step in s, at most the duration (default 1)",
     )
+    p.add_argument(
+        "--attack",
+        default=None,
+        metavar="NAME",
+        help="an attack on the election: falsify, ghost, replay, flood, roadside (docs/security.md; "
+        "parameters: --param attack.NAME=VALUE)",
+    )
+    p.add_argument(
+        "--defence",
+        default=None,
+        metavar="NAME[,NAME]",
+        help="the RSUs' defences: auth, plausibility, ratelimit (docs/security.md; "
+        "parameters: --param defence.NAME=VALUE)",
+    )
     if seed:
         p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of every random stream of the run")
     p.add_argument(
@@ -255,6 +271,8 @@ def config_from_args(args: argparse.Namespace, **overrides: Any):
         sumocfg=getattr(args, "sumocfg", None),
         routes=getattr(args, "routes", None),
         additional=getattr(args, "additional", None),
+        attack=getattr(args, "attack", None),
+        defence=getattr(args, "defence", None),
     )
     kw = {k: val for k, val in kw.items() if val is not None}
     if getattr(args, "seed", None) is not None:

@@ -86,6 +86,16 @@ def _check_files(inst, attr, value) -> None:
         raise ConfigError(f"{attr.name} must be a path, comma-separated paths or a list of paths, got {value!r}")
 
 
+def _defences(value):
+    if value is None:
+        return ()
+    if isinstance(value, str):
+        return tuple(s.strip() for s in value.split(",") if s.strip())
+    if isinstance(value, (list, tuple)):
+        return tuple(value)
+    return value  # the resolver names what is wrong with it
+
+
 def _equipped(value):
     if isinstance(value, (list, tuple, set, frozenset)):
         if not all(isinstance(j, str) and j for j in value):
@@ -136,6 +146,12 @@ class RunConfig:
     routes, additional : tuple of str or None
         SUMO route and additional files for ``scenario="sumo"`` with
         ``net_file`` (text may list several, comma-separated).
+    attack : str or None
+        An attack on the election (``v2i.security.ATTACKS``; None: none;
+        docs/security.md).
+    defence : tuple of str
+        The RSUs' defences (``v2i.security.DEFENCES``; ``"auth,ratelimit"``
+        is accepted; empty: none).
     """
 
     scenario: str = attrs.field(default=DEFAULTS["scenario"], validator=v.name)
@@ -158,6 +174,8 @@ class RunConfig:
     sumocfg: str | None = attrs.field(default=None, converter=_path, validator=_check_path)
     routes: tuple[str, ...] | None = attrs.field(default=None, converter=_files, validator=_check_files)
     additional: tuple[str, ...] | None = attrs.field(default=None, converter=_files, validator=_check_files)
+    attack: str | None = None
+    defence: tuple[str, ...] = attrs.field(factory=tuple, converter=_defences)
 
     @demand.validator
     def _demand(self, attr, value) -> None:
@@ -193,6 +211,15 @@ class RunConfig:
                 d.pop(name)
             elif isinstance(d[name], tuple):
                 d[name] = list(d[name])
+        # Settings added later are absent at their defaults, as before they existed: keys and stored rows unchanged.
+        if d["grid_size"] is None:
+            d.pop("grid_size")
+        if d["attack"] is None:
+            d.pop("attack")
+        if d["defence"] == ():
+            d.pop("defence")
+        else:
+            d["defence"] = list(d["defence"])
         d["params"] = dict(self.params)
         d["equipped_junctions"] = (
             list(self.equipped_junctions) if isinstance(self.equipped_junctions, tuple) else self.equipped_junctions

@@ -28,11 +28,11 @@ from .errors import ConfigError
 from .params import V2IParams, coerce
 from .validate import did_you_mean
 
-PREFIXES = ("traffic", "comm", "protocol")
+PREFIXES = ("traffic", "comm", "protocol", "attack", "defence")
 
 
 def split(params: Mapping[str, Any] | tuple) -> tuple[dict, dict, dict[str, dict]]:
-    """(V2IParams overrides, controller options, {"traffic": {...}, "comm": {...}, "protocol": {...}, "fault": {...}})."""
+    """(V2IParams overrides, controller options, {prefix: {...}} for each of :data:`PREFIXES`, and "fault": {...})."""
     from .faults import PARAMS as FAULTS
 
     items = params.items() if isinstance(params, Mapping) else params

@@ -50,7 +50,7 @@ from .config import DEFAULTS, RunConfig
 from .control.sources import SOURCES
 from .errors import ConfigError, IncompatibleBackends
 from .faults import Faults
-from .options import backend_kwargs, split
+from .options import PREFIXES, backend_kwargs, split
 from .params import READINGS, V2IParams, coerce
 from .scenario import Scenario
 
@@ -82,6 +82,8 @@ class Parts:
     trace : path, text file or None
     faults : Faults or None
         The faults injected into the run (:mod:`v2i.faults`; None: none).
+    security : SecuritySpec
+        The attack and the defences (docs/security.md); inactive by default.
     """
 
     scenario: Scenario
@@ -96,6 +98,7 @@ class Parts:
     trace: Any = None
     protocol: Any = None
     faults: Faults | None = None
+    security: Any = None
 
 
 def resolve(run: RunConfig | Mapping[str, Any] | None = None, /, **keywords: Any) -> Parts:
@@ -136,6 +139,12 @@ def resolve(run: RunConfig | Mapping[str, Any] | None = None, /, **keywords: Any
         Controller parameters.
     seed : int
     trace : path or text file, optional
+    attack : str, optional
+        An attack on the election (``v2i.security.ATTACKS``); ``attack.X``
+        params set its :class:`~v2i.security.AttackParams`.
+    defence : str or list of str, optional
+        The RSUs' defences (``v2i.security.DEFENCES``); ``defence.X`` params
+        set their :class:`~v2i.security.DefenceParams`.
 
     Returns
     -------
@@ -175,6 +184,8 @@ _KEYWORDS = (
     "comm_options",
     "protocol_options",
     "trace",
+    "attack",
+    "defence",
     *scenarios_mod.SETTINGS,
 )
 
@@ -233,6 +244,8 @@ def _resolve(
     comm_options: Any = None,
     protocol_options: Any = None,
     trace: Any = None,
+    attack: Any = None,
+    defence: Any = None,
     **settings: Any,
 ) -> Parts:
     scenario = DEFAULTS["scenario"] if scenario is None else scenario
@@ -319,6 +332,7 @@ def _resolve(
     c_kw = backend_kwargs("comm", comm, comm_cls, c_opts) if isinstance(comm, str) else {}
     p_kw = backend_kwargs("protocol", protocol, protocol_cls, p_opts) if isinstance(protocol, str) else {}
     faults = Faults.parse(backend_over["fault"])
+    security = _security(attack, defence, backend_over["attack"], backend_over["defence"])
     # 4. the combination ------------------------------------------------------------
     allowed = getattr(factory, "sources", None)
     if allowed is not None and source_name not in allowed:
@@ -360,12 +374,46 @@ def _resolve(
         trace=trace,
         protocol=protocol_obj,
         faults=faults if faults.any else None,
+        security=security,
     )
+
+
+def _security(attack: Any, defence: Any, attack_opts: dict[str, Any], defence_opts: dict[str, Any]):
+    """The checked attack and defences, with their ``attack.X`` / ``defence.X`` parameters."""
+    from .security import AttackParams, DefenceParams, SecuritySpec, check_attack, parse_defences
+
+    name = check_attack(attack)
+    names = parse_defences(defence)
+    if attack_opts and name is None:
+        raise ConfigError(f"attack.{sorted(attack_opts)[0]} applies to a run with an attack (--attack NAME)")
+    if defence_opts and not names:
+        raise ConfigError(f"defence.{sorted(defence_opts)[0]} applies to a run with a defence (--defence NAME[,NAME])")
+    ap = _prefixed("attack", AttackParams, attack_opts)
+    dp = _prefixed("defence", DefenceParams, defence_opts)
+    return SecuritySpec(attack=name, defences=names, attack_params=ap, defence_params=dp)
+
+
+def _prefixed(prefix: str, cls: type, opts: dict[str, Any]) -> Any:
+    """``cls(**opts)``, each name checked and converted, errors naming ``prefix.NAME``."""
+    fields = attrs.fields_dict(cls)
+    for k in opts:
+        if k not in fields:
+            close = v.did_you_mean(k, fields, quote=False)
+            hint = f"; did you mean {prefix}.{close}?" if close else ""
+            raise ConfigError(
+                f"unknown parameter {prefix}.{k} (valid: {', '.join(f'{prefix}.{f}' for f in fields)}){hint}"
+            )
+    try:
+        return cls(**{k: coerce(cls, k, val) for k, val in opts.items()})
+    except ConfigError as e:
+        msg = str(e)
+        head = msg.split(" ", 1)[0]
+        raise ConfigError(f"{prefix}.{msg}" if head in fields else msg) from e
 
 
 def _split_params(params: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, dict[str, Any]]]:
     if params is None or isinstance(params, V2IParams):
-        return {}, {}, {"traffic": {}, "comm": {}, "protocol": {}, "fault": {}}
+        return {}, {}, {p: {} for p in (*PREFIXES, "fault")}
     items = params.items() if isinstance(params, Mapping) else params
     pairs = []
     for item in items:

@@ -44,7 +44,7 @@ class Indicator:
     unit : str
         Its unit (``s``, ``bit/s``, ``vehicles``, ...; ``-`` for a ratio, empty for a name).
     group : str
-        ``traffic``, ``communication``, ``protocol``, ``faults`` or ``description`` (what ran).
+        ``traffic``, ``communication``, ``protocol``, ``faults``, ``security`` or ``description`` (what ran).
     definition : str
         What the code computes, T being the simulated time at the end of the run (s).
     """
@@ -184,6 +184,22 @@ INDICATORS = (
         "the election's readings of the run, ``priority_clock``, ``lead``, ``map_sync`` and ``on_failure`` "
         '(docs/model.md, "Readings of the algorithm")',
     ),
+    Indicator("attack", "", "security", "the attack of the run (docs/security.md), None for none"),
+    Indicator("defence", "", "security", "the RSUs' defences, in the order of their checks (empty: none)"),
+    Indicator(
+        "rejected",
+        "messages",
+        "security",
+        "messages the RSUs' defences rejected, by reason (every reason of the defences on, zeros included; "
+        "empty without defences; docs/security.md)",
+    ),
+    Indicator(
+        "attack_extra",
+        "",
+        "security",
+        "the attack's counters: ``attackers`` (vehicles or roadside units) and ``attack_messages`` "
+        "(messages they changed or sent)",
+    ),
 )
 
 
@@ -239,6 +255,10 @@ class Result:
     protocol_extra: dict = attrs.field(factory=dict)
     faults: dict = attrs.field(factory=dict)
     readings: dict = attrs.field(factory=dict)
+    attack: str | None = None
+    defence: list = attrs.field(factory=list)
+    rejected: dict = attrs.field(factory=dict)
+    attack_extra: dict = attrs.field(factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain JSON-ready dict (the CLI's ``--json`` object)."""

@@ -14,7 +14,7 @@ from .errors import ConfigError
 
 #: Order of the spawned children; append only, never reorder (it would change
 #: every published result).
-STREAMS = ("demand", "traffic", "comm", "control", "app", "faults", "priority")
+STREAMS = ("demand", "traffic", "comm", "control", "app", "faults", "priority", "security")
 
 
 @attrs.frozen
@@ -29,6 +29,7 @@ class Streams:
     app: np.random.Generator  # the V2I application's timers (report phases)
     faults: np.random.Generator  # injected faults (malformed messages; v2i.faults)
     priority: np.random.Generator  # the election's priority-clock offsets (priority_clock="offset")
+    security: np.random.Generator  # who attacks, their keys and targets (v2i.security)
 
     @classmethod
     def from_seed(cls, seed: int) -> Streams:

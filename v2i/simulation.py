@@ -202,6 +202,7 @@ class Simulation:
         self._build_controllers()
         self._attach_v2i()
         self._attach_faults()
+        self._attach_security()
         self._build_sources()
         self._tick_index = 0
         self._shown: list[dict[str, str] | None] = [None] * len(self.scenario.network.junctions)
@@ -287,6 +288,32 @@ class Simulation:
             # The timing each junction's controller runs with, restored after a fallback to the program.
             self._own_timing = [h.timing for h in self.heads]
 
+    def _attach_security(self) -> None:
+        """The run's attack and defences (docs/security.md); without any, nothing changes.
+
+        The applications send through the security layer's channel (attacking
+        vehicles tamper, authentication signs), which sends through the fault
+        link; the attackers' own frames take the fault link too.
+        """
+        spec = self.parts.security
+        self.security = None
+        self._radio = self._link
+        if self.v2i_active and spec is not None and spec.active:
+            from .security import SecurityLayer
+
+            net, p = self.scenario.network, self.params
+            self.security = SecurityLayer(spec)
+            self.security.attach(
+                network=net,
+                rsus=self.equipped_idx,
+                trips=self.trips,
+                params=p,
+                protocol=self.protocol,
+                tick=self.tick,
+                rng=self.streams.security,
+            )
+            self._link = self.security.channel(self._radio)
+
     def _update_faults(self, tau: float) -> None:
         """Open and close the fault windows at ``tau``; junctions whose RSU cannot hear run their program."""
         start, end = self.faults.update(tau)
@@ -366,9 +393,12 @@ class Simulation:
             t = self.time
             self.protocol.observe(vs, t)
             eq = vs.equipped
-            self.comm.update_positions(
-                vs.id[eq].astype(np.int64) + VEHICLE_BASE, np.column_stack([vs.x[eq], vs.y[eq]]), t
-            )
+            ids, xy = vs.id[eq].astype(np.int64) + VEHICLE_BASE, np.column_stack([vs.x[eq], vs.y[eq]])
+            if self.security is not None:  # the attackers' invented identities are radio nodes too
+                self.security.observe(vs, t)
+                extra_ids, extra_xy = self.security.nodes()
+                ids, xy = np.concatenate([ids, extra_ids]), np.concatenate([xy, extra_xy])
+            self.comm.update_positions(ids, xy, t)
         self.observer.update(vs, self.time)
 
     def vehicles(self):
@@ -455,6 +485,8 @@ class Simulation:
                 d = self.faults.deliver(d, tau)
             if d.messages.size == 0 and d.events.size == 0:
                 return
+            if self.security is not None:
+                d = self.security.deliver(d, self._radio, tau)
             self.protocol.receive(d, self._link, tau)
             self._apply_requests()
 
@@ -475,6 +507,8 @@ class Simulation:
         if v2i:
             self._pump(tau)
             self.protocol.tick(self._link, tau)
+            if self.security is not None:
+                self.security.tick(self._radio, tau)
             self._pump(tau)
         self._advance_heads(tau)
         due = np.flatnonzero(self.next_decide <= tau + _EPS)
@@ -636,6 +670,18 @@ class Simulation:
             protocol_extra=dict(self.protocol.stats()) if self.v2i_active else {},
             faults=self._fault_counts(),
             readings={name: getattr(self.params, name) for name in READINGS},
+            **self._security_indicators(),
+        )
+
+    def _security_indicators(self) -> dict[str, Any]:
+        """The attack, the defences and what the RSUs rejected (docs/security.md)."""
+        spec = self.parts.security
+        sec = self.security
+        return dict(
+            attack=spec.attack if spec is not None else None,
+            defence=list(spec.defences) if spec is not None else [],
+            rejected=sec.rejected_counts() if sec is not None else {},
+            attack_extra=sec.stats() if sec is not None else {},
         )
 
     def _fault_counts(self) -> dict[str, Any]:

@@ -316,6 +316,11 @@ MESSAGE_DTYPE = np.dtype(
         ("stamp", "f8"),  # s, payload: GPS time of the position
         ("value", "i8"),  # payload: e.g. the edge of a request
         ("speed", "f8"),  # m/s, payload: the sender's speed (GPS), nan if not given
+        # Authentication (v2i.security; zero when the run has none): the signer's node id, its
+        # per-signer counter, and the simulated signature (0: unsigned).
+        ("signer", "i8"),
+        ("nonce", "i8"),
+        ("token", "i8"),
     ]
 )
 

@@ -484,6 +484,7 @@ _GROUPS = (
     ("communication", "Communication"),
     ("protocol", "Protocol"),
     ("faults", "Faults"),
+    ("security", "Security"),
     ("description", "What ran"),
 )
 

@@ -196,6 +196,8 @@ def experiment_from_args(args: argparse.Namespace):
         "sumocfg",
         "routes",
         "additional",
+        "attack",
+        "defence",
     ):
         value = getattr(args, name, None)
         if value is not None:

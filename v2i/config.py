@@ -89,8 +89,8 @@ def _check_files(inst, attr, value) -> None:
 def _defences(value):
     if value is None:
         return ()
-    if isinstance(value, str):
-        return tuple(s.strip() for s in value.split(",") if s.strip())
+    if isinstance(value, str):  # "auth,ratelimit" (or "auth+ratelimit", as a sweep's grid value)
+        return tuple(s.strip() for s in value.replace("+", ",").split(",") if s.strip())
     if isinstance(value, (list, tuple)):
         return tuple(value)
     return value  # the resolver names what is wrong with it
@@ -151,7 +151,7 @@ class RunConfig:
         docs/security.md).
     defence : tuple of str
         The RSUs' defences (``v2i.security.DEFENCES``; ``"auth,ratelimit"``
-        is accepted; empty: none).
+        and ``"auth+ratelimit"`` are accepted; empty: none).
     """
 
     scenario: str = attrs.field(default=DEFAULTS["scenario"], validator=v.name)

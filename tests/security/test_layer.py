@@ -100,3 +100,10 @@ def test_the_cli_refuses_a_bad_attack_in_one_line(capsys):
     err = capsys.readouterr().err
     assert code == 2 and err.startswith("error: ") and len(err.strip().splitlines()) == 1, err
     assert "did you mean 'ghost'" in err
+
+
+def test_a_sweep_can_name_the_defences_as_one_grid_value():
+    from v2i.experiments.spec import Experiment
+
+    exp = Experiment(name="s", base=RunConfig(**RUN), grid={"defence": ["auth+ratelimit", "plausibility"]})
+    assert [c.defence for c in exp.configs()] == [("auth", "ratelimit"), ("plausibility",)]

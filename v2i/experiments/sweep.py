@@ -193,6 +193,8 @@ def describe_run(cfg: RunConfig, names: tuple[str, ...] | None = None) -> str:
         "traffic",
         "comm",
         "protocol",
+        "attack",
+        "defence",
         "controller",
         "demand",
         "penetration",

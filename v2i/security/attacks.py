@@ -145,13 +145,17 @@ class Attack:
         self.present[ids] = True
         self.x[ids], self.y[ids], self.edge[ids], self.pos[ids] = x, y, edge, pos
 
-    def target(self, trips: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Per attacking vehicle: (RSU it approaches within ``range`` or -1, its edge, m to the stop line)."""
+    def target(self, trips: np.ndarray, reach: float | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per attacking vehicle: (RSU it approaches within ``reach`` m or -1, its edge, m to the stop line).
+
+        ``reach`` defaults to ``range``.
+        """
         e = self.edge[trips]
         ok = self.present[trips] & (e >= 0)
         rsu = np.where(ok, self.rsu_of_edge[np.maximum(e, 0)], -1)
         left = self.edge_len[np.maximum(e, 0)] - self.pos[trips]
-        rsu = np.where((rsu >= 0) & (left <= self.p.range), rsu, -1)
+        reach = self.p.range if reach is None else reach
+        rsu = np.where((rsu >= 0) & (left <= reach), rsu, -1)
         return rsu, e, left
 
     # -- hooks (no-ops by default) -----------------------------------------------------
@@ -180,7 +184,9 @@ class Attack:
 class Falsify(Attack):
     """An attacking vehicle reports a position within ``claim`` m of the light, on its own approach.
 
-    Knows: its own position and the junction's geometry. Sends: its own,
+    Knows: its own position and the junction's geometry. Sends, on every
+    approach of an equipped junction, however far (the radio decides
+    whether the RSU hears it): its own,
     properly signed reports (or BSMs) with a false position on its lane,
     closer as it gets closer (``claim * r / (r + claim)`` for a true distance
     ``r``), and its true speed. Wants: to be the closest vehicle of its
@@ -197,7 +203,7 @@ class Falsify(Attack):
         if not mine.any():
             return msgs
         sel = np.flatnonzero(mine)
-        rsu, edge, left = self.target(trip[sel])
+        rsu, edge, left = self.target(trip[sel], reach=np.inf)  # it lies whenever an RSU may hear it
         on = rsu >= 0
         if not on.any():
             return msgs

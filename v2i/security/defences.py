@@ -336,24 +336,49 @@ class RateLimit:
             return why
         T = self.tbl.cols
         r, s = self.tbl.index(msgs["dst"], msgs["src"])
-        order = np.lexsort((msgs["recv"], s, r))
-        for k in order.tolist():  # a bucket is sequential; batches per tick are small
-            a, b, now = r[k], s[k], float(msgs["recv"][k])
-            if now < T["banned"][a, b]:
-                why[k] = "rate"
-                continue
+        recv = msgs["recv"]
+        order = np.lexsort((recv, s, r))
+        pair = r[order] * self.tbl.width + s[order]
+        first = np.flatnonzero(np.r_[True, pair[1:] != pair[:-1]])
+        count = np.diff(np.r_[first, pair.size])
+        # Most senders have one message in a batch: their buckets in one go; the others in order.
+        one = order[first[count == 1]]
+        if one.size:
+            a, b, now = r[one], s[one], recv[one]
             last = T["t"][a, b]
-            tok = T["tokens"][a, b] if np.isnan(last) else min(p.burst, T["tokens"][a, b] + (now - last) * p.rate)
-            T["t"][a, b] = now
-            if tok >= 1.0:
-                T["tokens"][a, b] = tok - 1.0
-            else:
-                T["tokens"][a, b] = tok
-                T["banned"][a, b] = now + p.ban
-                why[k] = "rate"
-                if msgs["conn"][k] >= 0:
-                    self.close.append(np.array([msgs["conn"][k]], np.int64))
+            tok = np.where(
+                np.isnan(last), T["tokens"][a, b], np.minimum(p.burst, T["tokens"][a, b] + (now - last) * p.rate)
+            )
+            banned = now < T["banned"][a, b]
+            take = ~banned & (tok >= 1.0)
+            over = ~banned & ~take
+            T["t"][a[~banned], b[~banned]] = now[~banned]
+            T["tokens"][a[~banned], b[~banned]] = np.where(take, tok - 1.0, tok)[~banned]
+            T["banned"][a[over], b[over]] = now[over] + p.ban
+            why[one[banned | over]] = "rate"
+            self._close(msgs["conn"][one[over]])
+        for g in np.flatnonzero(count > 1).tolist():
+            for k in order[first[g] : first[g] + count[g]].tolist():  # a bucket is sequential
+                a, b, now = r[k], s[k], float(recv[k])
+                if now < T["banned"][a, b]:
+                    why[k] = "rate"
+                    continue
+                last = T["t"][a, b]
+                tok = T["tokens"][a, b] if np.isnan(last) else min(p.burst, T["tokens"][a, b] + (now - last) * p.rate)
+                T["t"][a, b] = now
+                if tok >= 1.0:
+                    T["tokens"][a, b] = tok - 1.0
+                else:
+                    T["tokens"][a, b] = tok
+                    T["banned"][a, b] = now + p.ban
+                    why[k] = "rate"
+                    self._close(msgs["conn"][[k]])
         return why
+
+    def _close(self, conn: np.ndarray) -> None:
+        conn = conn[conn >= 0]
+        if conn.size:
+            self.close.append(conn.astype(np.int64))
 
     def to_close(self) -> np.ndarray:
         """Connections of senders banned since the last call (the RSU closes them)."""

@@ -43,8 +43,10 @@ class AttackParams:
     rate : float
         messages/s a ``flood`` attacker sends on top of its own reports.
     range : float
-        m, how far from an attacker (vehicle or roadside unit) it hears the
-        RSUs and the vehicles it records, and targets an RSU.
+        m: a ``ghost`` attacker invents vehicles while it is within this
+        distance of its stop line; a ``replay`` attacker records the vehicles
+        within this distance of it (a falsifying vehicle lies wherever an RSU
+        may hear it).
     offset : float
         m, distance of a ``roadside`` attacker from the light.
     interval : float

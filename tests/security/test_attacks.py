@@ -8,7 +8,7 @@ from v2i.resolve import run_config
 from v2i.security import ATTACKS
 
 SEEDS = (0, 1)
-RUN = dict(scenario="single-junction", duration=300.0)
+RUN = dict(scenario="single-junction", comm="ideal", duration=300.0)
 
 
 def _run(seed, **kw):
@@ -30,7 +30,7 @@ def noise(clean):
 @pytest.mark.parametrize("protocol", ["paper", "bsm"])
 @pytest.mark.parametrize("attack", list(ATTACKS))
 def test_every_attack_runs_on_both_protocols_and_costs_airtime(attack, protocol):
-    kw = dict(scenario="single-junction", duration=120.0, seed=2, protocol=protocol)
+    kw = dict(scenario="single-junction", comm="ideal", duration=120.0, seed=2, protocol=protocol)
     base = run_config(RunConfig(**kw))
     a = run_config(RunConfig(**kw, attack=attack, params={"attack.share": "0.2"}))
     assert a.attack_extra["attackers"] >= 1 and a.attack_extra["attack_messages"] > 0

@@ -12,7 +12,8 @@ from v2i.resolve import run_config
 from v2i.rng import STREAMS, Streams
 from v2i.security import AUTH_DIGEST_BYTES
 
-RUN = dict(scenario="single-junction", duration=300.0, seed=3)
+# The ideal channel: it only counts bytes, so authentication must change nothing else there.
+RUN = dict(scenario="single-junction", comm="ideal", duration=300.0, seed=3)
 TRAFFIC = ("inserted", "ended", "running", "waiting", "mean_travel_time", "mean_action_interval", "messages_sent")
 
 

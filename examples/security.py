@@ -30,6 +30,7 @@ parser.add_argument("--quick", action="store_true", help="short runs on a 2 x 2 
 parser.add_argument("--protocol", default="paper", help="V2I application protocol (paper or bsm)")
 parser.add_argument("--comm", default="ideal", help="comm backend (ideal, statistical, event)")
 parser.add_argument("--seeds", type=int, default=None, help="seeds per configuration (default 2, 1 with --quick)")
+parser.add_argument("--only", choices=("junction", "grid"), default=None, help="run one scenario only")
 args = parser.parse_args()
 seeds = range(args.seeds if args.seeds is not None else (1 if args.quick else 2))
 # s: a grid trip is several 500 m blocks long, so the grid runs longer than the junction.
@@ -39,6 +40,10 @@ SCENARIOS = {
     if args.quick
     else dict(scenario="grid", duration=900.0),
 }
+if args.only == "junction":
+    SCENARIOS.pop("grid")
+elif args.only == "grid":
+    SCENARIOS.pop("single junction")
 DEFENCE_COLUMNS = (None, *DEFENCES)
 
 

@@ -139,6 +139,27 @@ RULES: tuple[InputRule, ...] = (
         apply=lambda x: _run(params=x),
     ),
     InputRule(
+        parameter="attack",
+        where="run",
+        rule="None or a registered attack name (v2i.security.ATTACKS; the closest one is suggested)",
+        example="falsfy",
+        apply=lambda x: _run(attack=x),
+    ),
+    InputRule(
+        parameter="defence",
+        where="run",
+        rule="registered defence names (v2i.security.DEFENCES), as a list or comma-separated",
+        example="auth,plausability",
+        apply=lambda x: _run(defence=x),
+    ),
+    InputRule(
+        parameter="attack.X, defence.X",
+        where="run",
+        rule="fields of AttackParams / DefenceParams, with an attack / a defence",
+        example={"attack.share": 0.1},
+        apply=lambda x: _run(params=x),
+    ),
+    InputRule(
         parameter="duration, step_length",
         where="run",
         rule="the duration is a whole number of traffic steps, and the step no longer than the duration",

@@ -196,6 +196,7 @@ class Falsify(Attack):
     name = "falsify"
 
     def tamper(self, msgs: np.ndarray, t: float) -> np.ndarray:
+        """Change the attackers' own messages before they go on the air."""
         kind, src = msgs["kind"], msgs["src"]
         trip = src - VEHICLE_BASE
         mine = np.isin(kind, (_REPORT, _BSM)) & (trip >= 0) & (trip < self.ctx.n_trips)
@@ -274,6 +275,7 @@ class Ghost(Attack):
     signs = True
 
     def attach(self, ctx: Context) -> None:
+        """Choose the attackers and prepare their identities."""
         super().attach(ctx)
         g = self.p.ghosts
         self.personas = _Personas(ctx.persona_base + np.arange(self.attackers.size * g))
@@ -290,9 +292,11 @@ class Ghost(Attack):
         P.xy[:, 0], P.xy[:, 1] = self.x[self.host], self.y[self.host]
 
     def claims(self, k: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(x, y, heading) the personas ``k`` claim."""
         return self.point(self.edge_of[k], self.p.claim * (self.rank[k] + 1))
 
     def tick(self, layer: Any, comm: Any, t: float) -> None:
+        """Send this tick's frames of the attack."""
         self._place(comm, t)
         P = self.personas
         if self.ctx.protocol == "paper":
@@ -322,6 +326,7 @@ class Ghost(Attack):
         layer.emit(m, comm, t, broadcast=kind == _BSM, sign=P.ids[due] if self.signs else None)
 
     def take(self, msgs: np.ndarray, events: np.ndarray, layer: Any, comm: Any, t: float) -> None:
+        """Handle what was delivered to the invented identities."""
         P = self.personas
         if events.size:
             P.events(events[(events["src"] >= P.ids[0])] if P.ids.size else events[:0])
@@ -348,6 +353,7 @@ class Ghost(Attack):
             layer.emit(m, comm, t, broadcast=False, sign=P.ids[k] if self.signs else None)
 
     def nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(node ids, positions) of the invented identities on the air now."""
         P = self.personas
         return P.ids[P.on], P.xy[P.on]
 
@@ -367,6 +373,7 @@ class Roadside(Ghost):
     signs = False
 
     def attach(self, ctx: Context) -> None:
+        """Choose the attackers and prepare their identities."""
         Attack.attach(self, ctx)
         net = ctx.network
         rsus = ctx.rsus
@@ -398,6 +405,7 @@ class Roadside(Ghost):
         P.retarget(np.arange(P.ids.size), self.site_of, comm, t)
 
     def tick(self, layer: Any, comm: Any, t: float) -> None:
+        """Send this tick's frames of the attack."""
         super().tick(layer, comm, t)
         if self.ctx.protocol != "paper":
             return
@@ -425,6 +433,7 @@ class Roadside(Ghost):
             layer.emit(m, comm, t, broadcast=False, sign=None)
 
     def stats(self) -> dict[str, Any]:
+        """Counters of the attack (JSON-able)."""
         return {"attackers": int(self.sites.size), "attack_messages": int(self.sent)}
 
 
@@ -442,6 +451,7 @@ class Replay(Attack):
     name = "replay"
 
     def attach(self, ctx: Context) -> None:
+        """Choose the attackers and prepare their identities."""
         super().attach(ctx)
         self.personas = _Personas(ctx.persona_base + np.arange(ctx.n_trips))
         self.host = np.full(ctx.n_trips, -1, np.int64)
@@ -450,6 +460,7 @@ class Replay(Attack):
         self.tape_host: list[np.ndarray] = []
 
     def overhear(self, msgs: np.ndarray, t: float) -> None:
+        """Record what is heard on the air."""
         trip = msgs["src"] - VEHICLE_BASE
         sel = np.isin(msgs["kind"], (_REPORT, _BSM)) & (trip >= 0) & (trip < self.ctx.n_trips)
         sel[sel] = ~self.attacker[trip[sel]]
@@ -464,6 +475,7 @@ class Replay(Attack):
             self.tape_host.append(live[np.argmin(d[near], axis=1)])
 
     def tick(self, layer: Any, comm: Any, t: float) -> None:
+        """Send this tick's frames of the attack."""
         P = self.personas
         if self.tape:
             tape, host = np.concatenate(self.tape), np.concatenate(self.tape_host)
@@ -510,6 +522,7 @@ class Replay(Attack):
         return rsus[np.argmin(d, axis=1)]
 
     def take(self, msgs: np.ndarray, events: np.ndarray, layer: Any, comm: Any, t: float) -> None:
+        """Handle what was delivered to the invented identities."""
         P = self.personas
         if events.size:
             P.events(events[events["src"] >= P.ids[0]])
@@ -536,6 +549,7 @@ class Replay(Attack):
             layer.emit(m, comm, t, broadcast=False, sign=P.ids[k])
 
     def nodes(self) -> tuple[np.ndarray, np.ndarray]:
+        """(node ids, positions) of the invented identities on the air now."""
         P = self.personas
         return P.ids[P.on], P.xy[P.on]
 
@@ -553,10 +567,12 @@ class Flood(Attack):
     name = "flood"
 
     def attach(self, ctx: Context) -> None:
+        """Choose the attackers and prepare their identities."""
         super().attach(ctx)
         self.last: np.ndarray | None = None
 
     def tamper(self, msgs: np.ndarray, t: float) -> np.ndarray:
+        """Change the attackers' own messages before they go on the air."""
         trip = msgs["src"] - VEHICLE_BASE
         mine = np.isin(msgs["kind"], (_REPORT, _BSM)) & (trip >= 0) & (trip < self.ctx.n_trips)
         mine[mine] = self.attacker[trip[mine]]
@@ -569,6 +585,7 @@ class Flood(Attack):
         return msgs
 
     def tick(self, layer: Any, comm: Any, t: float) -> None:
+        """Send this tick's frames of the attack."""
         if self.last is None or self.last.size == 0:
             return
         trip = self.last["src"] - VEHICLE_BASE

@@ -106,9 +106,11 @@ class Channel:
         return getattr(self._comm, name)
 
     def send(self, msgs: np.ndarray, t: float) -> None:
+        """Send ``msgs`` at ``t`` through the tampering and the signer."""
         self._comm.send(self._layer.outgoing(msgs, t), t)
 
     def broadcast(self, msgs: np.ndarray, t: float) -> None:
+        """Broadcast ``msgs`` at ``t`` through the tampering and the signer."""
         self._comm.broadcast(self._layer.outgoing(msgs, t), t)
 
 

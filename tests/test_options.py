@@ -9,13 +9,23 @@ from v2i.resolve import make_simulation
 
 def test_split_routes_names():
     v2i, ctl, backends = split(
-        {"alpha": "3", "gap": "2", "comm.range_m": "110", "traffic.dawdle_prob": "0.2", "protocol.interval": "0.2"}
+        {
+            "alpha": "3",
+            "gap": "2",
+            "comm.range_m": "110",
+            "traffic.dawdle_prob": "0.2",
+            "protocol.interval": "0.2",
+            "attack.share": "0.1",
+            "defence.rate": "5",
+        }
     )
     assert v2i == {"alpha": "3"} and ctl == {"gap": "2"}
     assert backends == {
         "comm": {"range_m": "110"},
         "traffic": {"dawdle_prob": "0.2"},
         "protocol": {"interval": "0.2"},
+        "attack": {"share": "0.1"},
+        "defence": {"rate": "5"},
         "fault": {},
     }
 

@@ -211,9 +211,6 @@ class RunConfig:
                 d.pop(name)
             elif isinstance(d[name], tuple):
                 d[name] = list(d[name])
-        # Settings added later are absent at their defaults, as before they existed: keys and stored rows unchanged.
-        if d["grid_size"] is None:
-            d.pop("grid_size")
         if d["attack"] is None:
             d.pop("attack")
         if d["defence"] == ():

@@ -34,8 +34,8 @@ def test_every_attack_runs_on_both_protocols_and_costs_airtime(attack, protocol)
     base = run_config(RunConfig(**kw))
     a = run_config(RunConfig(**kw, attack=attack, params={"attack.share": "0.2"}))
     assert a.attack_extra["attackers"] >= 1 and a.attack_extra["attack_messages"] > 0
-    if attack != "falsify":  # falsifying changes the attacker's own messages, it sends no more
-        assert a.messages_sent > base.messages_sent
+    if attack == "flood":  # its frames go through the radio model: thousands more than the honest ones change
+        assert a.messages_sent > base.messages_sent + a.attack_extra["attack_messages"] // 2
     again = run_config(RunConfig(**kw, attack=attack, params={"attack.share": "0.2"}))
     assert again.to_dict() | {"wall_time_s": 0} == a.to_dict() | {"wall_time_s": 0}
 

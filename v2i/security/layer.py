@@ -236,7 +236,7 @@ class SecurityLayer:
             self.attack.tick(self, comm, t)
 
     def deliver(self, d: Delivered, comm: Any, t: float) -> Delivered:
-        """What the protocol gets of a delivery: none of the invented identities', no rejected message."""
+        """What the protocol gets of a delivery: no message to an invented identity, no rejected message."""
         msgs, ev = d.messages, d.events
         base = self.persona_base
         if self.attack is not None:
@@ -244,7 +244,8 @@ class SecurityLayer:
             pe = (ev["src"] >= base) | (ev["dst"] >= base)
             if pm.any() or pe.any():
                 self.attack.take(msgs[pm], ev[pe], self, comm, t)
-                msgs, ev = msgs[~pm], ev[~pe]
+                # The RSUs see their connections' events (they learn and forget the connections by them).
+                msgs = msgs[~pm]
         if self.checks and msgs.size:
             judged = (msgs["dst"] >= 0) & (msgs["dst"] < VEHICLE_BASE) & np.isin(msgs["kind"], _JUDGED)
             sel = np.flatnonzero(judged)

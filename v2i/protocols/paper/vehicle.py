@@ -130,7 +130,8 @@ class VehicleApp:
                     ),
                     t,
                 )
-        ev = events[(events["src"] >= VEHICLE_BASE)]
+        # Connections of this run's vehicles only (an attacker's invented identities have theirs; v2i.security).
+        ev = events[(events["src"] >= VEHICLE_BASE) & (events["src"] < VEHICLE_BASE + self.state.size)]
         if ev.size:
             trip = ev["src"] - VEHICLE_BASE
             cur = self.conn[trip] == ev["conn"]

@@ -15,7 +15,7 @@ def test_every_contract_key_is_defined():
 
 def test_groups_units_and_definitions_are_filled():
     for ind in INDICATORS:
-        assert ind.group in {"traffic", "communication", "protocol", "faults", "description"}, ind.name
+        assert ind.group in {"traffic", "communication", "protocol", "faults", "security", "description"}, ind.name
         assert ind.definition and not ind.definition.endswith("."), ind.name
     units = {i.name: i.unit for i in INDICATORS}
     assert units["mean_travel_time"] == "s"

@@ -158,3 +158,31 @@ print(f"the table's cell: change {c.change_mean:.2f} ± {c.change_std:.2f} %, p 
 # trips need more, hence its 20 seeds (the smallest Wilcoxon p-value 20 seeds
 # allow is 2 / 2²⁰, about 2e-6). ``--test t`` uses the paired t-test instead,
 # which assumes normal per-seed differences.
+
+# %%
+# The radio ladder
+# ----------------
+#
+# A conclusion drawn on one radio model may not hold on another: the ideal
+# channel loses nothing within its range, the statistical and event-level
+# 802.11p models lose frames to collisions and fading, and the election reads
+# what arrives (:doc:`/conclusions`). Given a comma-separated list,
+# ``--comm`` runs the same seeds once per radio model, each into its own
+# folder, and writes ``ladder.md``: the tables side by side, then every cell
+# whose conclusion (the sign of the paired change, or its significance at 5 %)
+# differs between the models. ``--traffic ca,sumo`` and ``--variants`` (the
+# readings of the algorithm, :doc:`/model`) make the same report across
+# traffic backends and readings.
+ladder = Path(tempfile.mkdtemp()) / "ladder-junction"
+cmd = ["v2i", "reproduce", "junction", "--quick", "--seeds", "3", "--comm", "ideal,statistical"]
+print("$", " ".join(cmd), "--out ladder-junction --quiet")
+subprocess.run(
+    [sys.executable, "-m", "v2i.cli", *cmd[1:], "--out", str(ladder), "--quiet"],
+    capture_output=True,
+    text=True,
+    check=True,
+)
+print(sorted(p.name for p in ladder.iterdir()))
+# One of the report's tables, and its list of the conclusions that change:
+report = (ladder / "ladder.md").read_text()
+print(report[report.index("**Mean action interval") :])

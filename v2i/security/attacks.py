@@ -258,6 +258,56 @@ class _Personas:
         down = cur & ~est
         self.state[k[down]], self.conn[k[down]] = 0, -1
 
+    def on_air(self) -> tuple[np.ndarray, np.ndarray]:
+        """(node ids, positions) of the personas on the air now."""
+        return self.ids[self.on], self.xy[self.on]
+
+    def request_green(
+        self, msgs: np.ndarray, events: np.ndarray, layer: Any, comm: Any, t: float, value: np.ndarray, signs: bool
+    ) -> int:
+        """Take the connection events and answer every election of a persona with a request for green.
+
+        Parameters
+        ----------
+        msgs, events : numpy.ndarray
+            What was delivered to the personas this instant (messages, connection events).
+        layer, comm
+            The application protocol emitting the requests and the radio carrying them.
+        t : float
+            Now (s).
+        value : numpy.ndarray
+            Per persona, the edge it asks green for (-1: asks nothing).
+        signs : bool
+            Whether the requests are signed with the personas' credentials.
+
+        Returns
+        -------
+        int
+            The number of requests sent.
+        """
+        if events.size and self.ids.size:
+            self.events(events[events["src"] >= self.ids[0]])
+        el = msgs[msgs["kind"] == _ELECTED]
+        if el.size == 0:
+            return 0
+        k = self.index(el["dst"])
+        k = k[(self.state[k] == 2) & (self.conn[k] == el["conn"]) & (value[k] >= 0)]
+        if k.size:
+            m = messages(
+                k.size,
+                kind=_REQUEST,
+                src=self.ids[k],
+                conn=self.conn[k],
+                size=layer.payload_size(),
+                sent=t,
+                x=self.xy[k, 0],
+                y=self.xy[k, 1],
+                stamp=t,
+                value=value[k],
+            )
+            layer.emit(m, comm, t, broadcast=False, sign=self.ids[k] if signs else None)
+        return int(k.size)
+
 
 class Ghost(Attack):
     """An attacking vehicle invents ``ghosts`` vehicles queued on its approach, one identity each.
@@ -327,35 +377,11 @@ class Ghost(Attack):
 
     def take(self, msgs: np.ndarray, events: np.ndarray, layer: Any, comm: Any, t: float) -> None:
         """Handle what was delivered to the invented identities."""
-        P = self.personas
-        if events.size:
-            P.events(events[(events["src"] >= P.ids[0])] if P.ids.size else events[:0])
-        el = msgs[msgs["kind"] == _ELECTED]
-        if el.size == 0:
-            return
-        k = P.index(el["dst"])
-        ok = (P.state[k] == 2) & (P.conn[k] == el["conn"]) & (self.edge_of[k] >= 0)
-        k = k[ok]
-        if k.size:
-            m = messages(
-                k.size,
-                kind=_REQUEST,
-                src=P.ids[k],
-                conn=P.conn[k],
-                size=layer.payload_size(),
-                sent=t,
-                x=P.xy[k, 0],
-                y=P.xy[k, 1],
-                stamp=t,
-                value=self.edge_of[k],
-            )
-            self.sent += k.size
-            layer.emit(m, comm, t, broadcast=False, sign=P.ids[k] if self.signs else None)
+        self.sent += self.personas.request_green(msgs, events, layer, comm, t, self.edge_of, self.signs)
 
     def nodes(self) -> tuple[np.ndarray, np.ndarray]:
         """(node ids, positions) of the invented identities on the air now."""
-        P = self.personas
-        return P.ids[P.on], P.xy[P.on]
+        return self.personas.on_air()
 
 
 class Roadside(Ghost):
@@ -523,35 +549,11 @@ class Replay(Attack):
 
     def take(self, msgs: np.ndarray, events: np.ndarray, layer: Any, comm: Any, t: float) -> None:
         """Handle what was delivered to the invented identities."""
-        P = self.personas
-        if events.size:
-            P.events(events[events["src"] >= P.ids[0]])
-        el = msgs[msgs["kind"] == _ELECTED]
-        if el.size == 0:
-            return
-        k = P.index(el["dst"])
-        ok = (P.state[k] == 2) & (P.conn[k] == el["conn"]) & (self.value[k] >= 0)
-        k = k[ok]
-        if k.size:
-            m = messages(
-                k.size,
-                kind=_REQUEST,
-                src=P.ids[k],
-                conn=P.conn[k],
-                size=layer.payload_size(),
-                sent=t,
-                x=P.xy[k, 0],
-                y=P.xy[k, 1],
-                stamp=t,
-                value=self.value[k],
-            )
-            self.sent += k.size
-            layer.emit(m, comm, t, broadcast=False, sign=P.ids[k])
+        self.sent += self.personas.request_green(msgs, events, layer, comm, t, self.value, True)
 
     def nodes(self) -> tuple[np.ndarray, np.ndarray]:
         """(node ids, positions) of the invented identities on the air now."""
-        P = self.personas
-        return P.ids[P.on], P.xy[P.on]
+        return self.personas.on_air()
 
 
 class Flood(Attack):

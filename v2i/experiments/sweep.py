@@ -324,18 +324,36 @@ class _Driver:
     def _show(self) -> None:
         self.bar.update(done=self.done, failed=self.failed, running=len(self.in_flight))
 
-    def _submit(self, cfg: RunConfig, alone: bool) -> None:
+    def _submit(self, cfg: RunConfig, alone: bool) -> bool:
+        """Submit one run; False if the pool was found broken instead (the run goes back to its queue)."""
+        try:
+            fut = self.ex.submit(execute, Task(cfg, self.runner))
+        except Exception as e:
+            if not self.ex.is_worker_loss(e):
+                raise
+            # A worker died after the last wait returned, so the pool refuses new work
+            # before any future has said it broke: recover now; this run never started.
+            self._recover_broken_pool()
+            if alone:
+                self.suspects.insert(0, cfg)
+            else:
+                self.pending.append(cfg)
+            return False
         k = (cfg.key(), cfg.seed)
         self.attempts[k] = self.attempts.get(k, 0) + 1
-        self.in_flight[self.ex.submit(execute, Task(cfg, self.runner))] = (cfg, alone)
+        self.in_flight[fut] = (cfg, alone)
+        return True
 
     def _submit_more(self) -> None:
-        if self.suspects:
-            if not self.in_flight:
-                self._submit(self.suspects.pop(0), alone=True)
-            return
-        while self.pending and len(self.in_flight) < self.ex.capacity:
-            self._submit(self.pending.pop(), alone=False)
+        while True:
+            if self.suspects:
+                # suspects run alone, on a pool with nothing else in flight
+                if self.in_flight or self._submit(self.suspects.pop(0), alone=True):
+                    return
+            elif not self.pending or len(self.in_flight) >= self.ex.capacity:
+                return
+            else:
+                self._submit(self.pending.pop(), alone=False)
 
     def _collect(self, finished: Iterable[cf.Future]) -> bool:
         """Record the finished futures' outcomes; True if one of them lost its worker (the pool is broken)."""

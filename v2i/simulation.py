@@ -46,6 +46,7 @@ from .resolve import Parts, resolve
 from .result import Result, action_interval, mean_or_none
 from .rng import Streams
 from .scenario import Scenario
+from .scenarios.sumo_picture import state_kind
 from .traffic.base import TrafficBackend
 from .types import VEHICLE_BASE, JunctionView, KnownVehicles
 
@@ -258,6 +259,9 @@ class Simulation:
         # trace records what it shows, read back from the backend, not the head's static program.
         self._native_idx = [k for k, n in enumerate(self._native) if n]
         self._native_shown: dict[int, dict[str, str]] = {}
+        # Its green onsets (mean action interval) are the ones SUMO made, read back each step.
+        self._native_onsets: dict[int, list[float]] = {k: [] for k in self._native_idx}
+        self._native_state: dict[int, str] = {}
         self._intervals = np.array([c.interval for c in self.controllers], float)
         self.next_decide = np.where(np.isfinite(self._intervals), 0.0, np.inf)
         # A request answers a decision; an open-loop controller (interval inf)
@@ -447,8 +451,8 @@ class Simulation:
         dt = self.scenario.step_length
         self._advance_heads(t0)
         self._show_signals(t0)
-        if self._trace is not None and self._native_idx:
-            self._record_native_signals(t0)
+        if self._native_idx:
+            self._read_native_signals(t0)
         while self._tick_index * self.tick < t0 + dt - _EPS:
             tau = self._tick_index * self.tick
             if tau >= t0 - _EPS:
@@ -467,15 +471,33 @@ class Simulation:
             self._record(trace_records.sample(self))
         self._wall += _time.perf_counter() - w0
 
-    def _record_native_signals(self, t: float) -> None:
-        """Trace the lights the backend runs itself as they are now (SUMO's state, read through libsumo)."""
+    def _read_native_signals(self, t: float) -> None:
+        """The lights the backend runs itself as they are now (SUMO's state, read through libsumo).
+
+        A green onset is counted where the state becomes a green phase (a green
+        link and no yellow, as :func:`~v2i.scenarios.sumo_picture.program_phases`
+        defines it) after a yellow or red state or another green state: the
+        phase changes SUMO made, an actuated program's included. The trace
+        records the approach colours when they change.
+        """
         net = self.scenario.network
         for k in self._native_idx:
             junction = net.junctions[k]
-            colors = approach_colors(junction, self.traffic.signal_state(junction.id))
-            if colors != self._native_shown.get(k):
-                self._native_shown[k] = colors
-                self._record({"kind": "signal", "t": t, "junction": junction.id, "state": colors})
+            state = self.traffic.signal_state(junction.id)
+            prev = self._native_state.get(k)
+            if state != prev:
+                self._native_state[k] = state
+                if state_kind(state) == "g":
+                    self._native_onsets[k].append(t)
+            if self._trace is not None:
+                colors = approach_colors(junction, state)
+                if colors != self._native_shown.get(k):
+                    self._native_shown[k] = colors
+                    self._record({"kind": "signal", "t": t, "junction": junction.id, "state": colors})
+
+    def _onsets(self, k: int) -> list[float]:
+        """Green onset times (s) of junction ``k``: SUMO's own for a light it runs, else its head's."""
+        return self._native_onsets[k] if k in self._native_onsets else self.heads[k].onsets
 
     def _pump(self, tau: float, rounds: int = 4) -> None:
         """Handle what the channel delivered by ``tau``, and the answers it causes at once."""
@@ -709,8 +731,8 @@ class Simulation:
             mean_travel_time_equipped=mean_or_none(log.arrived[done & eq] - log.inserted[done & eq]),
             mean_travel_time_unequipped=mean_or_none(log.arrived[done & ~eq] - log.inserted[done & ~eq]),
             mean_insertion_delay=mean_or_none(log.inserted[ins] - self.trips.depart[ins]),
-            mean_action_interval=action_interval([h.onsets for h in self.heads]),
-            mean_action_interval_equipped=action_interval([self.heads[k].onsets for k in self.equipped_idx]),
+            mean_action_interval=action_interval([self._onsets(k) for k in range(len(self.heads))]),
+            mean_action_interval_equipped=action_interval([self._onsets(int(k)) for k in self.equipped_idx]),
         )
 
     def _comm_indicators(self) -> dict[str, Any]:

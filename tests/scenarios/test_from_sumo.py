@@ -110,6 +110,32 @@ def test_trace_of_program_is_what_sumo_showed():
     assert traced != static  # the actuated program stretched or cut its phases
 
 
+def test_action_interval_of_program_counts_what_sumo_switched():
+    """The mean action interval of a light SUMO runs is the gap between the green onsets SUMO made."""
+    from v2i.result import action_interval
+    from v2i.scenarios.sumo_picture import state_kind
+
+    d = SHIPPED["cross"].parent / "cross"
+    sc = from_sumo(
+        net=d / "cross.net.xml", routes=d / "cross.rou.xml", additional=d / "cross.tls_opt.add.xml", duration=300.0
+    )
+    sim = Simulation(sc, traffic="sumo", comm="ideal", controller="program", seed=0)
+    (junction,) = sc.network.junctions
+    onsets, prev = [], None
+    while sim.time < sc.duration - 1e-9:
+        state = sim.traffic.signal_state(junction.id)
+        if state != prev and state_kind(state) == "g":
+            onsets.append(sim.time)
+        prev = state
+        sim.step()
+    static = list(sim.heads[0].onsets)  # the program's own phase starts, as its files give them
+    r = sim.result()
+    sim.close()
+    assert len(onsets) > 4
+    assert r.mean_action_interval == pytest.approx(action_interval([onsets]))
+    assert r.mean_action_interval != pytest.approx(action_interval([static]))  # the actuated program moved them
+
+
 def test_picture_of_a_shipped_net():
     sc = from_sumo(SHIPPED["cross_demo"], duration=100.0)
     (j,) = sc.network.junctions

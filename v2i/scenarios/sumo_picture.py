@@ -129,20 +129,20 @@ def additional_programs(files: Sequence[Path]) -> dict[str, tuple[str, str, floa
     return out
 
 
+def state_kind(state: str) -> str:
+    """``"y"`` for a state with a yellow link, else ``"g"`` with a green link, else ``"r"``."""
+    if any(c in _YELLOW for c in state):
+        return "y"
+    return "g" if any(c in "Gg" for c in state) else "r"
+
+
 def program_phases(where: str, states: list[tuple]) -> list[Phase]:
     """Green phases with their true yellows and all-reds (see the module docstring).
 
     ``states`` are ``(state, duration, minDur, maxDur)``; the returned phases'
     ``green`` sets are filled in by the caller (they are per link here).
     """
-    kinds = []
-    for st, *_ in states:
-        if any(c in _YELLOW for c in st):
-            kinds.append("y")
-        elif any(c in "Gg" for c in st):
-            kinds.append("g")
-        else:
-            kinds.append("r")
+    kinds = [state_kind(st) for st, *_ in states]
     if "g" not in kinds:
         return []
     first = kinds.index("g")

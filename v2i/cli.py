@@ -93,8 +93,8 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
         "--net",
         dest="net_file",
         metavar="FILE.net.xml",
-        help="import a SUMO network (implies --scenario net; applies to net only; with --routes or "
-        "--additional, scenario sumo)",
+        help="a SUMO network, run as its file is with random trips from SUMO's randomTrips.py (implies "
+        "--scenario net; applies to net only; with --routes or --additional, scenario sumo)",
     )
     p.add_argument(
         "--sumocfg",
@@ -138,8 +138,9 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
         type=float,
         default=None,
         metavar="VEH_PER_H_PER_LANE",
-        help=f"demand within [0, 3600] (single-junction, default {DEFAULT_DEMAND:g}; net, default its fringe rate; "
-        "not the grid, whose demand is its zone table)",
+        help=f"demand within [0, 3600] (single-junction: veh/h per lane, default {DEFAULT_DEMAND:g}; net and "
+        "sumo without vehicles in the files: veh/h of random trips over the network, default 120 veh/h per km "
+        "of road; not the grid, whose demand is its zone table)",
     )
     p.add_argument(
         "--penetration",

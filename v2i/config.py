@@ -112,7 +112,8 @@ class RunConfig:
     Attributes
     ----------
     scenario : str
-        ``"single-junction"``, ``"grid"`` (docs/scenarios.md) or ``"net"`` (``net_file``).
+        ``"single-junction"``, ``"grid"`` (docs/scenarios.md), ``"net"``
+        (``net_file``) or ``"sumo"`` (``sumocfg``, or ``net_file`` with ``routes``).
     traffic, comm, controller : str
         Registry names (``v2i.traffic.BACKENDS``, ``v2i.comm.BACKENDS``,
         ``v2i.control.CONTROLLERS``).
@@ -136,7 +137,8 @@ class RunConfig:
         Overrides of :class:`~v2i.params.V2IParams` fields and of controller
         parameters (``--param NAME=VALUE``).
     net_file : str or None
-        Path of a SUMO ``.net.xml`` for ``scenario="net"``.
+        Path of a SUMO ``.net.xml`` for ``scenario="net"`` (the file as it
+        is, with random trips from SUMO's ``randomTrips.py``) or ``"sumo"``.
     grid_size : str or None
         ``"ROWSxCOLS"`` of ``scenario="grid"`` (None: the paper's 4 x 4;
         docs/experiments.md, "Grids of any size").

@@ -288,3 +288,44 @@ def test_cli_runs_a_sumocfg_and_refuses_bad_files(tmp_path, capsys):
     assert main(["run", "--net", str(net), "--routes", str(tmp_path / "r.rou.xml"), "--traffic", "sumo"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("error: ") and "r.rou.xml" in err[0] and "'lorry'" in err[0]
+
+
+# -- a net alone (scenario `net`, `--net FILE`): the file as it is, randomTrips.py's demand ----------------
+
+
+def test_net_alone_runs_the_file_as_it_is(generated):
+    from v2i.scenarios import build
+    from v2i.scenarios.from_sumo import RandomTripsTool
+
+    sc = build("net", net_file=str(generated["grid"]), duration=120.0, equipped_junctions=["A0", "B1"])
+    assert sc.sumo is not None and sc.sumo.net == generated["grid"] and not sc.sumo.routes
+    assert isinstance(sc.demand, RandomTripsTool) and sc.demand.rate is None
+    assert sc.realise(np.random.default_rng(0)).equipped_junctions == {"A0", "B1"}
+    rated = build("net", net_file=str(generated["grid"]), duration=3600.0, demand=200.0)
+    assert rated.demand.rate == 200.0
+    assert len(rated.realise(np.random.default_rng(0)).trips) == pytest.approx(200, abs=2)
+
+
+def test_net_alone_refuses_bad_input(generated, tmp_path):
+    from v2i.scenarios import build
+
+    with pytest.raises(ConfigError, match=r"equipped_junctions: unknown traffic light id\(s\) \['Z9'\].*A0"):
+        build("net", net_file=str(generated["grid"]), equipped_junctions=["A0", "Z9"])
+    with pytest.raises(ConfigError, match=r"nope\.net\.xml"):
+        build("net", net_file=str(tmp_path / "nope.net.xml"))
+    bad = tmp_path / "bad.net.xml"
+    bad.write_text("<net><edge id='a' from=")
+    with pytest.raises(ConfigError, match=r"bad\.net\.xml: not a"):
+        build("net", net_file=str(bad))
+
+
+def test_cli_net_alone(generated, capsys):
+    import json
+
+    from v2i.cli import main
+
+    args = ["run", "--net", str(generated["grid"]), "--traffic", "sumo", "--controller", "program"]
+    assert main([*args, "--duration", "60", "--json"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["controller"] == "program" and out["inserted"] > 0
+    assert out["inserted"] == out["ended"] + out["running"]

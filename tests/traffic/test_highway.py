@@ -23,7 +23,8 @@ from v2i.cli import main
 from v2i.errors import BackendUnavailable, ConfigError
 from v2i.rng import Streams
 from v2i.scenario import Edge, Network, Scenario, TripList
-from v2i.scenarios import from_sumo_net, manhattan_grid, single_junction
+from v2i.scenarios import manhattan_grid, single_junction
+from v2i.scenarios.from_sumo import from_sumo
 from v2i.simulation import Simulation
 from v2i.testing import check_traffic_backend
 from v2i.traffic import TrafficBackend, backend_class, make_backend
@@ -173,7 +174,7 @@ def test_contract_grid():
 
 
 def test_contract_imported_net(tls_grid):
-    out = check_traffic_backend(HighwayEnvBackend, from_sumo_net(tls_grid, duration=300), duration=300)
+    out = check_traffic_backend(HighwayEnvBackend, from_sumo(net=tls_grid, duration=300), duration=300)
     assert out["ended"] > 10
 
 

@@ -86,6 +86,37 @@ def test_edge_level_connections_match_the_network():
     assert got == want
 
 
+def test_picture_of_the_built_grid_is_the_grid():
+    """Read back as a user's net, the built grid has the grid's edges, movements and phases."""
+    from v2i.scenarios.sumo_picture import sumo_picture
+
+    grid = manhattan_grid()
+    a, b = grid.network, sumo_picture(build(grid.network).net_file)
+    assert {e.id for e in a.edges} == {e.id for e in b.edges}
+    for e in a.edges:
+        f = b.edge(e.id)
+        assert (f.from_node, f.to_node, f.lanes) == (e.from_node, e.to_node, e.lanes)
+        assert f.length == pytest.approx(e.length, abs=0.01)
+    assert {(a.edges[i].id, a.edges[k].id) for i, k in a.movements} == {
+        (b.edges[i].id, b.edges[k].id) for i, k in b.movements
+    }
+    for j in a.junctions:
+        k = b.junction(j.id)
+        assert [set(p.green) for p in k.phases] == [set(p.green) for p in j.phases]
+        assert [(p.duration, p.yellow) for p in k.phases] == [(42.0, 3.0), (42.0, 3.0)]
+
+
+def test_netconvert_failure_is_a_config_error():
+    from v2i.scenario import Network, Node, edges_between
+
+    nodes = {"A": Node("A", 0.0, 0.0), "B B": Node("B B", 100.0, 0.0)}
+    net = Network(
+        nodes=tuple(nodes.values()), edges=tuple(edges_between(nodes, [("e", "A", "B B")], 10.0)), junctions=()
+    )
+    with pytest.raises(ConfigError, match=r"netconvert failed on the scenario network: .*'B B'"):
+        build(net)
+
+
 def test_states_follow_the_trips_and_the_geometry():
     sc = single_junction(demand=900, penetration=0.5, duration=120)
     b, trips = _load(sc)

@@ -15,7 +15,8 @@ scenario                  run settings that apply
 ``grid``                  penetration, equipped_junctions (share or ids),
                           duration (1800 s), step_length (1 s),
                           grid_size (``ROWSxCOLS``, 4x4)
-``net``                   net_file (required), demand (veh/h per entry lane),
+``net``                   net_file (required; the net as it is, with SUMO's
+                          randomTrips.py), demand (veh/h over the network),
                           penetration, equipped_junctions, duration (3600 s),
                           step_length (1 s)
 ``sumo``                  sumocfg, or net_file with routes and additional
@@ -38,7 +39,6 @@ from ..registry import Registry
 from ..scenario import Scenario
 from .manhattan import manhattan_grid
 from .single_junction import single_junction
-from .sumo_net import from_sumo_net
 
 #: Run settings a scenario may take (``RunConfig`` fields, ``--flags``).
 SETTINGS = (
@@ -105,12 +105,9 @@ def _grid(*, equipped_junctions=None, grid_size=None, **kw) -> Scenario:
     return manhattan_grid(**kw)
 
 
-def _net(*, net_file, equipped_junctions=None, **kw) -> Scenario:
-    if equipped_junctions is not None:
-        kw["equipped_junctions"] = (
-            frozenset(equipped_junctions) if isinstance(equipped_junctions, (tuple, list, set)) else equipped_junctions
-        )
-    return from_sumo_net(net_file, **kw)
+def _net(*, net_file, **kw) -> Scenario:
+    # The net's file as it is, with random trips from SUMO's randomTrips.py (scenario 'sumo' without routes).
+    return _sumo_files(net_file=net_file, **kw)
 
 
 def _sumo_files(*, sumocfg=None, net_file=None, routes=None, additional=None, **kw) -> Scenario:
@@ -145,7 +142,7 @@ SCENARIOS.register(
     ScenarioBuilder(
         _net, ("net_file", "demand", "penetration", "equipped_junctions", "duration", "step_length"), ("net_file",)
     ),
-    help="a SUMO .net.xml (--net FILE) with random fringe-to-fringe trips",
+    help="a SUMO .net.xml as it is (--net FILE) with random trips from SUMO's randomTrips.py (docs/backends.md)",
 )
 SCENARIOS.register(
     "sumo",
@@ -172,4 +169,4 @@ def build(name: str, **settings: Any) -> Scenario:
     return SCENARIOS.get(name)(name, settings)
 
 
-__all__ = ["SCENARIOS", "SETTINGS", "ScenarioBuilder", "build", "from_sumo_net", "manhattan_grid", "single_junction"]
+__all__ = ["SCENARIOS", "SETTINGS", "ScenarioBuilder", "build", "manhattan_grid", "single_junction"]

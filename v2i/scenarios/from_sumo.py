@@ -206,6 +206,13 @@ def from_sumo(
         equipped: float | frozenset[str] = float(v.check("equipped_junctions", equipped_junctions, v.probability))
     else:
         equipped = frozenset([equipped_junctions] if isinstance(equipped_junctions, str) else equipped_junctions)
+        valid = sorted(j.id for j in network.junctions)
+        unknown = sorted(equipped - set(valid))
+        if unknown:
+            raise ConfigError(
+                f"equipped_junctions: unknown traffic light id(s) {unknown} in {files.net} "
+                f"(its lights: {', '.join(valid)})"
+            )
     if name is None:
         base = Path(sumocfg if sumocfg is not None else files.net).name
         name = base.split(".")[0] or "sumo"

@@ -418,8 +418,12 @@ class HighwayEnvBackend:
             depart_time=self._log_in[self._vid],
         )
 
-    def set_signal(self, junction: str, state: Mapping[str, str]) -> None:
-        """Show ``state`` (incoming edge id -> ``"G"``/``"y"``/``"r"``) at ``junction``."""
+    def set_signal(self, junction: str, state: Mapping[str, str], links: str | None = None) -> None:
+        """Show ``state`` (incoming edge id -> ``"G"``/``"y"``/``"r"``) at ``junction``.
+
+        ``links`` (a SUMO light's state per link) is not used: highway-env's
+        stop lines are per lane of an approach, so the approach's colour applies.
+        """
         self._require()
         j = self._net.junction(junction)
         for eid, colour in state.items():

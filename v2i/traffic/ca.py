@@ -75,7 +75,9 @@ A trip is due at its departure time. At the end of each tick (and at load,
 for time 0) every origin edge inserts the first due vehicle of its queue, at
 speed 0 with its rear at the edge's start (front ``vehicle_length`` in), if
 that many metres are free; due vehicles that could not enter wait
-(``TrafficCounts.waiting``). At insertion the vehicle is routed on the fastest
+(``TrafficCounts.waiting``). A vehicle of a user's SUMO files with
+``departSpeed``, ``departPos`` or ``departLane`` is placed as
+:mod:`v2i.traffic.ca_depart` says instead. At insertion the vehicle is routed on the fastest
 path to its destination given the current edge travel times
 (:class:`~v2i.traffic.routing.EdgeRouter`, one Dijkstra per distinct origin
 of the tick). The travel time of an edge is its free part crossed at the
@@ -119,6 +121,8 @@ from ..errors import ConfigError, SimulationError
 from ..scenario import Scenario, Trips
 from .base import COLORS, GREEN, RED, YELLOW, TrafficCounts, TripLog, VehicleStates
 from ..routing import EdgeRouter
+from .ca_depart import ADAPTED, LANE_FREE, LANE_GIVEN, LANE_RANDOM, SPEED_AVG, SPEED_GIVEN
+from .ca_depart import SPEED_LAST, SPEED_RANDOM, SPEED_ZERO, LaneOccupancy, config_defaults, depart_rules
 
 _SIG = {GREEN: 0, YELLOW: 1, RED: 2}
 _BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells
@@ -289,6 +293,7 @@ class CellularAutomaton:
         self._trips = trips
         self._lane_groups(net)
         self._given_routes(net, trips)
+        self._load_depart_rules(scenario, trips)
         self._depart = np.asarray(trips.depart, dtype=float)
         n_t = len(trips)
         self._log_in = np.full(n_t, np.nan)
@@ -517,6 +522,20 @@ class CellularAutomaton:
         self._given_len = lens
         self._given_at = np.concatenate([[0], np.cumsum(lens)[:-1]])
         self._given_flat = np.concatenate(parts)
+
+    def _load_depart_rules(self, scenario: Scenario, trips: Trips) -> None:
+        """SUMO's ``departSpeed``/``departPos``/``departLane`` of the trips (:mod:`v2i.traffic.ca_depart`).
+
+        None for demand without them (every built-in scenario): insertion is
+        then exactly the rule of the module docstring, and nothing is drawn.
+        """
+        files = getattr(scenario, "sumo", None)
+        defaults = config_defaults(files.options) if files is not None else {}
+        self._rules = depart_rules(getattr(trips, "specs", None), defaults)
+        self._rules_u = None
+        if self._rules is not None and self._rules.needs_draws:
+            self._rules_u = self._rng.random((len(trips), 3))  # speed, lane, position
+        self._tick_new: list[tuple[np.ndarray, np.ndarray]] = []
 
     def _change_lanes(self) -> None:
         """Lane changes on multi-lane edges, before the move (Rickert et al. 1996, symmetric rules).
@@ -934,6 +953,7 @@ class CellularAutomaton:
         On the built-in networks (no lane connections) one vehicle per origin
         edge and tick, as before. ``first_new`` is updated for the lanes filled.
         """
+        self._tick_new = []
         new = self._insert(t, first_new, keep)
         if new is None or not (self._lane_choice and self._multi):
             return new
@@ -966,17 +986,21 @@ class CellularAutomaton:
         space = np.where(first_new >= 0, first_new - (L - 1), self._Lc - self._prot)
         room, best = self._edge_room(space)
         qi = np.flatnonzero(due)
-        qi = qi[room[self._q_edge[qi]] >= L]
-        if qi.size == 0:
-            return None
-        rows = self._q_rows[ptr[qi]]
-        self._q_ptr[qi] += 1
-        orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
-        dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
-        if self._has_given:
-            flat, lens = self._routes_with_given(rows, orig, dest, keep)
+        placed = None
+        if self._rules is None:
+            qi = qi[room[self._q_edge[qi]] >= L]
+            if qi.size == 0:
+                return None
+            rows = self._q_rows[ptr[qi]]
+            orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
+            dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
+            flat, lens = self._insertion_routes(rows, orig, dest, keep)
         else:
-            flat, lens = self._router.routes(self._travel_times(keep), orig, dest)
+            got = self._select_with_rules(qi, space, room, keep)
+            if got is None:
+                return None
+            qi, rows, orig, dest, flat, lens, placed = got
+        self._q_ptr[qi] += 1
         # each route followed by a -1 end marker
         ends = np.cumsum(lens + 1)
         beg = self._pool_n + ends - (lens + 1)
@@ -1005,14 +1029,125 @@ class CellularAutomaton:
             g0 = self._gpool[beg]
             room_g, best_g = self._group_room(space)
             lanes = np.where(room_g[g0] >= L, best_g[g0], lanes).astype(np.int32)
+        keys = (self._lane_off[lanes] + (L - 1)).astype(self._kdt)
+        speeds = np.zeros(k, dtype=self._kdt)
+        if placed is not None:  # SUMO's depart attributes: lane, front cell and speed as placed
+            m, p_lane, p_front, p_speed = placed
+            lanes[m] = p_lane
+            keys[m] = (self._lane_off[p_lane] + p_front).astype(self._kdt)
+            speeds[m] = p_speed
+            self._tick_new.append((keys.astype(np.int64), speeds.astype(np.int64)))
         return {
             "_vid": rows.astype(np.int64),
             "_lane": lanes,
-            "_key": (self._lane_off[lanes] + (L - 1)).astype(self._kdt),
-            "_v": np.zeros(k, dtype=self._kdt),
+            "_key": keys,
+            "_v": speeds,
             "_rp": beg.astype(np.int64),
             "_prev": np.full(k, -1, dtype=np.int32),
         }
+
+    def _insertion_routes(self, rows, orig, dest, keep):
+        """Routes of the vehicles inserted now: as the route files give them, else the fastest now."""
+        if self._has_given:
+            return self._routes_with_given(rows, orig, dest, keep)
+        return self._router.routes(self._travel_times(keep), orig, dest)
+
+    def _select_with_rules(self, qi, space, room, keep):
+        """The due queue heads that enter now, SUMO's depart attributes applied (:mod:`v2i.traffic.ca_depart`).
+
+        Heads without attributes enter as without rules (rear at the start of
+        the roomiest lane, speed 0, if it has room); the others are placed one
+        by one on the lane their ``departLane`` gives, at their ``departPos``
+        and ``departSpeed``, or wait. Returns the entering heads (queue
+        indices, trip rows, origins, destinations, routes) and the placement
+        of those with attributes (mask, lane, front cell in the lane, speed),
+        or None if none enters.
+        """
+        L = self._veh
+        rules = self._rules
+        rows = self._q_rows[self._q_ptr[qi]]
+        special = rules.special[rows]
+        qi = qi[special | (room[self._q_edge[qi]] >= L)]
+        if qi.size == 0:
+            return None
+        rows = self._q_rows[self._q_ptr[qi]]
+        special = rules.special[rows]
+        orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
+        dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
+        flat, lens = self._insertion_routes(rows, orig, dest, keep)
+        starts = np.cumsum(lens) - lens
+        if self._lane_choice:
+            room_g, best_g = self._group_room(space)
+            g0 = self._route_groups(flat, lens)[starts]
+        _, best_e = self._edge_room(space)
+        kept = keep if keep is not None else slice(None)
+        prev = [p for p in self._tick_new]
+        occ = LaneOccupancy(
+            np.concatenate([self._key[kept].astype(np.int64), *[k for k, _ in prev]]),
+            np.concatenate([self._v[kept].astype(np.int64), *[v for _, v in prev]]),
+            self._lane_off,
+            self._Lc,
+            self._prot,
+            L,
+        )
+        u = self._rules_u
+        ok = ~special
+        p_lane, p_front, p_speed = [], [], []
+        for i in np.flatnonzero(special).tolist():
+            r, e = int(rows[i]), int(orig[i])
+            f, nl = int(self._lane_first[e]), int(self._nlanes[e])
+            lk = int(rules.lane_kind[r])
+            if lk == LANE_GIVEN:
+                lane = f + min(int(rules.lane_value[r]), nl - 1)
+            elif lk == LANE_FREE:
+                counts = [occ.count(f + w) for w in range(nl)]
+                lane = f + int(np.argmin(counts))
+            elif lk == LANE_RANDOM:
+                lane = f + min(int(u[r, 1] * nl), nl - 1)
+            else:  # LANE_BEST: the roomiest lane serving the first turn
+                lane = int(best_g[g0[i]]) if self._lane_choice else int(best_e[e])
+            vmax = int(self._vmax[lane])
+            sk = int(rules.speed_kind[r])
+            if sk == SPEED_ZERO:
+                v0 = 0
+            elif sk == SPEED_GIVEN:
+                v0 = int(np.floor(rules.speed_value[r] * self._dt / self._cell_l[lane] + _EPS))
+            elif sk == SPEED_RANDOM:
+                v0 = int(u[r, 0] * (vmax + 1))
+            elif sk in (SPEED_AVG, SPEED_LAST):
+                _, on_lane = occ.lane(lane)
+                v0 = vmax if on_lane.size == 0 else int(on_lane.mean() if sk == SPEED_AVG else on_lane[0])
+            else:  # max, desired, speedLimit: the automaton's drivers aim at the limit
+                v0 = vmax
+            got = occ.place(
+                lane,
+                int(rules.pos_kind[r]),
+                float(rules.pos_value[r]),
+                float(self._cell_l[lane]),
+                min(max(v0, 0), vmax),
+                sk in ADAPTED,
+                float(u[r, 2]) if u is not None else 0.0,
+            )
+            if got is None:
+                continue
+            ok[i] = True
+            p_lane.append(lane)
+            p_front.append(got[0])
+            p_speed.append(got[1])
+            occ.add(int(self._lane_off[lane]) + got[0], got[1])
+        if not ok.any():
+            return None
+        if not ok.all():
+            keep_pos = np.repeat(ok, lens)
+            flat, lens = flat[keep_pos], lens[ok]
+            qi, rows, orig, dest, special = qi[ok], rows[ok], orig[ok], dest[ok], special[ok]
+        placed = (
+            special,
+            np.array(p_lane, np.int32),
+            np.array(p_front, np.int64),
+            np.array(p_speed, np.int64),
+        )
+        return qi, rows, orig, dest, flat, lens, placed
 
     def _routes_with_given(self, rows, orig, dest, keep):
         """Routes of inserted ``rows``: as the route files give them, else the fastest now."""

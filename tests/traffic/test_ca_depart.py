@@ -99,3 +99,39 @@ def test_departures_on_the_automaton():
     vs = ca.vehicles()
     assert vs.id.size > 0 and (vs.speed > 13.0).all()  # in at (about) 13.89 m/s, not from rest
     ca.close()
+
+
+def test_entries_follow_the_lane_connections():
+    """A vehicle entering the next edge takes a lane its own lane connects to, where one serves its next turn."""
+    scenario = from_sumo(shipped_scenarios()["ramp"], duration=120.0)
+    net = scenario.network
+    idx = net.edge_index
+    first = np.concatenate([[0], np.cumsum([e.lanes for e in net.edges])[:-1]])
+    reach: dict[int, set[int]] = {}
+    for a, la, b, lb, _d, _s in net.lane_connections:
+        reach.setdefault(int(first[idx[a]] + la), set()).add(int(first[idx[b]] + lb))
+    streams = Streams.from_seed(0)
+    ca = CellularAutomaton(lane_change_prob=0.0)  # a lane change before the move would hide the lane it left from
+    ca.load(scenario, scenario.realise(streams.demand).trips, streams.traffic)
+    followed = fallback = 0
+    for _ in range(120):
+        before = dict(zip(ca._vid.tolist(), ca._lane.tolist()))
+        ca.step(1.0)
+        for row, (vid, lane) in enumerate(zip(ca._vid.tolist(), ca._lane.tolist())):
+            old = before.get(vid)
+            if old is None or ca._lane_edge[old] == ca._lane_edge[lane]:
+                continue
+            if lane in reach.get(old, ()):
+                followed += 1
+                continue
+            # otherwise none of the lanes its lane reaches serves its next turn
+            serves = ca._g_allowed[ca._gpool[ca._rp[row]]]
+            reached = [
+                x - ca._lane_first[ca._lane_edge[lane]]
+                for x in reach.get(old, ())
+                if ca._lane_edge[x] == ca._lane_edge[lane]
+            ]
+            assert not any(serves[w] for w in reached)
+            fallback += 1
+    ca.close()
+    assert followed > 50 and followed > 5 * fallback

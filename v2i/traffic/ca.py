@@ -153,6 +153,8 @@ class _LookAhead(NamedTuple):
     next_edge: np.ndarray
     at_dest: np.ndarray
     best_lane: np.ndarray
+    #: Per lead vehicle, the lane it enters (None: ``best_lane`` of its next edge or group).
+    entry: np.ndarray | None = None
 
 
 def _ranks(lens: np.ndarray) -> np.ndarray:
@@ -403,6 +405,17 @@ class CellularAutomaton:
         self._g_base = self._g_lanes[first] - within[first]  # first lane of each group's edge
         self._g_pair = np.array([a * n_e + b for a, b in mv], np.int64)  # sorted: mv is sorted
         self._n_e = n_e
+        # the edge a group's lanes belong to
+        self._g_edge_to = np.r_[np.arange(n_e), np.array([a for a, _b in mv], np.int64)].astype(np.int64)
+        # Lane connections: (global lane, next edge) -> bit mask of the next edge's lanes it reaches.
+        conn: dict[int, int] = {}
+        for a, la, b, lb, _d, _st in net.lane_connections:
+            if a in idx and b in idx and int(la) < int(self._nlanes[idx[a]]) and int(lb) < int(self._nlanes[idx[b]]):
+                key = (int(self._lane_first[idx[a]]) + int(la)) * n_e + idx[b]
+                conn[key] = conn.get(key, 0) | (1 << int(lb))
+        keys = sorted(conn)
+        self._lc_key = np.array(keys, np.int64)
+        self._lc_mask = np.array([conn[k] for k in keys], np.int64)
         self._movement_rules(net, mv, idx)
 
     def _movement_rules(self, net, mv, idx) -> None:
@@ -817,7 +830,11 @@ class CellularAutomaton:
             blocked |= yellow & can_stop
         if movement is not None and self.critical_gap > 0:
             blocked |= self._must_yield(leads, movement, to_end, blocked | at_dest)
-        lead_gap = np.where(blocked, to_end - overhang, to_end + room[next_edge])
+        entry = None
+        lead_room = room[next_edge]
+        if self._lane_choice and self._lc_key.size:
+            lead_room, entry = self._connected_entry(lane, next_edge, at_dest, space, lead_room, best_lane)
+        lead_gap = np.where(blocked, to_end - overhang, to_end + lead_room)
         closed = (signal == 2) | (yellow & blocked)
         if closed.any():
             # approach a closed line at a speed from which a comfortable stop
@@ -830,7 +847,37 @@ class CellularAutomaton:
             safe_cells = np.maximum(np.floor(safe_m * self._dt / cell + _EPS), 1).astype(lead_gap.dtype)
             lead_gap[ci] = np.minimum(lead_gap[ci], safe_cells)
         lead_gap[at_dest & (overhang == 0)] = _BIG  # leaves at its destination's end
-        return _LookAhead(gap=lead_gap, to_end=to_end, next_edge=next_edge, at_dest=at_dest, best_lane=best_lane)
+        return _LookAhead(
+            gap=lead_gap, to_end=to_end, next_edge=next_edge, at_dest=at_dest, best_lane=best_lane, entry=entry
+        )
+
+    def _connected_entry(self, lane, group, at_dest, space, room, best_lane):
+        """Room and lane of each lead vehicle's entry: the roomiest lane of its next group its own lane connects to.
+
+        The net's lane connections say which lanes of the next edge a lane
+        reaches (lane 0 of a widening to lanes 0 and 1, for instance); among
+        those that also serve the turn after it (the group), the one with the
+        most room at its start, the lowest index on a tie. A lead vehicle
+        whose lane reaches none of the group's lanes takes the group's
+        roomiest lane, as without lane connections.
+        """
+        g = np.maximum(group, 0)
+        nb = self._g_edge_to[g]
+        key = lane.astype(np.int64) * self._n_e + nb
+        k = np.minimum(np.searchsorted(self._lc_key, key), self._lc_key.size - 1)
+        mask = np.where((self._lc_key[k] == key) & ~at_dest, self._lc_mask[k], 0)
+        m = self._maxl
+        w = np.arange(m)
+        ok = self._g_allowed[g] & (((mask[:, None] >> w) & 1) == 1) & (w < self._nlanes[nb][:, None])
+        first = self._lane_first[nb]
+        lanes = np.minimum(first[:, None] + w, self._n_lanes - 1)
+        comb = np.where(ok, space[lanes].astype(np.int64) * m + (m - 1 - w), np.iinfo(np.int64).min)
+        best = comb.max(axis=1)
+        has = ok.any(axis=1)  # (a lane's room may be negative: a vehicle still entering it)
+        w_best = m - 1 - best % m
+        room = np.where(has, best // m, room).astype(room.dtype)
+        entry = np.where(has, first + w_best, best_lane[g]).astype(np.int32)
+        return room, entry
 
     def _must_yield(self, leads: _Leads, movement: np.ndarray, to_end: np.ndarray, stopped: np.ndarray) -> np.ndarray:
         """Lead vehicles that must let a conflicting vehicle pass first (gap acceptance, see ``critical_gap``)."""
@@ -884,7 +931,7 @@ class CellularAutomaton:
         if crossing.any():
             ck = np.flatnonzero(crossing)
             to_end = look.to_end[ck]
-            target = look.best_lane[look.next_edge[ck]]
+            target = look.best_lane[look.next_edge[ck]] if look.entry is None else look.entry[ck]
             # enter the next edge at no more than its speed limit
             capped = np.maximum(to_end, np.minimum(lead_speed[ck], self._vmax[target]))
             goes = np.flatnonzero(capped > to_end)

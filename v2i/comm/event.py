@@ -57,7 +57,7 @@ from . import phy
 from . import tcp as tcpm
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
-from .pending import join, split
+from .pending import copy_rows, join, split
 from .radio import RadioModel, check_time, connect_args, position_args
 
 # Event kinds.
@@ -67,7 +67,6 @@ _BCAST, _DATA, _ACK = range(3)
 # TCP segment kinds.
 _SYN, _SYNACK, _PACK, _SEG, _FIN = range(5)
 _EPS = 1e-9  # s, tolerance when comparing event times on the slot grid
-_TXING = -2  # rx_lock of a node that is transmitting (half duplex: it locks on nothing)
 
 
 class _Frame:
@@ -178,6 +177,9 @@ class EventLevel80211p(RadioModel):
     def attach(self, rsu_ids, rsu_xy, params=None, rng=None) -> None:
         """Start fresh with fixed RSU nodes: ids and (n, 2) positions (m), the radio parameters and the comm stream."""
         self._attach_radio(params, rng)
+        from . import medium  # numba: imported where first needed, so `import v2i` stays light
+
+        self._k = medium
         p, m = self.params, self.mac_params
         self.basic = m.basic_rate_bps
         self.sens_mw = 10.0 ** (p.sensitivity_dbm / 10.0)
@@ -218,11 +220,13 @@ class EventLevel80211p(RadioModel):
         self._seq = 0
         self._fid = 0
         self.active: dict[int, _Frame] = {}
+        self._on_air: dict[int, int] = {}  # frame id -> sender slot, for the frames in `active`, in order
         self._log: list[int] = []  # senders of the frames started since the medium was last empty
         self._log_base = 0
         self.edcafs: dict[int, _Edcaf] = {}
         self._rows_ok = False
         self._mac_seq: dict[tuple[int, int], int] = {}
+        self._seq_mac = 0  # sequence number of the last data frame (the MAC duplicate filter's)
         self._out: list[np.ndarray] = []
         self._events: list[tuple] = []
         self.conns = ConnectionTable()
@@ -255,14 +259,25 @@ class EventLevel80211p(RadioModel):
         g("ids", np.int64, -1)
         g("present", bool, False)
         g("is_rsu", bool, False)
-        g("sensed", float, 0.0)
-        g("intf", float, 0.0)
-        g("txing", bool, False)
-        g("busy", bool, False)
         g("rx_lock", np.int64, -1)
-        g("rxpow", float, 0.0)  # mW, received power of the frame a node is locked on
-        g("idle_since", float, 0.0)
-        g("has_cont", bool, False)
+        # The state the medium's kernels update (v2i.comm.medium), as rows of two tables, with one
+        # view per row: sensed, intf, rxpow (mW, power of the frame a node is locked on), idle_since (s);
+        # txing, busy, has_cont.
+        from . import medium  # numba: imported where first needed, so `import v2i` stays light
+
+        real = np.zeros((4, cap))
+        flag = np.zeros((3, cap), bool)
+        if old:
+            real[:, :old] = self._real
+            flag[:, :old] = self._flag
+        self._real, self._flag = real, flag
+        self.sensed, self.intf, self.rxpow, self.idle_since = (
+            real[medium.SENSED],
+            real[medium.INTF],
+            real[medium.RXPOW],
+            real[medium.IDLE_SINCE],
+        )
+        self.txing, self.busy, self.has_cont = flag[medium.TXING], flag[medium.BUSY], flag[medium.HAS_CONT]
         xy = np.zeros((cap, 2))
         if old:
             xy[:old] = self.xy
@@ -391,7 +406,7 @@ class EventLevel80211p(RadioModel):
         if self.busy[s] or not e.queue or e.in_exchange:
             e.count_start = math.inf
             return
-        start = self.idle_since[s] + e.aifs
+        start = float(self.idle_since[s]) + e.aifs
         if t > start + _EPS:
             # Join the slot grid that started AIFS after the medium went idle.
             start += math.ceil((t - start) / phy.SLOT_S - _EPS) * phy.SLOT_S
@@ -555,7 +570,7 @@ class EventLevel80211p(RadioModel):
         set and to the interference of the receptions under way there; the
         idle receivers that hear it at or above the sensitivity lock on it.
         Its mean power at receivers beyond the near set is accounted for at
-        the end of each reception it overlapped (:meth:`_far_sum`), not here:
+        the end of each reception it overlapped (:meth:`_tx_end`), not here:
         only the receivers still locked then need it.
         """
         s = f.src
@@ -565,7 +580,13 @@ class EventLevel80211p(RadioModel):
         nb = self._nb_idx[a:b]
         rx = self._nb_mw[a:b]
         if self._fade:
-            rx = rx * self._gains(self._nb_d[a:b])
+            g0 = self._gpos
+            if self._const_m and g0 + b - a <= self._gbuf.size:
+                # Inline the common case of _gains: the next draws of the buffered Nakagami gains.
+                self._gpos = g0 + b - a
+                rx = rx * self._gbuf[g0 : g0 + b - a]
+            else:
+                rx = rx * self._gains(self._nb_d[a:b])
         self._fid += 1
         fid = f.fid = self._fid
         f.nb = nb
@@ -573,49 +594,23 @@ class EventLevel80211p(RadioModel):
         f.t_end = t + f.air
         active = self.active
         # Overlap bookkeeping: the senders on the air now; those that start before f ends are logged.
-        f.over = [g.src for g in active.values()] if active else None
+        f.over = list(self._on_air.values()) if active else None
         # The log holds the sender of frame k at index k - 1 - _log_base: frames started after f are
         # the entries from index fid - _log_base on.
         self._log.append(s)
-        self.txing[s] = True
-        # Half duplex: a transmitting node loses what it was receiving, and locks on nothing.
-        self.rx_lock[s] = _TXING
-        busy = self.busy
-        changed = None
-        if not busy[s]:
-            busy[s] = True
-            if self.has_cont[s]:
-                changed = [s]
-        if nb.size:
-            sn = self.sensed[nb] + rx
-            self.sensed[nb] = sn
-            self.intf[nb] += rx
-            lock = (rx >= self.sens_mw) & (self.rx_lock[nb] == -1)
-            cand = nb[lock]
-            if cand.size:
-                rc = rx[lock]
-                self.rx_lock[cand] = fid
-                self.rxpow[cand] = rc
-                # A new reception starts with the frames already on the air in the near set as its
-                # interference (the far ones are added at its end).
-                self.intf[cand] = sn[lock] - rc
-            f.cand = cand
-            # The frame only adds power: near nodes can only turn busy.
-            newly = nb[(sn >= self.cs_mw) > busy[nb]]
-            if newly.size:
-                busy[newly] = True
-                hc = newly[self.has_cont[newly]]
-                if hc.size:
-                    changed = hc.tolist() if changed is None else changed + hc.tolist()
-        else:
-            f.cand = nb
+        # Half duplex: a transmitting node loses what it was receiving, and locks on nothing; the
+        # frame adds power to its near set (new locks, nodes turning busy), in one compiled loop.
+        f.cand, changed = self._k.frame_start(
+            nb, rx, self._real, self._flag, self.rx_lock, s, fid, self.sens_mw, self.cs_mw
+        )
         active[fid] = f
+        self._on_air[fid] = s
         self._stats.extra["frames"] += 1
         self._seq += 1
         heapq.heappush(self.heap, (f.t_end, self._seq, _TX_END, f, 0))
-        if changed is not None:
+        if changed.size:
             edcafs = self.edcafs
-            for k in changed:
+            for k in changed.tolist():
                 e = edcafs.get(k)
                 if e is not None:
                     self._freeze(e, t)
@@ -628,42 +623,73 @@ class EventLevel80211p(RadioModel):
         later = self._log[f.fid - self._log_base :]
         return f.over + later if f.over is not None else later
 
-    def _decoded(self, f: _Frame, rcv):
-        """Whether receivers ``rcv`` (slots locked on ``f``, an array or one slot) decode it at its end.
+    def _tx_end(self, f: _Frame, t: float) -> None:
+        """A frame leaves the air: who decoded it, the medium it frees, then what its sender's MAC does next.
 
         The SINR counts the noise, the near interference cumulated in
-        :attr:`intf` and the mean power of the far senders of the overlapping
-        frames. Each far sender adds at most :attr:`_far_max` (mW), so the far
+        :attr:`intf` and the mean power of the far senders of the frames that
+        overlapped it in time (a conservative bound of the instantaneous
+        sum). Each far sender adds at most :attr:`_far_max` (mW), so the far
         sum is looked up only for the receivers whose decision that bound
         leaves open: the decisions are those of the full sum.
         """
-        srcs = self._overlapping(f)
-        sig = self.rxpow[rcv]
-        need = f.sinr * (self.noise_mw + self.intf[rcv])
-        if not srcs:
-            return sig >= need
-        ok = sig >= need + f.sinr * self._far_max * len(srcs)
-        open_ = (sig >= need) & ~ok
-        if np.ndim(rcv) == 0:
-            if not open_:
-                return ok
-            far = self._far_mw(np.array(srcs, np.int64), rcv).sum()
-            return sig >= need + f.sinr * far
-        if open_.any():
-            r = rcv[open_]
-            far = self._far_mw(np.array(srcs, np.int64)[:, None], r[None, :]).sum(axis=0)
-            ok[open_] = sig[open_] >= need[open_] + f.sinr * far
-        return ok
-
-    def _tx_end(self, f: _Frame, t: float) -> None:
-        """A frame leaves the air: who decoded it, the medium it frees, then what its sender's MAC does next."""
-        got, decoded = self._receptions(f)
-        self._release_medium(f, t)
         kind = f.kind
+        fid = f.fid
+        active = self.active
+        # How many frames overlapped f (the list of their senders is built only if the far sum is needed).
+        n_over = len(self._log) - (fid - self._log_base) + (len(f.over) if f.over is not None else 0)
+        bound = f.sinr * self._far_max * n_over if n_over else 0.0
+        # Unlock the receivers (a broadcast's decide, a unicast's addressee only), release the medium.
+        rcv, ok, open_, need, changed = self._k.frame_end(
+            f.nb,
+            f.rx,
+            f.cand,
+            self._real,
+            self._flag,
+            self.rx_lock,
+            f.src,
+            fid,
+            -2 if kind == _BCAST else f.dst_slot,
+            t,
+            self.cs_mw,
+            len(active) == 1,
+            f.sinr,
+            self.noise_mw,
+            bound,
+        )
+        if n_over and rcv.size and open_.any():
+            srcs = np.array(self._overlapping(f), np.int64)
+            if kind == _BCAST:
+                r = rcv[open_]
+                far = self._far_mw(srcs[:, None], r[None, :]).sum(axis=0)
+                ok[open_] = self.rxpow[r] >= need[open_] + f.sinr * far
+            else:
+                d = f.dst_slot
+                ok[0] = float(self.rxpow[d]) >= float(need[0]) + f.sinr * self._far_mw(srcs, d).sum()
+        del active[fid]
+        del self._on_air[fid]
+        if active and len(self._log) > 4096:
+            self._trim_log()
+        elif not active:
+            # No frame on the air: the overlap log has no reader left.
+            self._log.clear()
+            self._log_base = self._fid
+        if changed.size:
+            edcafs = self.edcafs
+            for k in changed.tolist():
+                e = edcafs.get(k)
+                if e is not None:
+                    self._resume(e, t)
         if kind == _BCAST:
-            self._deliver_bcast(f, got, t)
+            self._stats.extra["collisions"] += int(ok.size - np.count_nonzero(ok))
+            self._deliver_bcast(f, rcv[ok], t)
             self._done(f.edcaf, t)
-        elif kind == _DATA:
+            return
+        # Unicast (data or MAC ACK): only the addressee's reception matters.
+        decoded = bool(ok[0]) if ok.size else False
+        if ok.size and not decoded:
+            self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
+        if kind == _DATA:
             e = f.edcaf
             e.token += 1
             f.token = e.token
@@ -685,83 +711,6 @@ class EventLevel80211p(RadioModel):
                 self._done(e, t)
             else:
                 self._ack_timeout_at(data)
-
-    def _receptions(self, f: _Frame) -> tuple[np.ndarray, bool]:
-        """Unlock the receivers of ``f``.
-
-        Returns the slots that decoded a broadcast, and whether a unicast's addressee decoded it.
-        """
-        fid = f.fid
-        cand = f.cand
-        # Receptions of this frame: the candidates still locked on it (not lost to their own sending).
-        if cand.size:
-            mine = cand[self.rx_lock[cand] == fid]
-        else:
-            mine = cand
-        if f.kind == _BCAST:
-            if not mine.size:
-                return mine, False
-            self.rx_lock[mine] = -1
-            # Interference: every frame that overlapped this one in time, summed (a conservative
-            # bound of the instantaneous sum).
-            ok = self._decoded(f, mine)
-            self._stats.extra["collisions"] += int(ok.size - np.count_nonzero(ok))
-            return mine[ok], False
-        # Unicast (data or MAC ACK): only the addressee's reception matters.
-        decoded = False
-        d = f.dst_slot
-        if d >= 0 and self.rx_lock[d] == fid:
-            decoded = bool(self._decoded(f, d))
-            if not decoded:
-                self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
-        if mine.size:
-            self.rx_lock[mine] = -1
-        return mine, decoded
-
-    def _release_medium(self, f: _Frame, t: float) -> None:
-        """Take ``f``'s power off the air; nodes that turn idle resume their backoff."""
-        s = f.src
-        nb = f.nb
-        active = self.active
-        del active[f.fid]
-        sn = None
-        if not active:
-            # No frame on the air: clear rounding residue, and the overlap log has no reader left.
-            if nb.size:
-                self.sensed[nb] = 0.0
-            self._log.clear()
-            self._log_base = self._fid
-        else:
-            if nb.size:
-                sn = self.sensed[nb] - f.rx
-                self.sensed[nb] = sn
-            if len(self._log) > 4096:
-                self._trim_log()
-        self.txing[s] = False
-        self.rx_lock[s] = -1
-        # Busy -> idle transitions: the frame only removed power, so only busy nodes can turn idle.
-        busy = self.busy
-        changed = None
-        if busy[s] and self.sensed[s] < self.cs_mw:
-            busy[s] = False
-            self.idle_since[s] = t
-            if self.has_cont[s]:
-                changed = [s]
-        if nb.size:
-            quiet = busy[nb] if sn is None else busy[nb] & (sn < self.cs_mw)
-            freed = nb[quiet > self.txing[nb]]
-            if freed.size:
-                busy[freed] = False
-                self.idle_since[freed] = t
-                hc = freed[self.has_cont[freed]]
-                if hc.size:
-                    changed = hc.tolist() if changed is None else changed + hc.tolist()
-        if changed is not None:
-            edcafs = self.edcafs
-            for k in changed:
-                e = edcafs.get(k)
-                if e is not None:
-                    self._resume(e, t)
 
     def _ack_timeout_at(self, data: _Frame) -> None:
         """Schedule the ACK timeout of a data frame (ACK timeout after its end)."""
@@ -802,7 +751,7 @@ class EventLevel80211p(RadioModel):
         self._mac_seq[key] = f.seq
         pkt = f.pkt
         if pkt[0] == "udp":
-            out = pkt[1].copy()
+            out = copy_rows(pkt[1])
             out["recv"] = t
             self._stats.udp_received += 1
             self._out.append(out)
@@ -817,7 +766,7 @@ class EventLevel80211p(RadioModel):
         return air
 
     def _frame(self, kind_udp_or_tcp: str, src: int, dst: int, size: int, pkt) -> _Frame:
-        self._seq_mac = getattr(self, "_seq_mac", 0) + 1
+        self._seq_mac += 1
         air = self._air(size, kind_udp_or_tcp)
         return _Frame(_DATA, -1, self._slot(dst), dst, air, self.sinr_data, pkt, seq=self._seq_mac)
 
@@ -834,10 +783,15 @@ class EventLevel80211p(RadioModel):
         """Give each row to ``row_fn`` at its hand-over time ``max(t, sent)``: now, or from the heap."""
         now, later, tau, invalid = split(msgs, t)
         self._stats.dropped += invalid
-        for i in range(now.size):
-            row_fn(now[i : i + 1].copy(), t)
-        for i, when in enumerate(tau.tolist()):
-            self._push(when, _APP, row_fn, later[i : i + 1].copy())
+        # One copy per batch (the stack writes into its rows), each row a view of it.
+        if now.size:
+            now = copy_rows(now)
+            for i in range(now.size):
+                row_fn(now[i : i + 1], t)
+        if later.size:
+            later = copy_rows(later)
+            for i, when in enumerate(tau.tolist()):
+                self._push(when, _APP, row_fn, later[i : i + 1])
 
     def broadcast(self, msgs, t) -> None:
         """UDP broadcast of each row of ``msgs`` from ``msgs['src']``, handed over at ``max(t, row['sent'])`` (s)."""
@@ -1034,7 +988,7 @@ class EventLevel80211p(RadioModel):
         if self._slot(dst) < 0:
             self._stats.dropped += 1
             return
-        out = row.copy()
+        out = copy_rows(row)
         out["recv"] = t
         st = self._stats
         st.tcp_delivered += 1

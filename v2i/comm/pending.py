@@ -1,6 +1,7 @@
 """Rows waiting for a time, and joining row arrays: what the columnar comm models share.
 
-* :func:`join`: one array from many (structured rows copied by slices).
+* :func:`join`: one array from many (structured rows copied by slices);
+  :func:`copy_rows`: a copy of structured rows as bytes.
 * :class:`RowPool`: a column store of rows queued by a time column
   (deliveries, retransmissions, connection events of the statistical model).
 * :class:`PendingRows`: application rows waiting for their hand-over time
@@ -42,6 +43,18 @@ def join(parts: list[np.ndarray], dtype=None) -> np.ndarray:
         out[i : i + p.size] = p
         i += p.size
     return out
+
+
+def copy_rows(rows: np.ndarray) -> np.ndarray:
+    """A copy of the structured ``rows``, made as one byte copy.
+
+    ``ndarray.copy`` moves a structured dtype field by field (about 8 us for
+    one row of :data:`~v2i.comm.base.MESSAGE_DTYPE`, whatever the row
+    count); the bytes are the same through a view as opaque records of the
+    same size (about a third of that).
+    """
+    dt = rows.dtype
+    return rows.view(np.dtype((np.void, dt.itemsize))).copy().view(dt)
 
 
 class RowPool:

@@ -87,20 +87,24 @@ def test_frame_start_and_end_match_numpy(seed, empty):
     others = np.setdiff1d(np.arange(cap), [s])
     nb = np.sort(rng.choice(others, int(rng.integers(0, 120)), replace=False)).astype(np.int64)
     rx = rng.uniform(0.0, 3 * CS, nb.size) * rng.gamma(3.0, 1 / 3.0, nb.size)
-    cand, changed = k.frame_start(nb, rx, *state, s, 11, SENS, CS)
+    out = np.full((2, cap + 1), -7, np.int64)
+    nch = k.frame_start(nb, rx, *state, s, 11, SENS, CS, out)
     cand_ref, changed_ref = _start_numpy(nb, rx, *ref, s, 11)
-    assert np.array_equal(cand, cand_ref) and changed.tolist() == changed_ref
+    assert out[1, :nch].tolist() == changed_ref
+    assert np.array_equal(nb[state[2][nb] == 11], cand_ref)  # the locks on the frame are its candidates
     for a, b in zip(state, ref):
         assert np.array_equal(a, b)
     sinr, noise = 10.0**0.5, 10.0 ** (-99 / 10)
-    for dst in (-2, -1, int(cand[0]) if cand.size else -1, int(nb[0]) if nb.size else -1):
+    for dst in (-2, -1, int(cand_ref[0]) if cand_ref.size else -1, int(nb[0]) if nb.size else -1):
         st, rf = tuple(x.copy() for x in state), tuple(x.copy() for x in ref)
         for bound in (0.0, sinr * 3e-10):
             args = (s, 11, dst, 2.5)
-            got = k.frame_end(nb, rx, cand, *st, *args, CS, empty, sinr, noise, bound)
-            want = _end_numpy(nb, rx, cand_ref, *rf, *args, empty, sinr, noise, bound)
-            got = got[:4] + (got[4].tolist(),)
-            for a, b in zip(got, want):
-                assert np.array_equal(a, b)
+            dec, need = np.zeros((2, cap + 1), bool), np.zeros(cap + 1)
+            n, n_ok, n_open, nch = k.frame_end(nb, rx, *st, *args, CS, empty, sinr, noise, bound, out, dec, need)
+            rcv, ok, open_, need_ref, changed = _end_numpy(nb, rx, cand_ref, *rf, *args, empty, sinr, noise, bound)
+            assert np.array_equal(out[0, :n], rcv) and out[1, :nch].tolist() == changed
+            assert np.array_equal(dec[0, :n], ok) and np.array_equal(dec[1, :n], open_)
+            assert np.array_equal(need[:n], need_ref)
+            assert (n_ok, n_open) == (ok.sum(), open_.sum())
             for a, b in zip(st, rf):
                 assert np.array_equal(a, b)

@@ -81,7 +81,6 @@ class _Frame:
         "pkt",
         "nb",
         "rx",
-        "cand",
         "edcaf",
         "seq",
         "over",
@@ -93,7 +92,7 @@ class _Frame:
         self.kind, self.src, self.dst_slot, self.dst, self.air, self.sinr = kind, src, dst_slot, dst, air, sinr
         self.pkt, self.edcaf, self.seq = pkt, edcaf, seq
         self.fid = -1
-        self.nb = self.rx = self.cand = None
+        self.nb = self.rx = None
         self.over = None  # slots of the senders of the frames on the air when this one started
         self.t_end = math.inf  # s, end of this frame on the air
         self.token = 0  # exchange token of a data frame at its end (its ACK timeout carries it)
@@ -278,6 +277,10 @@ class EventLevel80211p(RadioModel):
             real[medium.IDLE_SINCE],
         )
         self.txing, self.busy, self.has_cont = flag[medium.TXING], flag[medium.BUSY], flag[medium.HAS_CONT]
+        # Output buffers of the kernels (receivers and nodes whose backoff changes; decisions; mW).
+        self._ibuf = np.zeros((2, cap + 1), np.int64)
+        self._bbuf = np.zeros((2, cap + 1), bool)
+        self._fbuf = np.zeros(cap + 1)
         xy = np.zeros((cap, 2))
         if old:
             xy[:old] = self.xy
@@ -600,17 +603,17 @@ class EventLevel80211p(RadioModel):
         self._log.append(s)
         # Half duplex: a transmitting node loses what it was receiving, and locks on nothing; the
         # frame adds power to its near set (new locks, nodes turning busy), in one compiled loop.
-        f.cand, changed = self._k.frame_start(
-            nb, rx, self._real, self._flag, self.rx_lock, s, fid, self.sens_mw, self.cs_mw
+        nch = self._k.frame_start(
+            nb, rx, self._real, self._flag, self.rx_lock, s, fid, self.sens_mw, self.cs_mw, self._ibuf
         )
         active[fid] = f
         self._on_air[fid] = s
         self._stats.extra["frames"] += 1
         self._seq += 1
         heapq.heappush(self.heap, (f.t_end, self._seq, _TX_END, f, 0))
-        if changed.size:
+        if nch:
             edcafs = self.edcafs
-            for k in changed.tolist():
+            for k in self._ibuf[1, :nch].tolist():
                 e = edcafs.get(k)
                 if e is not None:
                     self._freeze(e, t)
@@ -640,10 +643,9 @@ class EventLevel80211p(RadioModel):
         n_over = len(self._log) - (fid - self._log_base) + (len(f.over) if f.over is not None else 0)
         bound = f.sinr * self._far_max * n_over if n_over else 0.0
         # Unlock the receivers (a broadcast's decide, a unicast's addressee only), release the medium.
-        rcv, ok, open_, need, changed = self._k.frame_end(
+        n_rcv, n_ok, n_open, nch = self._k.frame_end(
             f.nb,
             f.rx,
-            f.cand,
             self._real,
             self._flag,
             self.rx_lock,
@@ -656,16 +658,29 @@ class EventLevel80211p(RadioModel):
             f.sinr,
             self.noise_mw,
             bound,
+            self._ibuf,
+            self._bbuf,
+            self._fbuf,
         )
-        if n_over and rcv.size and open_.any():
+        # The kernel's outputs, read before anything else uses its buffers.
+        changed = self._ibuf[1, :nch].tolist() if nch else None
+        got = None
+        decoded = n_ok > 0
+        if n_open and n_over:
             srcs = np.array(self._overlapping(f), np.int64)
             if kind == _BCAST:
+                rcv = self._ibuf[0, :n_rcv].copy()
+                ok = self._bbuf[0, :n_rcv].copy()
+                open_ = self._bbuf[1, :n_rcv]
                 r = rcv[open_]
                 far = self._far_mw(srcs[:, None], r[None, :]).sum(axis=0)
-                ok[open_] = self.rxpow[r] >= need[open_] + f.sinr * far
+                ok[open_] = self.rxpow[r] >= self._fbuf[:n_rcv][open_] + f.sinr * far
+                got = rcv[ok]
             else:
                 d = f.dst_slot
-                ok[0] = float(self.rxpow[d]) >= float(need[0]) + f.sinr * self._far_mw(srcs, d).sum()
+                decoded = float(self.rxpow[d]) >= float(self._fbuf[0]) + f.sinr * self._far_mw(srcs, d).sum()
+        elif kind == _BCAST:
+            got = self._ibuf[0, :n_rcv][self._bbuf[0, :n_rcv]]
         del active[fid]
         del self._on_air[fid]
         if active and len(self._log) > 4096:
@@ -674,20 +689,19 @@ class EventLevel80211p(RadioModel):
             # No frame on the air: the overlap log has no reader left.
             self._log.clear()
             self._log_base = self._fid
-        if changed.size:
+        if changed is not None:
             edcafs = self.edcafs
-            for k in changed.tolist():
+            for k in changed:
                 e = edcafs.get(k)
                 if e is not None:
                     self._resume(e, t)
         if kind == _BCAST:
-            self._stats.extra["collisions"] += int(ok.size - np.count_nonzero(ok))
-            self._deliver_bcast(f, rcv[ok], t)
+            self._stats.extra["collisions"] += n_rcv - got.size
+            self._deliver_bcast(f, got, t)
             self._done(f.edcaf, t)
             return
         # Unicast (data or MAC ACK): only the addressee's reception matters.
-        decoded = bool(ok[0]) if ok.size else False
-        if ok.size and not decoded:
+        if n_rcv and not decoded:
             self._stats.extra["collisions"] += 1  # the addressee heard it but lost it to interference
         if kind == _DATA:
             e = f.edcaf

@@ -28,7 +28,6 @@ The per-node state is held in three arrays indexed by node slot:
 
 from __future__ import annotations
 
-import numpy as np
 from numba import njit
 
 SENSED, INTF, RXPOW, IDLE_SINCE = range(4)
@@ -37,7 +36,7 @@ TXING_LOCK = -2  # rx_lock of a node that is transmitting: it locks on nothing
 
 
 @njit(cache=True)
-def frame_start(nb, rx, real, flag, rx_lock, s, fid, sens_mw, cs_mw):  # pragma: no cover - compiled
+def frame_start(nb, rx, real, flag, rx_lock, s, fid, sens_mw, cs_mw, out):  # pragma: no cover - compiled
     """Put frame ``fid`` of sender slot ``s`` on the air.
 
     Parameters
@@ -53,24 +52,25 @@ def frame_start(nb, rx, real, flag, rx_lock, s, fid, sens_mw, cs_mw):  # pragma:
     sens_mw, cs_mw : float
         mW, the sensitivity (an idle node at or above it locks on the frame)
         and the carrier-sense threshold (a node at or above it turns busy).
+    out : (2, cap + 1) int64 array
+        Output buffer (results are written, not returned: returning arrays
+        costs more than this kernel's work).
 
     Returns
     -------
-    cand : (c,) int64 array
-        The near nodes that locked on the frame, in near-set order.
-    changed : (m,) int64 array
-        The nodes that turned busy and have a frame waiting (their backoff
-        freezes): the sender first, then in near-set order.
+    int
+        ``m``: ``out[1, :m]`` are the nodes that turned busy and have a frame
+        waiting (their backoff freezes), the sender first, then in near-set
+        order. The nodes that locked on the frame are those of ``nb`` whose
+        ``rx_lock`` is ``fid``.
     """
     sensed = real[SENSED]
     intf = real[INTF]
     rxpow = real[RXPOW]
     busy = flag[BUSY]
     has_cont = flag[HAS_CONT]
+    changed = out[1]
     n = nb.size
-    cand = np.empty(n, np.int64)
-    changed = np.empty(n + 1, np.int64)
-    nc = 0
     nch = 0
     flag[TXING, s] = True
     rx_lock[s] = TXING_LOCK
@@ -89,8 +89,6 @@ def frame_start(nb, rx, real, flag, rx_lock, s, fid, sens_mw, cs_mw):  # pragma:
             rx_lock[j] = fid
             rxpow[j] = r
             intf[j] = sn - r
-            cand[nc] = j
-            nc += 1
         else:
             intf[j] += r
         if sn >= cs_mw and not busy[j]:
@@ -98,12 +96,12 @@ def frame_start(nb, rx, real, flag, rx_lock, s, fid, sens_mw, cs_mw):  # pragma:
             if has_cont[j]:
                 changed[nch] = j
                 nch += 1
-    return cand[:nc], changed[:nch]
+    return nch
 
 
 @njit(cache=True)
 def frame_end(
-    nb, rx, cand, real, flag, rx_lock, s, fid, dst, t, cs_mw, empty, sinr, noise_mw, far_bound
+    nb, rx, real, flag, rx_lock, s, fid, dst, t, cs_mw, empty, sinr, noise_mw, far_bound, out, decisions, need
 ):  # pragma: no cover - compiled
     """Take frame ``fid`` of sender slot ``s`` off the air at ``t`` (s): its receptions, then the medium.
 
@@ -111,8 +109,6 @@ def frame_end(
     ----------
     nb, rx : arrays
         The frame's near set and received powers (mW), as given to :func:`frame_start`.
-    cand : (c,) int64 array
-        The nodes that locked on it (:func:`frame_start`).
     real, flag, rx_lock : arrays
         The per-node state (module docstring), updated in place.
     s, fid : int
@@ -134,22 +130,28 @@ def frame_end(
     far_bound : float
         mW, ``sinr`` times the most the far senders of the overlapping
         frames can add (0 when there are none).
+    out : (2, cap + 1) int64 array
+        Output: ``out[0, :k]`` the receivers that decide, ``out[1, :m]`` the
+        nodes whose backoff resumes.
+    decisions : (2, cap + 1) bool array
+        Output: ``decisions[0, :k]`` decoded even if every far sender added
+        its most; ``decisions[1, :k]`` decoded on the near interference
+        alone but not with the far bound (the far sum decides).
+    need : (cap + 1,) float64 array
+        Output: ``need[:k]``, mW, ``sinr * (noise_mw + intf)``, the power the
+        signal must reach before the far part.
 
     Returns
     -------
-    rcv : (k,) int64 array
-        The receivers that decide: for a broadcast, the candidates still
-        locked on the frame (not lost to their own sending); for a unicast,
-        its addressee if it is still locked on it, else none. All are unlocked.
-    ok : (k,) bool array
-        Decoded even if every far sender added its most.
-    open_ : (k,) bool array
-        Decoded on the near interference alone but not with the far bound:
-        the far sum decides.
-    need : (k,) float64 array
-        mW, ``sinr * (noise_mw + intf)``, the power the signal must reach before the far part.
-    changed : (m,) int64 array
-        The nodes that turned idle and have a frame waiting (their backoff
+    k : int
+        Receivers that decide: for a broadcast, the nodes still locked on
+        the frame (not lost to their own sending), in near-set order; for a
+        unicast, its addressee if it is still locked on it, else none. All
+        the frame's locks are released.
+    n_ok, n_open : int
+        How many of them are decoded for sure, and how many are open.
+    m : int
+        Nodes that turned idle and have a frame waiting (their backoff
         resumes): the sender first, then in near-set order.
     """
     sensed = real[SENSED]
@@ -159,35 +161,38 @@ def frame_end(
     txing = flag[TXING]
     busy = flag[BUSY]
     has_cont = flag[HAS_CONT]
+    rcv = out[0]
+    changed = out[1]
+    n = nb.size
     # Receptions: who is still locked on the frame decides (before the locks are released).
+    n_rcv = 0
     if dst == -2:
-        rcv = np.empty(cand.size, np.int64)
-        m = 0
-        for k in range(cand.size):
-            if rx_lock[cand[k]] == fid:
-                rcv[m] = cand[k]
-                m += 1
-        rcv = rcv[:m]
+        for k in range(n):
+            if rx_lock[nb[k]] == fid:
+                rcv[n_rcv] = nb[k]
+                n_rcv += 1
     elif dst >= 0 and rx_lock[dst] == fid:
-        rcv = np.full(1, dst, np.int64)
-    else:
-        rcv = np.empty(0, np.int64)
-    for k in range(cand.size):
-        if rx_lock[cand[k]] == fid:
-            rx_lock[cand[k]] = -1
-    n_rcv = rcv.size
-    ok = np.empty(n_rcv, np.bool_)
-    open_ = np.empty(n_rcv, np.bool_)
-    need = np.empty(n_rcv, np.float64)
+        rcv[0] = dst
+        n_rcv = 1
+    for k in range(n):
+        if rx_lock[nb[k]] == fid:
+            rx_lock[nb[k]] = -1
+    n_ok = 0
+    n_open = 0
     for k in range(n_rcv):
         j = rcv[k]
         sig = rxpow[j]
         nd = sinr * (noise_mw + intf[j])
         need[k] = nd
-        ok[k] = sig >= nd + far_bound
-        open_[k] = (sig >= nd) and not ok[k]
+        ok = sig >= nd + far_bound
+        op = (sig >= nd) and not ok
+        decisions[0, k] = ok
+        decisions[1, k] = op
+        if ok:
+            n_ok += 1
+        if op:
+            n_open += 1
     # The medium: the frame's power off the air.
-    n = nb.size
     if empty:
         for k in range(n):
             sensed[nb[k]] = 0.0
@@ -196,7 +201,6 @@ def frame_end(
             sensed[nb[k]] = sensed[nb[k]] - rx[k]
     txing[s] = False
     rx_lock[s] = -1
-    changed = np.empty(n + 1, np.int64)
     nch = 0
     # The frame only removed power: only busy nodes can turn idle.
     if busy[s] and sensed[s] < cs_mw:
@@ -213,4 +217,4 @@ def frame_end(
             if has_cont[j]:
                 changed[nch] = j
                 nch += 1
-    return rcv, ok, open_, need, changed[:nch]
+    return n_rcv, n_ok, n_open, nch

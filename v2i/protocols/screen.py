@@ -32,9 +32,21 @@ REASONS = ("wrong_type", "non_finite", "oversize", "unknown_conn")
 #: B, largest payload an RSU accepts: the largest MSDU of an 802.11 frame (IEEE 802.11-2016, 9.2.4.7).
 MAX_PAYLOAD_BYTES = 2304
 
-_KINDS = np.array(sorted(int(k) for k in Kind), np.int64)
-_POSITIONED = np.array([int(Kind.REPORT), int(Kind.REQUEST), int(Kind.BSM)], np.int64)
-_TCP = np.array([int(Kind.REPORT), int(Kind.REQUEST)], np.int64)
+
+def _table(kinds) -> np.ndarray:
+    """Membership of every int8 ``kind`` in ``kinds``, indexed by ``kind + 128``.
+
+    A lookup per message, where ``np.isin`` sorts its inputs at each call (tens of us for the
+    few rows of one delivery).
+    """
+    t = np.zeros(256, bool)
+    t[np.asarray(kinds, np.int64) + 128] = True
+    return t
+
+
+_KINDS = _table(sorted(int(k) for k in Kind))
+_POSITIONED = _table([int(Kind.REPORT), int(Kind.REQUEST), int(Kind.BSM)])
+_TCP = _table([int(Kind.REPORT), int(Kind.REQUEST)])
 _ESTABLISHED = int(Event.ESTABLISHED)
 
 
@@ -83,7 +95,7 @@ class Screen:
         if rows.size == 0:
             return ok
         m = msgs[rows]  # only the rows to RSUs are looked at
-        kind = m["kind"].astype(np.int64)
+        kind = m["kind"].astype(np.int64) + 128  # int8 kinds, as indices of the membership tables
         finite = np.isfinite(m["x"]) & np.isfinite(m["y"]) & np.isfinite(m["stamp"])
         conn = m["conn"]
         known = (conn >= 0) & (conn < self._peer.shape[0])
@@ -91,10 +103,10 @@ class Screen:
             c = np.where(known, conn, 0)
             known &= (self._peer[c, 0] == m["src"]) & (self._peer[c, 1] == m["dst"])
         bad = {
-            "wrong_type": ~np.isin(kind, _KINDS),
-            "non_finite": np.isin(kind, _POSITIONED) & ~finite,
+            "wrong_type": ~_KINDS[kind],
+            "non_finite": _POSITIONED[kind] & ~finite,
             "oversize": (m["size"] < 0) | (m["size"] > self.limit),
-            "unknown_conn": np.isin(kind, _TCP) & ~known,
+            "unknown_conn": _TCP[kind] & ~known,
         }
         good = np.ones(rows.size, bool)
         for reason in REASONS:  # each message counted once, under the first reason it breaks

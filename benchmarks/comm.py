@@ -2,7 +2,9 @@
 
 The Manhattan grid (docs/scenarios.md), 1800 s, every junction equipped, 80 % penetration, on
 the built-in automaton, with the ideal, statistical and event-level radio.
-Targets: statistical <= 1.3 x ideal; event-level <= 90 s (20 x real time).
+Targets: statistical <= 1.3 x ideal; event-level <= 90 s (20 x real time). The CPU time of
+the process (``cpu_time_s``, ``real_time_factor_cpu``) is printed next to the wall time: on a
+machine shared with other jobs it is the steadier figure.
 Prints a table, or one JSON object with ``--json``.
 
 Two ideal channels are run: ``ideal`` with its default unlimited range
@@ -60,13 +62,16 @@ def main() -> None:
             seed=args.seed,
             params=params,
         )
-        w0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         res = run_config(cfg).to_dict()
-        wall = time.perf_counter() - w0
+        wall, cpu = time.perf_counter() - w0, time.process_time() - c0
         extra = res.get("comm_extra") or {}
         rows[name] = {
             "wall_time_s": wall,
             "real_time_factor": args.duration / wall,
+            # CPU time of the process: the steadier figure on a machine shared with other jobs.
+            "cpu_time_s": cpu,
+            "real_time_factor_cpu": args.duration / cpu,
             "frames": extra.get("frames"),
             "events": extra.get("events"),
             "events_per_s": (extra["events"] / wall) if extra.get("events") else None,
@@ -100,7 +105,7 @@ def main() -> None:
         f"x unlim: against the ideal channel of unlimited range"
     )
     print(
-        f"{'model':12s} {'wall s':>9s} {'x real':>8s} {'x ideal':>8s} {'x unlim':>8s} {'frames':>10s} "
+        f"{'model':12s} {'wall s':>9s} {'x real':>8s} {'cpu s':>9s} {'x real cpu':>10s} {'x ideal':>8s} {'x unlim':>8s} {'frames':>10s} "
         f"{'delivered':>10s} {'events/s':>10s} {'tcp delay s':>12s}"
     )
     for name, r in rows.items():
@@ -109,6 +114,7 @@ def main() -> None:
         delay = r["tcp_delay_mean"]
         print(
             f"{name:12s} {r['wall_time_s']:9.1f} {r['real_time_factor']:8.1f} "
+            f"{r['cpu_time_s']:9.1f} {r['real_time_factor_cpu']:10.1f} "
             f"{(f'{ratio:.2f}' if ratio is not None else '-'):>8s} {(f'{unl:.2f}' if unl is not None else '-'):>8s} "
             f"{str(r['frames']):>10s} {str(r['messages_delivered']):>10s} "
             f"{(f'{eps:.0f}' if eps else '-'):>10s} {(f'{delay:.4f}' if delay is not None else '-'):>12s}"

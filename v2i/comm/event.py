@@ -345,13 +345,18 @@ class EventLevel80211p(RadioModel):
 
     def _run(self, until: float) -> None:
         heap = self.heap
+        pop = heapq.heappop
+        edcafs = self.edcafs
+        limit = until + _EPS
         n = 0
-        while heap and heap[0][0] <= until + _EPS:
-            t, _, kind, a, b = heapq.heappop(heap)
-            self.now = max(self.now, t)
+        while heap and heap[0][0] <= limit:
+            t, _, kind, a, b = pop(heap)
+            if t > self.now:
+                self.now = t
             n += 1
             if kind == _ACCESS:
-                if a.token == b and self.edcafs.get(a.slot) is a:
+                # A backoff reaching 0, unless frozen (token moved on) or its node gone since.
+                if a.token == b and edcafs.get(a.slot) is a:
                     self._access(a, t)
             elif kind == _TX_END:
                 self._tx_end(a, t)
@@ -416,7 +421,8 @@ class EventLevel80211p(RadioModel):
         e.count_start = start
         e.token += 1
         e.scheduled = start + e.counter * phy.SLOT_S
-        self._push(e.scheduled, _ACCESS, e, e.token)
+        self._seq += 1
+        heapq.heappush(self.heap, (e.scheduled, self._seq, _ACCESS, e, e.token))
 
     def _freeze(self, e: _Edcaf, t: float) -> None:
         if e.count_start == math.inf or e.scheduled <= t + _EPS:

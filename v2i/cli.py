@@ -40,6 +40,7 @@ _FLAGS = {
     "additional": "--additional",
     "attack": "--attack",
     "defence": "--defence",
+    "preset": "--preset",
 }
 #: Fields whose name may open any message (never the subject of a sentence about something else).
 _ALWAYS_FLAG = ("trace", "net_file", "sumocfg", "routes", "additional")
@@ -184,6 +185,13 @@ def add_run_options(p: argparse.ArgumentParser, *, seed: bool = True) -> None:
         help="the RSUs' defences: auth, plausibility, ratelimit (docs/security.md; "
         "parameters: --param defence.NAME=VALUE)",
     )
+    p.add_argument(
+        "--preset",
+        default=None,
+        metavar="NAME",
+        help="a named set of traffic-backend settings: paper2016, SUMO's defaults of the paper's era "
+        "(docs/backends.md, 'The paper's baseline'); --param traffic.X=V overrides one of them",
+    )
     if seed:
         p.add_argument("--seed", type=int, default=0, metavar="N", help="seed of every random stream of the run")
     p.add_argument(
@@ -274,6 +282,7 @@ def config_from_args(args: argparse.Namespace, **overrides: Any):
         additional=getattr(args, "additional", None),
         attack=getattr(args, "attack", None),
         defence=getattr(args, "defence", None),
+        preset=getattr(args, "preset", None),
     )
     kw = {k: val for k, val in kw.items() if val is not None}
     if getattr(args, "seed", None) is not None:

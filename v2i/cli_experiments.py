@@ -126,6 +126,13 @@ def register(subparsers) -> None:
         help="the ladder over readings: comma-separated variants, 'default' for today's (docs/conclusions.md)",
     )
     rep.add_argument(
+        "--preset",
+        default=None,
+        metavar="NAME",
+        help="a named set of traffic-backend settings for every run: paper2016, SUMO's defaults of "
+        "the paper's era (docs/backends.md, 'The paper's baseline')",
+    )
+    rep.add_argument(
         "--seeds",
         type=int,
         default=None,
@@ -198,6 +205,7 @@ def experiment_from_args(args: argparse.Namespace):
         "additional",
         "attack",
         "defence",
+        "preset",
     ):
         value = getattr(args, name, None)
         if value is not None:
@@ -413,6 +421,7 @@ def cmd_reproduce(args: argparse.Namespace) -> int:
         echo=sys.stdout,
         command=["v2i", *sys.argv[1:]],
         params=variant_params(args.variant),
+        preset=args.preset,
         **kw,
     )
     if rep.sweep.failed:
@@ -433,6 +442,7 @@ def _ladder(args: argparse.Namespace, axis: str, kw: dict[str, Any]) -> int:
         traffic=args.traffic,
         comm=args.comm,
         variant=args.variant,
+        preset=args.preset,
         seeds=args.seeds,
         out=args.out,
         quick=args.quick,

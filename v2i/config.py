@@ -37,7 +37,7 @@ DEFAULTS: dict[str, str] = {
 
 #: Settings added after stores were first written: left out of ``to_dict`` (and so of
 #: the configuration key) when not given, so that existing stores resume.
-_LATER_SETTINGS = ("grid_size", "sumocfg", "routes", "additional")
+_LATER_SETTINGS = ("grid_size", "sumocfg", "routes", "additional", "preset")
 
 
 def _frozen_mapping(value: Mapping[str, Any] | None) -> tuple[tuple[str, Any], ...]:
@@ -154,6 +154,9 @@ class RunConfig:
     defence : tuple of str
         The RSUs' defences (``v2i.security.DEFENCES``; ``"auth,ratelimit"``
         and ``"auth+ratelimit"`` are accepted; empty: none).
+    preset : str or None
+        A named set of traffic-backend settings (``v2i.presets.PRESETS``,
+        ``"paper2016"``; None: none; docs/backends.md, "The paper's baseline").
     """
 
     scenario: str = attrs.field(default=DEFAULTS["scenario"], validator=v.name)
@@ -178,6 +181,7 @@ class RunConfig:
     additional: tuple[str, ...] | None = attrs.field(default=None, converter=_files, validator=_check_files)
     attack: str | None = None
     defence: tuple[str, ...] = attrs.field(factory=tuple, converter=_defences)
+    preset: str | None = None
 
     @demand.validator
     def _demand(self, attr, value) -> None:

@@ -16,7 +16,8 @@ The checks, in order (the first that fails raises):
    the closest valid name;
 3. the parameters: V2IParams fields, controller parameters (the fields of
    the controller's ``Params``), ``traffic.X`` / ``comm.X[.FIELD]`` backend
-   options, each name checked and text converted to the field's type;
+   options, each name checked and text converted to the field's type; a
+   preset (:mod:`v2i.presets`) gives defaults of the ``traffic.X`` options;
 4. the combination: the controller reads the source, and the traffic
    backend offers what the controller and the source need;
 5. the scenario (built from the run settings: a setting that does not apply
@@ -52,6 +53,7 @@ from .errors import ConfigError, IncompatibleBackends
 from .faults import Faults
 from .options import PREFIXES, backend_kwargs, split
 from .params import READINGS, V2IParams, coerce
+from .presets import check_preset, preset_traffic_params
 from .scenario import Scenario
 
 #: Relative tolerance on "the duration is a whole number of steps" (float rounding of e.g. 0.1 s steps).
@@ -84,6 +86,8 @@ class Parts:
         The faults injected into the run (:mod:`v2i.faults`; None: none).
     security : SecuritySpec
         The attack and the defences (docs/security.md); inactive by default.
+    preset : str or None
+        The preset of the run (:mod:`v2i.presets`; None: none).
     """
 
     scenario: Scenario
@@ -99,6 +103,7 @@ class Parts:
     protocol: Any = None
     faults: Faults | None = None
     security: Any = None
+    preset: str | None = None
 
 
 def resolve(run: RunConfig | Mapping[str, Any] | None = None, /, **keywords: Any) -> Parts:
@@ -145,6 +150,11 @@ def resolve(run: RunConfig | Mapping[str, Any] | None = None, /, **keywords: Any
     defence : str or list of str, optional
         The RSUs' defences (``v2i.security.DEFENCES``); ``defence.X`` params
         set their :class:`~v2i.security.DefenceParams`.
+    preset : str, optional
+        A named set of traffic-backend settings (``v2i.presets.PRESETS``,
+        e.g. ``"paper2016"``): its ``traffic.X`` values are the run's
+        defaults, and ``traffic.X`` params or ``traffic_options`` given
+        explicitly win.
 
     Returns
     -------
@@ -186,6 +196,7 @@ _KEYWORDS = (
     "trace",
     "attack",
     "defence",
+    "preset",
     *scenarios_mod.SETTINGS,
 )
 
@@ -246,6 +257,7 @@ def _resolve(
     trace: Any = None,
     attack: Any = None,
     defence: Any = None,
+    preset: Any = None,
     **settings: Any,
 ) -> Parts:
     scenario = DEFAULTS["scenario"] if scenario is None else scenario
@@ -319,7 +331,17 @@ def _resolve(
     ctl = dict(ctl_over)
     ctl.update(controller_options or {})
     ctl = _controller_options(controller_name, factory, ctl, from_params=bool(ctl_over))
-    t_opts = dict(backend_over["traffic"], **(traffic_options or {}))
+    preset = check_preset(preset)
+    if preset is not None and not isinstance(traffic, str):
+        raise ConfigError(
+            f"preset {preset!r} applies to a traffic backend given by name; the instance given was constructed already"
+        )
+    # The preset's values are defaults: traffic.X params and traffic_options given explicitly
+    # win, a whole group (traffic_options={"vehicle_type": SumoVehicleType(...)}) over its fields.
+    explicit = dict(backend_over["traffic"], **(traffic_options or {}))
+    pre = preset_traffic_params(preset, traffic) if preset else {}
+    t_opts = {k: x for k, x in pre.items() if k not in explicit and k.partition(".")[0] not in explicit}
+    t_opts.update(explicit)
     c_opts = dict(backend_over["comm"], **(comm_options or {}))
     p_opts = dict(backend_over["protocol"], **(protocol_options or {}))
     for kind, opts, given in (("traffic", t_opts, traffic), ("comm", c_opts, comm), ("protocol", p_opts, protocol)):
@@ -375,6 +397,7 @@ def _resolve(
         protocol=protocol_obj,
         faults=faults if faults.any else None,
         security=security,
+        preset=preset,
     )
 
 

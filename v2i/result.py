@@ -184,6 +184,12 @@ INDICATORS = (
         "the election's readings of the run, ``priority_clock``, ``lead``, ``map_sync`` and ``on_failure`` "
         '(docs/model.md, "Readings of the algorithm")',
     ),
+    Indicator(
+        "preset",
+        "",
+        "description",
+        'the preset of the run (``--preset``, docs/backends.md, "The paper\'s baseline"), None for none',
+    ),
     Indicator("attack", "", "security", "the attack of the run (docs/security.md), None for none"),
     Indicator("defence", "", "security", "the RSUs' defences, in the order of their checks (empty: none)"),
     Indicator(
@@ -255,6 +261,7 @@ class Result:
     protocol_extra: dict = attrs.field(factory=dict)
     faults: dict = attrs.field(factory=dict)
     readings: dict = attrs.field(factory=dict)
+    preset: str | None = None
     attack: str | None = None
     defence: list = attrs.field(factory=list)
     rejected: dict = attrs.field(factory=dict)

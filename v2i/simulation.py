@@ -100,7 +100,9 @@ class Simulation:
         ``equipped_junctions``, ``duration``, ``step_length``, ``net_file``,
         ``grid_size``, ``sumocfg``, ``routes``, ``additional``
         (``Simulation("grid", penetration=0.8)``, ``Simulation("sumo",
-        sumocfg="city.sumocfg")``).
+        sumocfg="city.sumocfg")``), and ``preset``, a named set of
+        traffic-backend settings (``Simulation("grid", traffic="sumo",
+        preset="paper2016")``; :mod:`v2i.presets`).
 
     Raises
     ------
@@ -692,6 +694,7 @@ class Simulation:
             protocol_extra=dict(self.protocol.stats()) if self.v2i_active else {},
             faults=self._fault_counts(),
             readings={name: getattr(self.params, name) for name in READINGS},
+            preset=self.parts.preset,
             **self._security_indicators(),
         )
 

@@ -294,7 +294,7 @@ def ladder(
         Where to print the report.
     **reproduce_options
         Passed to :func:`~v2i.experiments.reproduce.reproduce` (workers,
-        dask, executor, progress, command).
+        dask, executor, progress, command, preset).
 
     Returns
     -------
@@ -325,6 +325,7 @@ def ladder(
     title = (
         f"{TITLES[which]} ({which}) on every {_AXIS_TITLES[axis]}: "
         + ", ".join(f"{k} {v}" for k, v in fixed.items())
+        + (f", preset {reproduce_options['preset']}" if reproduce_options.get("preset") else "")
         + f", {n_seeds} seed(s){', quick' if quick else ''}"
     )
     by_value = {name: list(r.tables) for name, r in reps.items()}

@@ -60,8 +60,9 @@ def junction_experiment(
     seeds: int = 3,
     quick: bool = False,
     params: Mapping[str, Any] | None = None,
+    preset: str | None = None,
 ) -> Experiment:
-    """The single junction's surfaces over demand x penetration (``params``: overrides of every run)."""
+    """The single junction's surfaces over demand x penetration (``params``: overrides of every run; ``preset``: v2i.presets)."""
     if quick:
         demands, pens, duration = (300.0, 900.0), (0.0, 0.5, 1.0), 120.0
     else:
@@ -78,6 +79,7 @@ def junction_experiment(
             duration=duration,
             step_length=1.0,
             params=params,
+            preset=preset,
         ),
         grid={"demand": demands, "penetration": pens},
         seeds=seeds,
@@ -91,8 +93,9 @@ def grid_experiment(
     seeds: int = 20,
     quick: bool = False,
     params: Mapping[str, Any] | None = None,
+    preset: str | None = None,
 ) -> Experiment:
-    """The Manhattan grid, equipped-junction ratio x penetration, with the fixed-cycle baseline (``params``: overrides)."""
+    """The Manhattan grid, equipped-junction ratio x penetration, with the fixed-cycle baseline (``params``: overrides; ``preset``: v2i.presets)."""
     if quick:
         ratios, pens, duration = (0.5, 1.0), (0.5,), 240.0
     else:
@@ -107,6 +110,7 @@ def grid_experiment(
             duration=duration,
             step_length=1.0,
             params=params,
+            preset=preset,
         ),
         grid={"equipped_junctions": ratios, "penetration": pens},
         # The baseline of every row: the open-loop fixed cycle (same 90 s
@@ -171,6 +175,7 @@ def reproduce(
     echo: TextIO | None = None,
     command: Sequence[str] | None = None,
     params: Mapping[str, Any] | None = None,
+    preset: str | None = None,
 ) -> Reproduction:
     """Run one of the paper's experiments into ``out``: the store, tables, figures and manifest.
 
@@ -196,13 +201,16 @@ def reproduce(
     params : mapping or None
         Parameter overrides of every run (e.g. a reading of the election:
         ``{"priority_clock": "restart"}``).
+    preset : str or None
+        A named set of traffic-backend settings for every run
+        (:mod:`v2i.presets`, ``"paper2016"``; docs/backends.md).
     """
     if which not in WHICH:
         raise ConfigError(f"reproduce expects one of {', '.join(WHICH)}, got {which!r}")
     if seeds is None:
         full, small = DEFAULT_SEEDS[which]
         seeds = small if quick else full
-    exp = experiment(which, traffic=traffic, comm=comm, seeds=seeds, quick=quick, params=params)
+    exp = experiment(which, traffic=traffic, comm=comm, seeds=seeds, quick=quick, params=params, preset=preset)
     exp.check()  # every run checked before the folder is touched
     out = Path(out) if out is not None else Path(f"reproduce-{which}")
     out.mkdir(parents=True, exist_ok=True)
@@ -217,6 +225,7 @@ def reproduce(
         f"{TITLES[which]} ({which}), traffic {traffic}, comm {comm}, "
         f"{len(exp.seeds)} seed(s){', quick' if quick else ''}"
         + "".join(f", {k}={val}" for k, val in sorted((params or {}).items()))
+        + (f", preset {preset}" if preset else "")
     )
     tabs, md, written = _write_tables_and_figures(which, done, out, title)
     manifest = {
@@ -226,6 +235,7 @@ def reproduce(
         "traffic": traffic,
         "comm": comm,
         "params": dict(params or {}),
+        "preset": preset,
         "seeds": list(exp.seeds),
         "command": list(command) if command is not None else sys.argv,
         "started_at": started,

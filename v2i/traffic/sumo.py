@@ -110,6 +110,11 @@ class SumoVehicleType:
         0.1, which lengthens the single junction's travel times by about 7 %
         (``--param traffic.vehicle_type.speed_dev=0.1`` selects it). A run
         reports the type it used (``traffic_extra`` of ``v2i run --json``).
+    emergency_decel : float or None
+        m/s², the hardest braking a vehicle ever applies (None: SUMO's default
+        for passenger cars, 9 m/s² since SUMO 1.0). Before 1.0 the bound was
+        ``decel`` itself; the ``paper2016`` preset sets it so
+        (docs/backends.md, "The paper's baseline").
     """
 
     accel: float = attrs.field(default=2.6, validator=v.positive)  # m/s²
@@ -119,16 +124,101 @@ class SumoVehicleType:
     length: float = attrs.field(default=5.0, validator=v.positive)  # m
     min_gap: float = attrs.field(default=2.5, validator=v.non_negative)  # m
     speed_dev: float = attrs.field(default=0.0, validator=v.non_negative)
+    emergency_decel: float | None = attrs.field(default=None, validator=attrs.validators.optional(v.positive))  # m/s²
 
     def xml(self, type_id: str, equipped: bool) -> str:
         """The ``vType`` element of this type as ``type_id``, coloured and tagged by ``equipped``."""
         color = "0,200,0" if equipped else "200,200,0"
+        # Written only when set, so that the default type's XML (and every run with it) is unchanged.
+        emergency = "" if self.emergency_decel is None else f' emergencyDecel="{self.emergency_decel}"'
         return (
             f'  <vType id="{type_id}" vClass="passenger" carFollowModel="Krauss" accel="{self.accel}" '
-            f'decel="{self.decel}" sigma="{self.sigma}" tau="{self.tau}" length="{self.length}" '
+            f'decel="{self.decel}"{emergency} sigma="{self.sigma}" tau="{self.tau}" length="{self.length}" '
             f'minGap="{self.min_gap}" speedFactor="1" speedDev="{self.speed_dev}" color="{color}">\n'
             f'    <param key="v2i.equipped" value="{"1" if equipped else "0"}"/>\n'
             f"  </vType>"
+        )
+
+
+def _opt_number(name: str, value: float | None, fmt=repr) -> list[str]:
+    return [] if value is None else [name, fmt(value)]
+
+
+@attrs.frozen(kw_only=True)
+class SumoNetOptions:
+    """netconvert settings of the networks v2i builds (None: netconvert's own default).
+
+    Each one set is appended to the build's netconvert options (and so to its
+    cache key); with none set, the build is the one of every earlier run.
+    https://sumo.dlr.de/docs/netconvert.html
+
+    Attributes
+    ----------
+    limit_turn_speed : float or None
+        m/s², ``--junctions.limit-turn-speed``: the lateral acceleration that
+        caps a vehicle's speed through a turn (netconvert's default 5.5 since
+        SUMO 1.0; -1 removes the cap, as before 1.0).
+    junction_radius : float or None
+        m, ``--default.junctions.radius``: the corner radius of junction
+        shapes (default 4 since SUMO 1.0, 1.5 before).
+    corner_detail : int or None
+        ``--junctions.corner-detail``: points of a rounded junction corner
+        (default 5 since SUMO 1.0, 0 before).
+    """
+
+    limit_turn_speed: float | None = attrs.field(default=None, validator=attrs.validators.optional(v.finite))
+    junction_radius: float | None = attrs.field(default=None, validator=attrs.validators.optional(v.non_negative))
+    corner_detail: int | None = attrs.field(default=None, validator=attrs.validators.optional(v.non_negative_int))
+
+    def args(self) -> tuple[str, ...]:
+        """The netconvert options of the settings given."""
+        return (
+            *_opt_number("--junctions.limit-turn-speed", self.limit_turn_speed),
+            *_opt_number("--default.junctions.radius", self.junction_radius),
+            *_opt_number("--junctions.corner-detail", self.corner_detail, str),
+        )
+
+
+@attrs.frozen(kw_only=True)
+class SumoRouting:
+    """How SUMO routes the trips at insertion (None: SUMO's own default).
+
+    Every vehicle is routed once, when it enters, on the fastest path given
+    the edge travel times the routing device has averaged so far.
+    https://sumo.dlr.de/docs/Demand/Automatic_Routing.html
+
+    Attributes
+    ----------
+    adaptation_weight : float or None
+        ``--device.rerouting.adaptation-weight``: the edge speeds are an
+        exponential average, ``w * prior + (1 - w) * current`` every second.
+        SUMO's default since it has a moving average instead (``adaptation_steps``
+        180); before, exponential with 0.5 was the default.
+    adaptation_steps : int or None
+        ``--device.rerouting.adaptation-steps``: a moving average over that
+        many updates (SUMO's default 180; exclusive with ``adaptation_weight``).
+    pre_period : float or None
+        s, ``--device.rerouting.pre-period``: how often a vehicle still waiting
+        to enter is routed again (60 since SUMO 1.0, 1 before).
+    """
+
+    adaptation_weight: float | None = attrs.field(default=None, validator=attrs.validators.optional(v.probability))
+    adaptation_steps: int | None = attrs.field(default=None, validator=attrs.validators.optional(v.positive_int))
+    pre_period: float | None = attrs.field(default=None, validator=attrs.validators.optional(v.positive))
+
+    def __attrs_post_init__(self) -> None:
+        if self.adaptation_weight is not None and self.adaptation_steps is not None:
+            raise ConfigError(
+                f"routing.adaptation_weight ({self.adaptation_weight:g}) and routing.adaptation_steps "
+                f"({self.adaptation_steps}) exclude each other: SUMO averages one way or the other"
+            )
+
+    def args(self) -> tuple[str, ...]:
+        """The SUMO options of the settings given."""
+        return (
+            *_opt_number("--device.rerouting.adaptation-weight", self.adaptation_weight),
+            *_opt_number("--device.rerouting.adaptation-steps", self.adaptation_steps, str),
+            *_opt_number("--device.rerouting.pre-period", self.pre_period),
         )
 
 
@@ -205,8 +295,20 @@ class SumoBackend:
         Car-following parameters (SUMO's defaults, ``speed_dev`` 0).
     time_to_teleport : float
         s, SUMO's ``--time-to-teleport``; -1 (default) disables teleporting.
+    time_to_impatience : float or None
+        s, SUMO's ``--time-to-impatience``: the wait after which a driver at a
+        yielding link grows impatient (None: SUMO's default, 180 s; before SUMO
+        0.30 it was ``time_to_teleport``, 300 s by default).
+    net : SumoNetOptions, optional
+        netconvert settings of the built network (None: netconvert's defaults).
+        They apply to the networks v2i builds, not to a user's own net file.
+    routing : SumoRouting, optional
+        How trips are routed at insertion (None: SUMO's defaults).
     sumo_args : tuple of str
         Extra SUMO options, appended last.
+
+    The ``paper2016`` preset (``--preset paper2016``, docs/backends.md, "The
+    paper's baseline") sets several of these to SUMO's defaults of 2016.
     """
 
     name = "sumo"
@@ -219,11 +321,22 @@ class SumoBackend:
         gui: bool = False,
         vehicle_type: SumoVehicleType | None = None,
         time_to_teleport: float = -1.0,
+        time_to_impatience: float | None = None,
+        net: SumoNetOptions | None = None,
+        routing: SumoRouting | None = None,
         sumo_args: tuple[str, ...] = (),
     ) -> None:
         self.gui = bool(gui)
         self.vehicle_type = vehicle_type if vehicle_type is not None else SumoVehicleType()
         self.time_to_teleport = float(time_to_teleport)
+        if time_to_impatience is not None and not (float(time_to_impatience) >= 0):
+            raise ConfigError(f"time_to_impatience must be >= 0 (s), got {time_to_impatience!r}")
+        self.time_to_impatience = None if time_to_impatience is None else float(time_to_impatience)
+        self.net = net if net is not None else SumoNetOptions()
+        self.routing = routing if routing is not None else SumoRouting()
+        for name, value, cls in (("net", self.net, SumoNetOptions), ("routing", self.routing, SumoRouting)):
+            if not isinstance(value, cls):
+                raise ConfigError(f"{name} must be a {cls.__name__}, got {value!r}")
         self.sumo_args = tuple(sumo_args)
         # Fail at construction, not mid-setup, when the wheels are missing.
         _import_traci() if self.gui else _import_libsumo()
@@ -238,8 +351,26 @@ class SumoBackend:
         return f"SumoBackend(gui={self.gui}, time_to_teleport={self.time_to_teleport:g}, vehicle_type={vtype}{args})"
 
     def describe(self) -> dict:
-        """The settings a run used, for its result (``traffic_extra``): the vehicle type, teleporting."""
-        return {"vehicle_type": attrs.asdict(self.vehicle_type), "time_to_teleport": self.time_to_teleport}
+        """The settings a run used, for its result (``traffic_extra``): the vehicle type, teleporting, ...
+
+        Settings left at SUMO's defaults (None) are not listed, so a default
+        run reports what it always did.
+        """
+        out = {"vehicle_type": attrs.asdict(self.vehicle_type), "time_to_teleport": self.time_to_teleport}
+        if self.vehicle_type.emergency_decel is None:
+            del out["vehicle_type"]["emergency_decel"]
+        if self.time_to_impatience is not None:
+            out["time_to_impatience"] = self.time_to_impatience
+        for name, value in (("net", self.net), ("routing", self.routing)):
+            given = {k: x for k, x in attrs.asdict(value).items() if x is not None}
+            if given:
+                out[name] = given
+        return out
+
+    def _extra_args(self) -> tuple[str, ...]:
+        """SUMO options of the settings given, then the user's own ``sumo_args``."""
+        impatience = () if self.time_to_impatience is None else ("--time-to-impatience", repr(self.time_to_impatience))
+        return (*impatience, *self.routing.args(), *self.sumo_args)
 
     # -- lifecycle -------------------------------------------------------------
     def load(self, scenario: Scenario, trips: Trips, rng: np.random.Generator) -> None:
@@ -262,6 +393,12 @@ class SumoBackend:
         seed = int(rng.integers(0, 2**31 - 1))
         files = getattr(scenario, "sumo", None)
         self._begin = 0.0
+        if files is not None and self.net.args():
+            self._cleanup()
+            raise ConfigError(
+                f"traffic.net options ({', '.join(k for k, x in attrs.asdict(self.net).items() if x is not None)}) "
+                f"apply to the networks v2i builds; scenario {scenario.name!r} runs its own net file as it is"
+            )
         if files is not None:  # the user's own files, loaded as they are
             from . import sumo_inputs
 
@@ -284,7 +421,7 @@ class SumoBackend:
                     step_length=self.step_length,
                     seed=seed,
                     time_to_teleport=self.time_to_teleport,
-                    extra=self.sumo_args,
+                    extra=self._extra_args(),
                     vtypes=tuple(getattr(scenario.demand, "vtypes", ())),
                 )
             except BaseException:
@@ -293,7 +430,7 @@ class SumoBackend:
             lanes = sumo_build.lane_map(net, files.net)
             links = {j.id: None for j in net.junctions}
         else:
-            built = sumo_build.build(net, what=f"scenario {scenario.name!r}")
+            built = sumo_build.build(net, what=f"scenario {scenario.name!r}", options=self.net.args())
             self.built = built
             route_file = self._tmp / "trips.rou.xml"
             route_file.write_text(trips_xml(scenario, trips, self.vehicle_type))
@@ -303,7 +440,7 @@ class SumoBackend:
                 step_length=self.step_length,
                 seed=seed,
                 time_to_teleport=self.time_to_teleport,
-                extra=self.sumo_args,
+                extra=self._extra_args(),
             )
             lanes = built.meta["lanes"]
             links = built.meta["links"]

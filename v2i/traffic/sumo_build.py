@@ -164,14 +164,20 @@ def _programs(network: Network) -> str:
     return json.dumps(rows, sort_keys=True)
 
 
-def network_hash(network: Network) -> str:
-    """Content hash of everything the build depends on (hex, 24 chars)."""
+def network_hash(network: Network, options: tuple[str, ...] = ()) -> str:
+    """Content hash of everything the build depends on (hex, 24 chars).
+
+    ``options`` are netconvert options beyond :data:`NETCONVERT_OPTIONS`;
+    without any, the hash is the one of every earlier build.
+    """
     h = hashlib.sha256()
     for name, text in sorted(plain_xml(network).items()):
         h.update(name.encode())
         h.update(text.encode())
     h.update(_programs(network).encode())
     h.update(json.dumps([NETCONVERT_OPTIONS, sumo_version(), BUILD_VERSION]).encode())
+    if options:
+        h.update(json.dumps(list(options)).encode())
     return h.hexdigest()[:24]
 
 
@@ -210,7 +216,7 @@ def _run(cmd: list[str], what: str, cwd: Path) -> None:
         raise ConfigError(f"netconvert failed on {what}: {msg[:800]}")
 
 
-def build(network: Network, *, what: str = "the scenario network") -> BuiltNet:
+def build(network: Network, *, what: str = "the scenario network", options: tuple[str, ...] = ()) -> BuiltNet:
     """Compile ``network`` with netconvert, or return the cached build.
 
     Parameters
@@ -218,13 +224,17 @@ def build(network: Network, *, what: str = "the scenario network") -> BuiltNet:
     network : Network
     what : str
         Name of the network's source, for error messages.
+    options : tuple of str
+        netconvert options appended to :data:`NETCONVERT_OPTIONS` in both passes
+        (:class:`~v2i.traffic.sumo.SumoNetOptions`); part of the cache key.
 
     Raises
     ------
     ConfigError
         netconvert refused the network (its message is included).
     """
-    key = network_hash(network)
+    options = tuple(options)
+    key = network_hash(network, options)
     root = cache_root()
     final = root / key
     if (final / "meta.json").exists() and (final / "net.net.xml").exists():
@@ -248,6 +258,7 @@ def build(network: Network, *, what: str = "the scenario network") -> BuiltNet:
                 "-x",
                 "net.con.xml",
                 *NETCONVERT_OPTIONS,
+                *options,
                 "-o",
                 "stage1.net.xml",
             ],
@@ -264,6 +275,7 @@ def build(network: Network, *, what: str = "the scenario network") -> BuiltNet:
                 "--tllogic-files",
                 "net.tll.xml",
                 *NETCONVERT_OPTIONS,
+                *options,
                 "-o",
                 "net.net.xml",
             ],

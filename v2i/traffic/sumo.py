@@ -448,6 +448,9 @@ class SumoBackend:
         if self.gui:
             opts += ["--start", "true", "--quit-on-end", "true"]
         try:
+            if self.routing.adaptation_weight is not None and not self.gui:
+                net_file = files.net if files is not None else built.net_file
+                _reset_routing_average(mod, exe, net_file, net.edges[0].id, self._tmp)
             mod.start([exe, *opts])
         except Exception as e:
             self._cleanup()
@@ -681,6 +684,49 @@ class SumoBackend:
     def trip_log(self) -> TripLog:
         """Insertion and arrival times (s) of every trip so far (nan where not yet)."""
         return TripLog(inserted=self._inserted.copy(), arrived=self._arrived.copy())
+
+
+def _reset_routing_average(mod, exe: str, net_file, edge: str, tmp: Path) -> None:
+    """Leave SUMO's routing engine averaging exponentially, whatever ran before in this process.
+
+    SUMO keeps the averaging mode of its routing engine in a static
+    (``MSRoutingEngine::myAdaptationSteps``) that a simulation sets only when
+    it does not give ``--device.rerouting.adaptation-weight`` alone, and that
+    closing a simulation does not reset: in one process, a run with
+    ``adaptation_weight`` after a run with SUMO's default moving average would
+    silently average over 180 steps. A one-vehicle, two-step simulation with
+    ``--device.rerouting.adaptation-steps 0`` sets it back to the exponential
+    average a fresh process has, so the run is the same in any process
+    (checked by tests/traffic/test_sumo.py).
+    """
+    route = tmp / "reset.rou.xml"
+    route.write_text(f'<routes><trip id="reset" depart="0" from={quoteattr(edge)} to={quoteattr(edge)}/></routes>\n')
+    mod.start(
+        [
+            exe,
+            "-n",
+            str(net_file),
+            "-r",
+            str(route),
+            "--device.rerouting.probability",
+            "1",
+            "--device.rerouting.adaptation-steps",
+            "0",
+            "--no-step-log",
+            "true",
+            "--duration-log.disable",
+            "true",
+            "--no-warnings",
+            "true",
+            "--xml-validation",
+            "never",
+        ]
+    )
+    try:
+        mod.simulationStep()
+        mod.simulationStep()
+    finally:
+        mod.close()
 
 
 def _message(e: BaseException) -> str:

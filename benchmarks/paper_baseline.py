@@ -8,8 +8,8 @@ whole preset, and prints one row per variant (docs/backends.md, "The paper's
 baseline")::
 
     uv run python benchmarks/paper_baseline.py --seeds 5
-    uv run python benchmarks/paper_baseline.py --seeds 20 --only default,paper2016
-    uv run python benchmarks/paper_baseline.py --traffic ca --only default,paper2016 --json
+    uv run python benchmarks/paper_baseline.py --seeds 20 --only 'default;paper2016'
+    uv run python benchmarks/paper_baseline.py --traffic ca --only 'default;paper2016' --json
 
 Each run is one process's libsumo simulation, run one after the other.
 """
@@ -44,6 +44,13 @@ def variants(traffic: str) -> dict[str, dict]:
     for name, params in groups.items():
         out[name] = {"params": params}
     out["paper2016"] = {"preset": "paper2016"}
+    if traffic == "sumo":  # candidates outside the preset: not SUMO's defaults of 2016
+        out["paper2016 + speed_dev 0.1"] = {"preset": "paper2016", "params": {"traffic.vehicle_type.speed_dev": 0.1}}
+        out["paper2016 + free-flow routes"] = {
+            "preset": "paper2016",
+            "params": {"traffic.routing.adaptation_interval": 0.0},
+        }
+        out["free-flow routes"] = {"params": {"traffic.routing.adaptation_interval": 0.0}}
     return out
 
 
@@ -72,12 +79,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--traffic", default="sumo", help="traffic backend (default sumo)")
     p.add_argument("--seeds", type=int, default=5, help="seeds 1..N (default 5)")
     p.add_argument("--duration", type=float, default=1800.0, help="s (default 1800, the paper's)")
-    p.add_argument("--only", default=None, help="comma-separated variants (default: all)")
+    p.add_argument("--only", default=None, help="variants, separated by ';' (default: all)")
     p.add_argument("--json", action="store_true", help="one JSON object instead of the table")
     args = p.parse_args(argv)
     table = variants(args.traffic)
     if args.only:
-        names = [n.strip() for n in args.only.split(",") if n.strip()]
+        names = [n.strip() for n in args.only.split(";") if n.strip()]
         unknown = [n for n in names if n not in table]
         if unknown:
             print(f"error: --only: unknown variant {unknown[0]!r} (valid: {', '.join(table)})", file=sys.stderr)
@@ -101,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps({"traffic": args.traffic, "seeds": seeds, "paper": PAPER, "variants": out}))
     else:
         print(
-            f"{'paper (20 seeds)':28s} inserted ~2327  ended {PAPER['ended'][0]:6d} ± {PAPER['ended'][1]:3d}  "
+            f"{'paper (20 seeds)':30s} inserted ~2327  ended {PAPER['ended'][0]:6d} ± {PAPER['ended'][1]:3d}  "
             f"running {PAPER['running'][0]:5d} ± {PAPER['running'][1]:3d}  "
             f"travel time {PAPER['mean_travel_time'][0]:6.1f} ± {PAPER['mean_travel_time'][1]:4.1f} s"
         )

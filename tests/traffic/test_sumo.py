@@ -286,3 +286,72 @@ def test_vehicle_type_is_validated():
         SumoVehicleType(sigma=1.5)
     with pytest.raises(ConfigError, match="accel"):
         SumoVehicleType(accel=0)
+
+
+def test_net_and_routing_options():
+    from v2i.traffic.sumo import SumoNetOptions, SumoRouting
+
+    assert SumoNetOptions().args() == () and SumoRouting().args() == ()
+    assert SumoNetOptions(limit_turn_speed=-1, junction_radius=1.5, corner_detail=0).args() == (
+        "--junctions.limit-turn-speed",
+        "-1",
+        "--default.junctions.radius",
+        "1.5",
+        "--junctions.corner-detail",
+        "0",
+    )
+    assert SumoRouting(adaptation_weight=0.5, pre_period=1.0).args() == (
+        "--device.rerouting.adaptation-weight",
+        "0.5",
+        "--device.rerouting.pre-period",
+        "1.0",
+    )
+    with pytest.raises(ConfigError, match="exclude each other"):
+        SumoRouting(adaptation_weight=0.5, adaptation_steps=10)
+    with pytest.raises(ConfigError, match="time_to_impatience"):
+        SumoBackend(time_to_impatience=-1)
+    net = manhattan_grid().network
+    assert network_hash(net) == network_hash(net, ())  # no option: the build of every earlier run
+    assert network_hash(net, SumoNetOptions(junction_radius=1.5).args()) != network_hash(net)
+
+
+def test_user_net_refuses_net_options(tmp_path):
+    from v2i.resolve import resolve
+
+    built = build(single_junction().network)
+    routes = tmp_path / "r.rou.xml"
+    routes.write_text('<routes><trip id="a" depart="0" from="W2C" to="C2E"/></routes>\n')
+    parts = resolve(
+        scenario="sumo",
+        traffic="sumo",
+        controller="fixed",
+        net_file=str(built.net_file),
+        routes=str(routes),
+        duration=10,
+        params={"traffic.net.junction_radius": "1.5"},
+    )
+    rng = np.random.default_rng(0)
+    with pytest.raises(ConfigError, match="traffic.net options .junction_radius. apply to the networks v2i builds"):
+        parts.traffic.load(parts.scenario, parts.scenario.realise(rng).trips, rng)
+
+
+def test_adaptation_weight_is_the_same_in_any_process():
+    """SUMO keeps its routing average in a static; a weight run after a default run must not inherit it."""
+    import subprocess
+    import sys
+
+    code = (
+        "from v2i import Simulation\n"
+        "import sys\n"
+        "def run(p):\n"
+        "    r = Simulation('grid', traffic='sumo', comm='ideal', controller='fixed', penetration=0.0, seed=1,\n"
+        "                   duration=600, params=p).run()\n"
+        "    return (r.ended, round(r.mean_travel_time, 6))\n"
+        "w = {'traffic.routing.adaptation_weight': 0.5}\n"
+        "print(run(w) if sys.argv[1] == 'fresh' else [run({}), run(w)])\n"
+    )
+    fresh = subprocess.run([sys.executable, "-c", code, "fresh"], capture_output=True, text=True, check=True)
+    after = subprocess.run([sys.executable, "-c", code, "after"], capture_output=True, text=True, check=True)
+    default, weighted = eval(after.stdout)
+    assert weighted == eval(fresh.stdout)
+    assert weighted != default  # the setting is honoured: the exponential average routes differently

@@ -200,11 +200,19 @@ class SumoRouting:
     pre_period : float or None
         s, ``--device.rerouting.pre-period``: how often a vehicle still waiting
         to enter is routed again (60 since SUMO 1.0, 1 before).
+    adaptation_interval : float or None
+        s, ``--device.rerouting.adaptation-interval``: how often the edge
+        speeds are updated (SUMO's default 1 s); 0 never updates them, so every
+        trip takes the fastest path of the empty network (as routes computed
+        beforehand by duarouter would).
     """
 
     adaptation_weight: float | None = attrs.field(default=None, validator=attrs.validators.optional(v.probability))
     adaptation_steps: int | None = attrs.field(default=None, validator=attrs.validators.optional(v.positive_int))
     pre_period: float | None = attrs.field(default=None, validator=attrs.validators.optional(v.positive))
+    adaptation_interval: float | None = attrs.field(
+        default=None, validator=attrs.validators.optional(v.non_negative)
+    )  # s
 
     def __attrs_post_init__(self) -> None:
         if self.adaptation_weight is not None and self.adaptation_steps is not None:
@@ -219,6 +227,7 @@ class SumoRouting:
             *_opt_number("--device.rerouting.adaptation-weight", self.adaptation_weight),
             *_opt_number("--device.rerouting.adaptation-steps", self.adaptation_steps, str),
             *_opt_number("--device.rerouting.pre-period", self.pre_period),
+            *_opt_number("--device.rerouting.adaptation-interval", self.adaptation_interval),
         )
 
 

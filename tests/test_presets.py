@@ -150,3 +150,11 @@ def test_sweep_store_records_the_preset(tmp_path, capsys):
     with Store(db) as s:
         (row,) = list(s.rows())
     assert row["config"]["preset"] == "paper2016" and row["result"]["preset"] == "paper2016"
+
+
+def test_reproduce_runs_every_configuration_under_the_preset():
+    from v2i.experiments.reproduce import experiment
+
+    exp = experiment("grid", traffic="sumo", seeds=1, quick=True, preset="paper2016")
+    assert {cfg.preset for cfg in exp.configs()} == {"paper2016"}
+    assert {cfg.preset for cfg in experiment("grid", traffic="sumo", seeds=1, quick=True).configs()} == {None}

@@ -10,8 +10,10 @@ baseline")::
     uv run python benchmarks/paper_baseline.py --seeds 5
     uv run python benchmarks/paper_baseline.py --seeds 20 --only 'default;paper2016'
     uv run python benchmarks/paper_baseline.py --traffic ca --only 'default;paper2016' --json
+    uv run python benchmarks/paper_baseline.py --traffic ca --scan traffic.dawdle_prob=0.1,0.2,0.3
 
-Each run is one process's libsumo simulation, run one after the other.
+The runs go one after the other in this process (a SUMO run after another is
+the same as in a fresh process: tests/traffic/test_sumo.py).
 """
 
 from __future__ import annotations
@@ -80,9 +82,21 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seeds", type=int, default=5, help="seeds 1..N (default 5)")
     p.add_argument("--duration", type=float, default=1800.0, help="s (default 1800, the paper's)")
     p.add_argument("--only", default=None, help="variants, separated by ';' (default: all)")
+    p.add_argument(
+        "--scan",
+        default=None,
+        metavar="NAME=V1,V2,...",
+        help="instead of the variants: one run per value of parameter NAME (e.g. traffic.dawdle_prob=0.1,0.2)",
+    )
+    p.add_argument("--preset", default=None, help="with --scan: the preset of every run")
     p.add_argument("--json", action="store_true", help="one JSON object instead of the table")
     args = p.parse_args(argv)
-    table = variants(args.traffic)
+    if args.scan:
+        name, _, values = args.scan.partition("=")
+        base = {"preset": args.preset} if args.preset else {}
+        table = {f"{name}={x}": {**base, "params": {name.strip(): x.strip()}} for x in values.split(",") if x.strip()}
+    else:
+        table = variants(args.traffic)
     if args.only:
         names = [n.strip() for n in args.only.split(";") if n.strip()]
         unknown = [n for n in names if n not in table]

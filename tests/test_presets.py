@@ -56,6 +56,22 @@ def test_resolve_applies_the_preset_and_explicit_params_win():
     assert resolve(scenario="grid", traffic="sumo").preset is None
 
 
+def test_the_automaton_takes_its_calibrated_values():
+    parts = resolve(scenario="grid", traffic="ca", preset="paper2016")
+    assert parts.traffic.dawdle_prob == 0.18
+    assert (
+        resolve(
+            scenario="grid", traffic="ca", preset="paper2016", params={"traffic.dawdle_prob": "0.1"}
+        ).traffic.dawdle_prob
+        == 0.1
+    )
+    assert resolve(scenario="grid", traffic="ca").traffic.dawdle_prob == 0.1
+    r = Simulation("grid", traffic="ca", controller="fixed", penetration=0.0, duration=600, preset="paper2016").run()
+    assert r.preset == "paper2016"
+    plain = Simulation("grid", traffic="ca", controller="fixed", penetration=0.0, duration=600).run()
+    assert (r.ended, r.mean_travel_time) != (plain.ended, plain.mean_travel_time)  # the preset moved the physics
+
+
 def test_preset_errors():
     with pytest.raises(ConfigError, match="unknown preset 'paper'"):
         resolve(scenario="grid", traffic="sumo", preset="paper")

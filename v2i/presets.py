@@ -63,11 +63,19 @@ _SUMO_2016: dict[str, Any] = {
     "time_to_impatience": 300.0,
 }
 
+#: The automaton under the same preset. It has already what the settings above give
+#: SUMO (no speed deviation, no turn-speed cap, braking at 4.5 m/s², routing on the current
+#: travel times, no teleporting). Its driver imperfection, the one parameter without a
+#: SUMO value to copy (SUMO's ``sigma`` acts differently), is fitted on the fixed-cycle
+#: grid baseline alone to SUMO's under ``_SUMO_2016`` (docs/backends.md, "The automaton
+#: under the preset"); no controller or radio parameter was looked at.
+_CA_2016: dict[str, Any] = {"dawdle_prob": 0.18}
+
 PRESETS: dict[str, Preset] = {
     "paper2016": Preset(
         name="paper2016",
         summary="the traffic simulation of the paper's era: SUMO 0.25-0.28 defaults (docs/backends.md)",
-        traffic={"sumo": _SUMO_2016},
+        traffic={"sumo": _SUMO_2016, "ca": _CA_2016},
     ),
 }
 

@@ -224,6 +224,9 @@ class JunctionView:
         within ``zones.far`` of that edge's end, i.e. the queue the junction's
         traffic joins downstream. None where the source cannot know it (the
         RSU hears nothing 500 m downstream).
+    out_count : ndarray of float, optional
+        Per outgoing edge, vehicles within ``zones.far`` of that edge's end,
+        moving or not (None where ``out_queue`` is None).
     turning : ndarray of float, optional
         ``(incoming, outgoing)`` turning fractions (rows sum to 1 where the
         approach has an exit).
@@ -246,6 +249,7 @@ class JunctionView:
     near: np.ndarray | None = None
     queue: np.ndarray | None = None
     out_queue: np.ndarray | None = None
+    out_count: np.ndarray | None = None
     turning: np.ndarray | None = None
     detectors: DetectorReadings | None = None
     zones: Zones | None = None

@@ -83,6 +83,9 @@ def test_perfect_fields_match_the_vehicles_it_knows():
     out = [E[e] for e in NET.junctions[0].outgoing]
     exp = [int(np.sum((vs.edge == e) & (vs.pos >= 200.0) & (vs.speed < 0.1))) for e in out]
     assert f["out_queue"].tolist() == exp
+    # and every vehicle there, moving or not
+    exp = [int(np.sum((vs.edge == e) & (vs.pos >= 200.0))) for e in out]
+    assert f["out_count"].tolist() == exp
 
 
 def test_turning_fractions_are_uniform_over_movements():

@@ -6,7 +6,12 @@
 * on that grid run, for both backends: P1 (conflicting approaches never show
   green or yellow together) and conservation (inserted = ended + running);
 * P4 on SUMO: at penetration 0 the election controller gives the fixed
-  cycle's results exactly.
+  cycle's results exactly;
+* on the paper's grid (1800 s, 5 seeds), max-pressure and Webster's plan
+  change the ended vehicles against the fixed cycle with the same sign on
+  both backends (docs/conclusions.md, "Conclusions that flip between
+  traffic backends": max-pressure's did not while its queues counted only
+  halting vehicles).
 """
 
 from __future__ import annotations
@@ -190,3 +195,36 @@ def test_p4_election_at_penetration_zero_is_the_fixed_cycle():
     assert np.array_equal(log_f.inserted, log_e.inserted, equal_nan=True)
     assert np.array_equal(log_f.arrived, log_e.arrived, equal_nan=True)
     assert fixed["ended"] > 0
+
+
+#: Seeds of the sign test, and its duration: the grid's whole 1800 s, because
+#: max-pressure's flip came from the heavier second demand window (at 900 s
+#: every controller wins on both backends, whatever the queue reading).
+SIGN_SEEDS = (1, 2, 3, 4, 5)
+SIGN_DURATION = 1800.0
+
+
+def _ended(name, controller, seed, **options):
+    sim = Simulation(
+        "grid", traffic=name, controller=controller, seed=seed, duration=SIGN_DURATION, controller_options=options
+    )
+    return sim.run().ended
+
+
+@pytest.fixture(scope="module")
+def fixed_ended():
+    return {(name, s): _ended(name, "fixed", s) for name in BACKENDS for s in SIGN_SEEDS}
+
+
+# sotl, gapout and the election are left to the table of docs/conclusions.md
+# (benchmarks/backend_signs.py): an 1800 s SUMO run of the election costs
+# 40-60 s, five of them more than this file's budget.
+@pytest.mark.parametrize("controller", ["maxpressure", "webster"])
+def test_grid_gain_has_the_same_sign_on_both_backends(fixed_ended, controller):
+    gain = {
+        name: np.mean([_ended(name, controller, s) - fixed_ended[(name, s)] for s in SIGN_SEEDS]) for name in BACKENDS
+    }
+    assert all(g != 0 for g in gain.values()), gain
+    # (max-pressure with queue="halting", the reading before, fails here: -126 ended
+    # on SUMO against +31 on the automaton)
+    assert np.sign(gain["sumo"]) == np.sign(gain["ca"]), gain

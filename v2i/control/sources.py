@@ -296,7 +296,13 @@ class Observer:
         common = {"turning": self.turning[junction], "zones": self.zones}
         if self.source in ("perfect", "detectors"):
             ec = self.edges
-            common.update(count=ec.count[inc], near=ec.near[inc], queue=ec.queue[inc], out_queue=ec.queue[out])
+            common.update(
+                count=ec.count[inc],
+                near=ec.near[inc],
+                queue=ec.queue[inc],
+                out_queue=ec.queue[out],
+                out_count=ec.count[out],
+            )
             if self.detectors is not None:
                 common["detectors"] = self.detectors.readings(inc)
             return common

@@ -105,3 +105,34 @@ class V2IProtocol(Protocol):
     def stats(self) -> dict[str, Any]:
         """Application-level counters (JSON-able), recorded as ``protocol_extra`` in the result."""
         ...
+
+
+class RsuMapViews:
+    """The controller-facing views of a protocol whose RSUs are one :class:`~v2i.protocols.paper.intersection.IntersectionApp`.
+
+    Both shipped protocols keep every RSU's map in one such object (its
+    attribute name is the protocol's ``_rsu_side``); the controllers' views
+    of those maps are the same whatever messages filled them, so they are
+    written once here.
+    """
+
+    _rsu_side: str
+
+    def _rsus(self) -> Any:
+        return getattr(self, self._rsu_side)
+
+    def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
+        """The RSU map of ``junction`` at ``t`` (s) as a controller's observation."""
+        return self._rsus().known_vehicles(junction, t)
+
+    def synchronised(self, junction: int, t: float) -> bool:
+        """Whether every record of the junction's map is recent enough at ``t`` (s) to decide on."""
+        return self._rsus().synchronised(junction, t)
+
+    def table(self, t: float) -> KnownTable:
+        """Every RSU map at ``t`` (s) in one table (for controllers that decide for all junctions at once)."""
+        return self._rsus().table(t)
+
+    def malformed_rejected(self) -> dict[str, int]:
+        """Malformed messages the RSUs rejected, by reason (:mod:`v2i.protocols.screen`)."""
+        return self._rsus().screen.counts()

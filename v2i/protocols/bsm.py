@@ -42,7 +42,8 @@ from .. import validate as v
 from ..errors import ConfigError
 from ..params import V2IParams
 from ..scenario import Network
-from ..types import VEHICLE_BASE, Delivered, Kind, KnownTable, KnownVehicles, VehicleStates, messages
+from ..types import VEHICLE_BASE, Delivered, Kind, VehicleStates, messages
+from .base import RsuMapViews
 from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap
 from .paper.intersection import IntersectionApp
 
@@ -126,7 +127,7 @@ class _BsmRsus(IntersectionApp):
         return self._snapshot(t)[3][rows]
 
 
-class BsmProtocol:
+class BsmProtocol(RsuMapViews):
     """Vehicles broadcast BSMs; each RSU maps what it hears and actuates its light itself.
 
     Parameters
@@ -141,6 +142,7 @@ class BsmProtocol:
     """
 
     name = "bsm"
+    _rsu_side = "rsus"
 
     def __init__(self, interval: float = 0.1, size_bytes: int = PART_I_BYTES, map_distance: float = math.inf) -> None:
         v.check("interval", interval, v.positive)
@@ -278,22 +280,6 @@ class BsmProtocol:
         """Green requests since the last call: (junction index, incoming edge index, time in s)."""
         out, self.requests = self.requests, []
         return out
-
-    def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
-        """The RSU map of ``junction`` at ``t`` (s) as a controller's observation."""
-        return self.rsus.known_vehicles(junction, t)
-
-    def synchronised(self, junction: int, t: float) -> bool:
-        """Whether every record of the junction's map is recent enough at ``t`` (s) to decide on."""
-        return self.rsus.synchronised(junction, t)
-
-    def table(self, t: float) -> KnownTable:
-        """Every RSU map at ``t`` (s) in one table (for controllers that decide for all junctions at once)."""
-        return self.rsus.table(t)
-
-    def malformed_rejected(self) -> dict[str, int]:
-        """Malformed messages the RSUs rejected, by reason (:mod:`v2i.protocols.screen`)."""
-        return self.rsus.screen.counts()
 
     def stats(self) -> dict[str, Any]:
         """The BSM counters: sent, bytes sent, receptions at RSUs and their mean delay (s, None if none)."""

@@ -25,15 +25,17 @@ import numpy as np
 
 from ...params import V2IParams
 from ...scenario import Network
-from ...types import Delivered, KnownTable, KnownVehicles, VehicleStates
+from ...types import Delivered, VehicleStates
+from ..base import RsuMapViews
 from .intersection import IntersectionApp
 from .vehicle import VehicleApp
 
 
-class PaperProtocol:
+class PaperProtocol(RsuMapViews):
     """The V2I application protocol of the paper (the default)."""
 
     name = "paper"
+    _rsu_side = "rsu_app"
 
     def __repr__(self) -> str:
         return "PaperProtocol()"
@@ -75,22 +77,6 @@ class PaperProtocol:
     def take_requests(self) -> list[tuple[int, int, float]]:
         """Green requests since the last call: (junction index, incoming edge index, time in s)."""
         return self.rsu_app.take_requests()
-
-    def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
-        """The RSU map of ``junction`` at ``t`` (s) as a controller's observation."""
-        return self.rsu_app.known_vehicles(junction, t)
-
-    def synchronised(self, junction: int, t: float) -> bool:
-        """Whether every record of the junction's map is recent enough at ``t`` (s) to decide on."""
-        return self.rsu_app.synchronised(junction, t)
-
-    def table(self, t: float) -> KnownTable:
-        """Every RSU map at ``t`` (s) in one table (for controllers that decide for all junctions at once)."""
-        return self.rsu_app.table(t)
-
-    def malformed_rejected(self) -> dict[str, int]:
-        """Malformed messages the RSUs rejected, by reason (:mod:`v2i.protocols.screen`)."""
-        return self.rsu_app.screen.counts()
 
     def stats(self) -> dict[str, Any]:
         """No counters of its own: the paper protocol's are the comm backend's (TCP reports, connections)."""

@@ -46,6 +46,14 @@ def test_rules_parse_every_sumo_value():
     assert r.speed_kind.tolist() == [d.SPEED_MAX, d.SPEED_ZERO] and not r.needs_draws
 
 
+def test_sumo_defaults_follow_its_version():
+    assert d.sumo_defaults("1.28.0") == {"departSpeed": "avg", "departLane": "best_prob"}
+    assert d.sumo_defaults("1.20.0") == {"departSpeed": "0", "departLane": "first"}
+    # the configuration's own defaults win over SUMO's
+    assert d.config_defaults(("--default.departlane", "free"), "1.28.0") == {"departSpeed": "avg", "departLane": "free"}
+    assert d.depart_rules([_spec()], d.sumo_defaults("1.20.0")) is None
+
+
 @pytest.mark.parametrize(
     ("attr", "value", "rule"),
     [("departSpeed", "fast", "not a number"), ("departSpeed", "-1", ">= 0"), ("departLane", "1.5", "lane index")],

@@ -543,7 +543,11 @@ class CellularAutomaton:
         then exactly the rule of the module docstring, and nothing is drawn.
         """
         files = getattr(scenario, "sumo", None)
-        defaults = config_defaults(files.options) if files is not None else {}
+        defaults = {}
+        if files is not None:  # SUMO runs them with its own defaults: so does the automaton
+            from .sumo_build import sumo_version
+
+            defaults = config_defaults(files.options, sumo_version())
         self._rules = depart_rules(getattr(trips, "specs", None), defaults)
         self._rules_u = None
         if self._rules is not None and self._rules.needs_draws:

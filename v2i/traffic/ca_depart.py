@@ -2,13 +2,18 @@
 
 The attributes are those of SUMO's vehicles, trips and flows
 (https://sumo.dlr.de/docs/Definition_of_Vehicles,_Vehicle_Types,_and_Routes.html,
-section "A Vehicle's depart and arrival parameter"), with the defaults of
-the configuration's ``--default.departspeed`` and ``--default.departlane``
-where a vehicle gives none. SUMO's ``<vType>`` takes none of them (its schema,
+section "A Vehicle's depart and arrival parameter"). Where a vehicle gives
+none, the configuration's ``--default.departspeed`` and
+``--default.departlane`` apply, else SUMO's own defaults, which depend on its
+version: ``departSpeed="avg"`` and ``departLane="best_prob"`` from SUMO
+1.27.0 on ("The default values for options --default.departspeed was changed
+from 0 to avg ... --default.departlane ... from first to best_prob", SUMO's
+ChangeLog, 1.27.0, #16888), ``0`` and ``first`` before; ``departPos`` has
+no such option (``base``). SUMO's ``<vType>`` takes none of them (its schema,
 ``data/xsd/types/route.xsd`` of the wheel, lists them only for vehicles,
 trips and flows). How each value is honoured on the automaton's cells:
 
-``departSpeed`` (SUMO's default 0), converted to whole cells per tick and
+``departSpeed``, converted to whole cells per tick and
 capped at the lane's ``v_max``:
 
 * a number (m/s), ``desired``, ``speedLimit``: that speed (the automaton's
@@ -35,13 +40,13 @@ capped at the lane's ``v_max``:
 * ``random_free``: ``random``, or ``free`` where the random cell is taken
   (SUMO tries ten random positions first).
 
-``departLane`` (SUMO's default ``first``):
+``departLane``:
 
 * a number: that lane (the edge's last lane if it has fewer);
 * ``free``, ``allowed``: the lane with the fewest vehicles (every lane of
   the picture allows the automaton's vehicles), the lowest index on a tie;
 * ``random``: a uniform lane of the edge;
-* ``best``, ``first`` and the default: a lane serving the vehicle's first
+* ``best``, ``best_prob``, ``first``: a lane serving the vehicle's first
   turn, the one with the most room at its start (the automaton has no
   strategic lane changes to reach it from the rightmost lane, as SUMO's
   ``first`` vehicles do).
@@ -114,9 +119,24 @@ def _number(value: str, name: str, attr: str) -> float:
     return x
 
 
-def config_defaults(options: Sequence[str]) -> dict[str, str]:
-    """``departSpeed``/``departLane`` defaults of a configuration's ``--default.departspeed``/``--default.departlane``."""
-    out = {}
+def sumo_defaults(version: str) -> dict[str, str]:
+    """SUMO's own ``departSpeed``/``departLane`` defaults for vehicles that give none, by SUMO ``version``."""
+    try:
+        major, minor = (int(x) for x in version.split(".")[:2])
+    except ValueError:
+        major, minor = 1, 27  # an unknown version: the defaults of the wheels v2i is tested with
+    if (major, minor) >= (1, 27):
+        return {"departSpeed": "avg", "departLane": "best_prob"}
+    return {"departSpeed": "0", "departLane": "first"}
+
+
+def config_defaults(options: Sequence[str], version: str | None = None) -> dict[str, str]:
+    """Defaults for vehicles without depart attributes: SUMO's own (``version``), then the configuration's.
+
+    ``options`` are the configuration's further SUMO options (``--default.departspeed``,
+    ``--default.departlane``); ``version`` None: no SUMO defaults, the configuration's only.
+    """
+    out = sumo_defaults(version) if version is not None else {}
     for flag, attr in (("--default.departspeed", "departSpeed"), ("--default.departlane", "departLane")):
         if flag in options:
             k = list(options).index(flag)

@@ -60,6 +60,7 @@ from ..errors import BackendUnavailable, ConfigError, SimulationError
 from ..scenario import Scenario, Trips
 from . import sumo_build
 from .base import COLORS, TrafficCounts, TripLog, VehicleStates
+from .sumo_inputs import QUIET_ARGS
 
 #: The backend currently holding libsumo's (single) simulation in this process.
 _ACTIVE: SumoBackend | None = None
@@ -281,14 +282,7 @@ def sumo_options(
         "1",
         "--device.rerouting.period",
         "0",
-        "--no-step-log",
-        "true",
-        "--duration-log.disable",
-        "true",
-        "--no-warnings",
-        "true",
-        "--xml-validation",
-        "never",
+        *QUIET_ARGS,
         *extra,
     ]
 
@@ -721,14 +715,7 @@ def _reset_routing_average(mod, exe: str, net_file, edge: str, tmp: Path) -> Non
             "1",
             "--device.rerouting.adaptation-steps",
             "0",
-            "--no-step-log",
-            "true",
-            "--duration-log.disable",
-            "true",
-            "--no-warnings",
-            "true",
-            "--xml-validation",
-            "never",
+            *QUIET_ARGS,
         ]
     )
     try:

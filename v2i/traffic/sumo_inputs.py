@@ -26,6 +26,20 @@ from xml.sax.saxutils import quoteattr
 from ..errors import ConfigError
 from ..scenario import Trips
 
+#: SUMO options for every simulation v2i starts: no console logs and no XML
+#: schema validation (v2i reads results through libsumo and checks the
+#: user's files itself, with errors naming the file and the element).
+QUIET_ARGS = (
+    "--no-step-log",
+    "true",
+    "--duration-log.disable",
+    "true",
+    "--no-warnings",
+    "true",
+    "--xml-validation",
+    "never",
+)
+
 #: Demand elements left out of the copy of an additional file (the trips carry them).
 _DEMAND = frozenset(
     {
@@ -130,14 +144,7 @@ def options(
         repr(float(step_length)),
         "--seed",
         str(int(seed)),
-        "--no-step-log",
-        "true",
-        "--duration-log.disable",
-        "true",
-        "--no-warnings",
-        "true",
-        "--xml-validation",
-        "never",
+        *QUIET_ARGS,
         *extra,
     ]
     return opts

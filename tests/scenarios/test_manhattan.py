@@ -323,6 +323,31 @@ def test_scaled_demand_keeps_the_load_per_edge(rows, cols):
     assert np.all(trips.origin != trips.destination)
 
 
+def test_mean_route_length_by_blocks_of_origins(monkeypatch):
+    """The distances are summed a block of origins at a time (memory), and blocks of one origin give the same mean."""
+    from v2i.scenarios import manhattan
+
+    net = manhattan.grid_network(rows=6, cols=5)
+    whole = manhattan.mean_route_length(net)
+    monkeypatch.setattr(manhattan, "_ROUTE_BLOCK_BYTES", 1)
+    assert manhattan.mean_route_length(net) == pytest.approx(whole, rel=1e-12)
+    # the mean from the full origins x edges table, as the rule in docs/experiments.md states it
+    from scipy.sparse.csgraph import dijkstra
+
+    from v2i.routing import EdgeRouter
+
+    idx, length = net.edge_index, np.array([e.length for e in net.edges])
+    dist = dijkstra(EdgeRouter(len(net.edges), net.movements).graph(length), directed=True)
+    ends = manhattan.zone_ends(net)
+    total = weight = 0.0
+    for (zo, zd), n in manhattan._pair_weights(sorted(ends), manhattan.DEMAND_TABLE).items():
+        o, d = [idx[e] for e in ends[zo][0]], [idx[e] for e in ends[zd][1]]
+        if o and d:
+            total += n * float(np.mean(dist[np.ix_(o, d)] + length[o][:, None]))
+            weight += n
+    assert whole == pytest.approx(total / weight, rel=1e-12)
+
+
 def test_scaled_demand_pairs_reachable():
     sc = manhattan_grid(rows=6, cols=7)
     net = sc.network

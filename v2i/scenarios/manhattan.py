@@ -77,6 +77,9 @@ BYTES_PER_EDGE = 60_000
 BYTES_PER_JUNCTION = 20_000
 BYTES_PER_TRIP = 6_000
 
+#: Bytes of the block of shortest-path distances :func:`mean_route_length` holds at once.
+_ROUTE_BLOCK_BYTES = 64 * 2**20
+
 
 def _west(row: int) -> bool:
     """Even rows (from the bottom: 0, 2, ...) run west, odd rows east."""
@@ -326,14 +329,26 @@ def mean_route_length(network: Network, table=DEMAND_TABLE) -> float:
     from scipy.sparse.csgraph import dijkstra
 
     row = {o: k for k, o in enumerate(origins)}
-    dist = dijkstra(g, directed=True, indices=origins)  # origins x edges, m after the origin
+    zones = sorted(ends)
+    dest = [np.array([idx[e] for e in ends[z][1]], dtype=np.int64) for z in zones]
+    # sums[k, z]: m summed over zone z's exit edges of the shortest paths from origin k.
+    # The origins x edges distance table of a large grid does not fit in memory
+    # (400 x 400: 87 GiB), so it is built a block of origins at a time.
+    sums = np.empty((len(origins), len(zones)))
+    block = max(1, _ROUTE_BLOCK_BYTES // (8 * max(1, len(network.edges))))
+    for k0 in range(0, len(origins), block):
+        dist = dijkstra(g, directed=True, indices=origins[k0 : k0 + block])  # m after the origin
+        for z, d in enumerate(dest):
+            sums[k0 : k0 + block, z] = dist[:, d].sum(axis=1)
+    zi = {z: k for k, z in enumerate(zones)}
     total = weight = 0.0
-    for (zo, zd), n in _pair_weights(sorted(ends), table).items():
+    for (zo, zd), n in _pair_weights(zones, table).items():
         o = [row[idx[e]] for e in ends[zo][0]]
-        d = [idx[e] for e in ends[zd][1]]
-        if not o or not d:
+        n_d = len(ends[zd][1])
+        if not o or not n_d:
             continue
-        mean = float(np.mean(dist[np.ix_(o, d)] + length[[origins[k] for k in o]][:, None]))
+        own = length[[origins[k] for k in o]].sum()  # each origin edge's own length, on every route from it
+        mean = float((sums[o, zi[zd]].sum() + n_d * own) / (len(o) * n_d))
         total += n * mean
         weight += n
     return total / weight

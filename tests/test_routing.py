@@ -82,3 +82,39 @@ def test_routes_are_shortest_and_valid(seed, n, chunk):
         assert route[0] == o[k] and route[-1] == d[k]
         assert all((int(a), int(b)) in moves for a, b in zip(route[:-1], route[1:]))
         assert w[route[1:]].sum() == pytest.approx(dist[o[k], d[k]])
+
+
+@settings(max_examples=25, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), n=st.integers(1, 80), chunk=st.sampled_from([1, 3, 10**7]))
+def test_walk_and_numpy_read_back_agree(seed, n, chunk):
+    """The Python walk of small batches and the numpy read-back of large ones
+    give the same routes, on weights with many equal-time paths (whole
+    seconds) as well as distinct ones."""
+    net = manhattan_grid().network
+    rng = np.random.default_rng(seed)
+    n_e = len(net.edges)
+    w = rng.integers(1, 4, n_e).astype(float) if seed % 2 else rng.uniform(5, 100, n_e)
+    r = EdgeRouter(n_e, net.movements)
+    o = rng.integers(0, n_e, n)
+    d = rng.integers(0, n_e, n)
+    ok = r.reachable(w, o, d)
+    o, d = o[ok], d[ok]
+    if o.size == 0:
+        return
+    old = routing.MAX_CELLS
+    routing.MAX_CELLS = chunk * n_e
+    try:
+        walked = r._walk(r.graph(w), o, d)
+        read = r._read_back(r.graph(w), o, d)
+    finally:
+        routing.MAX_CELLS = old
+    assert walked[0].dtype == read[0].dtype == np.int32
+    assert walked[1].dtype == read[1].dtype == np.int64
+    np.testing.assert_array_equal(walked[0], read[0])
+    np.testing.assert_array_equal(walked[1], read[1])
+
+
+def test_walk_reports_an_unreachable_destination():
+    r = EdgeRouter(5, MOVES)
+    with pytest.raises(ValueError, match="unreachable"):
+        r._walk(r.graph(np.ones(5)), np.array([3]), np.array([0]))

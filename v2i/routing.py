@@ -9,12 +9,15 @@ same for every path and does not change the choice.
 Paths come from :func:`scipy.sparse.csgraph.dijkstra` with ``indices=`` set to
 all the distinct origins of a batch (one Dijkstra run per distinct origin,
 however many vehicles share it) and ``return_predecessors=True``; the routes
-are then read back from the predecessor matrix for all vehicles at once, one
-numpy operation per hop.
+are then read back from the predecessor matrix: hop by hop in Python for a
+batch of up to :data:`WALK_MAX` vehicles (the usual insertions of a tick),
+for all vehicles at once, one numpy operation per hop, for larger batches.
+Both give the same routes.
 """
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 
 import numpy as np
@@ -25,6 +28,10 @@ NO_PRED = -9999
 #: Largest number of distance-matrix cells computed in one Dijkstra call, so a
 #: batch with many origins on a large network stays within a few tens of MB.
 MAX_CELLS = 4_000_000
+
+#: Largest batch whose routes are walked back in Python (:meth:`EdgeRouter._walk`);
+#: larger batches are read back with numpy (:meth:`EdgeRouter._read_back`).
+WALK_MAX = 64
 
 
 class EdgeRouter:
@@ -103,6 +110,48 @@ class EdgeRouter:
         if k == 0:
             return np.zeros(0, np.int32), np.zeros(0, np.int64)
         g = self.graph(weights)
+        if k <= WALK_MAX:
+            return self._walk(g, origins, destinations)
+        return self._read_back(g, origins, destinations)
+
+    def _walk(self, g, origins: np.ndarray, destinations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`routes` for a few vehicles: each route walked back hop by hop in Python.
+
+        A hop is one read of the predecessor matrix through a memoryview
+        (a Python int, no numpy call), so a batch costs its hops; the numpy
+        read-back (:meth:`_read_back`) costs some ten numpy calls per hop of
+        the longest route whatever the batch, cheaper only for large batches.
+        """
+        o_list = origins.tolist()
+        d_list = destinations.tolist()
+        uniq = sorted(set(o_list))  # the order of np.unique: Dijkstra's rows
+        per = max(1, MAX_CELLS // max(self.n, 1))
+        routes: list[list[int]] = [[]] * len(o_list)
+        for start in range(0, len(uniq), per):
+            batch = uniq[start : start + per]
+            row_of = {e: i for i, e in enumerate(batch)}
+            _, pred = _dijkstra()(g, directed=True, indices=np.array(batch, np.int64), return_predecessors=True)
+            pm = memoryview(pred)
+            for j, o in enumerate(o_list):
+                r = row_of.get(o)
+                if r is None:
+                    continue
+                cur = d_list[j]
+                back = [cur]
+                while cur != o:
+                    cur = pm[r, cur]
+                    if cur < 0:
+                        raise ValueError("routes() asked for an unreachable destination")
+                    back.append(cur)
+                back.reverse()
+                routes[j] = back
+        lengths = np.array([len(r) for r in routes], dtype=np.int64)
+        flat = np.fromiter(itertools.chain.from_iterable(routes), dtype=np.int32, count=int(lengths.sum()))
+        return flat, lengths
+
+    def _read_back(self, g, origins: np.ndarray, destinations: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`routes` for many vehicles: all routes read back at once, one numpy step per hop."""
+        k = origins.size
         # back[h, j]: the h-th edge of vehicle j's route counted from its destination.
         hops = np.zeros(k, dtype=np.int64)
         parts: list[tuple[np.ndarray, np.ndarray]] = []

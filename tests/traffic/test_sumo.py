@@ -11,7 +11,7 @@ from v2i.scenario import TripList
 from v2i.scenarios import manhattan_grid, single_junction
 from v2i.traffic import BACKENDS, make_backend
 from v2i.traffic.base import TrafficBackend
-from v2i.traffic.sumo import EQUIPPED_TYPE, UNEQUIPPED_TYPE, SumoBackend, SumoVehicleType
+from v2i.traffic.sumo import EQUIPPED_TYPE, UNEQUIPPED_TYPE, SumoBackend, SumoVehicleType, _vehicle_getters
 from v2i.traffic.sumo_build import build, cache_root, network_hash
 
 
@@ -150,6 +150,46 @@ def test_states_follow_the_trips_and_the_geometry():
         assert len(seen) > 10
     finally:
         b.close()
+
+
+def test_states_are_what_the_public_getters_read():
+    import libsumo
+
+    b, trips = _load(manhattan_grid(duration=60))
+    try:
+        b.step(40.0)
+        vs = b.vehicles()
+        assert len(vs) > 20
+        veh = libsumo.vehicle
+        names = [str(i) for i in vs.id]
+        xy = np.array([veh.getPosition(v) for v in names])
+        assert np.array_equal(vs.x, xy[:, 0]) and np.array_equal(vs.y, xy[:, 1])
+        assert np.array_equal(vs.speed, [veh.getSpeed(v) for v in names])
+        idx = b.scenario.network.edge_index
+        on_edge = np.array([veh.getLaneID(v).rsplit("_", 1)[0] in idx for v in names])
+        assert on_edge.any()
+        assert np.array_equal(vs.edge[on_edge], [idx[veh.getRoadID(v)] for v in np.array(names)[on_edge]])
+    finally:
+        b.close()
+
+
+def test_getters_without_libsumo_are_the_domain_methods():
+    class Vehicle:
+        getIDList = getPosition = getSpeed = getLaneID = getLanePosition = staticmethod(lambda *a: None)
+
+    class Traci:  # TraCI's module has the domains only
+        vehicle = Vehicle
+
+    assert _vehicle_getters(Traci) == (
+        Vehicle.getIDList,
+        Vehicle.getPosition,
+        Vehicle.getSpeed,
+        Vehicle.getLaneID,
+        Vehicle.getLanePosition,
+    )
+    import libsumo
+
+    assert _vehicle_getters(libsumo)[1] is libsumo._libsumo.vehicle_getPosition
 
 
 def test_equipped_vehicles_have_the_equipped_type():

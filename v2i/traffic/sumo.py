@@ -20,8 +20,10 @@ writes the junction's state string with ``trafficlight.setRedYellowGreenState``
 Vehicle states are read only when the Simulation asks (an open-loop run
 reads none), at most once per step, with libsumo's getters for position,
 speed, lane and lane position: they are direct library calls, and four per
-vehicle cost less than a subscription, whose results come back as one Python
-dict per vehicle per step.
+vehicle cost less than subscriptions, which SUMO fills inside every
+``simulationStep`` (the step itself takes about twice as long with four
+variables subscribed per vehicle) and hands back as one Python dict per
+vehicle (docs/performance.md, "The SUMO backend").
 
 Modelling choices (documented here, honoured by every run):
 
@@ -45,6 +47,8 @@ Modelling choices (documented here, honoured by every run):
 
 from __future__ import annotations
 
+import collections
+import itertools
 import os
 import shutil
 import tempfile
@@ -461,11 +465,15 @@ class SumoBackend:
         self._sumo = mod
         if not self.gui:
             _ACTIVE = self
-        # Lanes -> (edge index, a, b); the dict stays for the lookup of each reading.
-        self._lane_info = {
-            k: (float(val[0]), float(val[1]), float(val[2]), float(val[3]) if len(val) > 3 else -1.0)
-            for k, val in lanes.items()
-        }
+        # Lanes -> row of a table of (edge index, a, b, inner length); a lane
+        # missing from the build's map (never expected) reads the last row, _NO_LANE.
+        self._lane_table = np.array(
+            [(val[0], val[1], val[2], val[3] if len(val) > 3 else -1.0) for val in lanes.values()] + [_NO_LANE],
+            dtype=float,
+        ).reshape(-1, 4)
+        missing = len(lanes)
+        self._lane_row = collections.defaultdict(lambda: missing, zip(lanes, itertools.count()))
+        self._getters = _vehicle_getters(mod)
         # Internal lanes: the vehicle is projected on the first segment of the
         # edge it is heading into (start point, unit direction), within [0, a].
         first = np.array([[*e.shape[0], *e.shape[1]] for e in net.edges], dtype=float).reshape(-1, 4)
@@ -584,22 +592,21 @@ class SumoBackend:
         """Vehicles in the network now (read once per step, on demand)."""
         if self._cache is not None:
             return self._cache
-        s = self._running()
-        veh = s.vehicle
-        names = veh.getIDList()
+        self._running()
+        id_list, position, speed_of, lane_of, lane_pos = self._getters
+        names = id_list()
         n = len(names)
         if n == 0:
             self._cache = VehicleStates.empty()
             return self._cache
-        # libsumo's getters are direct library calls: four per vehicle cost less
-        # than subscriptions, whose results come back as one dict per vehicle
-        # (measured on the grid: 1.1 ms against 2.2 ms for 460 vehicles).
-        info = self._lane_info
+        # One getter call per vehicle and variable (map over the ids, no Python
+        # frame per call), each variable straight into its column.
         table = np.empty((n, 8))
-        table[:, 0:2] = np.array([veh.getPosition(v) for v in names], dtype=float).reshape(n, 2)
-        table[:, 2] = np.fromiter((veh.getSpeed(v) for v in names), float, n)
-        table[:, 3] = np.fromiter((veh.getLanePosition(v) for v in names), float, n)
-        table[:, 4:8] = np.array([info.get(veh.getLaneID(v), _NO_LANE) for v in names], dtype=float).reshape(n, 4)
+        table[:, 0:2] = np.fromiter(itertools.chain.from_iterable(map(position, names)), float, 2 * n).reshape(n, 2)
+        table[:, 2] = np.fromiter(map(speed_of, names), float, n)
+        table[:, 3] = np.fromiter(map(lane_pos, names), float, n)
+        rows = np.fromiter(map(self._lane_row.__getitem__, map(lane_of, names)), np.intp, n)
+        table[:, 4:8] = self._lane_table[rows]
         ids = np.fromiter(map(int, names), np.int64, n)
         xy = table[:, 0:2]
         speed = table[:, 2]
@@ -687,6 +694,23 @@ class SumoBackend:
     def trip_log(self) -> TripLog:
         """Insertion and arrival times (s) of every trip so far (nan where not yet)."""
         return TripLog(inserted=self._inserted.copy(), arrived=self._arrived.copy())
+
+
+def _vehicle_getters(mod) -> tuple:
+    """``getIDList``, ``getPosition``, ``getSpeed``, ``getLaneID`` and ``getLanePosition`` of ``mod``'s vehicles.
+
+    With libsumo, the functions of its compiled module ``libsumo._libsumo``
+    (``vehicle_getPosition`` ...), which ``libsumo.vehicle.getPosition`` and
+    the others only call through (``libsumo/libsumo.py``, SWIG's wrapper,
+    SUMO 1.x): the same values without a Python frame per call, about a
+    third of the cost of reading a vehicle. TraCI (the GUI) has only the
+    domain's methods.
+    """
+    raw = getattr(mod, "_libsumo", None)
+    names = ("getIDList", "getPosition", "getSpeed", "getLaneID", "getLanePosition")
+    if raw is not None and all(hasattr(raw, f"vehicle_{f}") for f in names):
+        return tuple(getattr(raw, f"vehicle_{f}") for f in names)
+    return tuple(getattr(mod.vehicle, f) for f in names)
 
 
 def _reset_routing_average(mod, exe: str, net_file, edge: str, tmp: Path) -> None:

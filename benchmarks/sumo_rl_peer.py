@@ -60,7 +60,17 @@ def sumo_rl_run(seed: int, duration: float) -> float:
 
     os.environ.setdefault("SUMO_HOME", sumo.SUMO_HOME)
     os.environ["LIBSUMO_AS_TRACI"] = "1"
+    import libsumo
+    import sumo_rl.environment.env as sumo_rl_env
     from sumo_rl import SumoEnvironment
+
+    # LIBSUMO_AS_TRACI makes ``import traci`` give libsumo only in a process
+    # that has not imported traci yet, and libsumo imports traci's Python
+    # modules itself (libsumo/__init__.py): after the v2i run, sumo-rl would
+    # silently talk to a SUMO subprocess over TraCI's socket. Hand it libsumo,
+    # as a fresh process with the variable set would.
+    sumo_rl_env.traci = libsumo
+    sumo_rl_env.LIBSUMO = True
 
     sc = manhattan_grid(duration=duration)
     streams = Streams.from_seed(seed)

@@ -27,27 +27,32 @@ Usage: ``uv run python benchmarks/sumo_overhead.py [--json] [--repeat N] [--seed
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
 
 from v2i.config import RunConfig
 from v2i.rng import Streams
 from v2i.scenarios import manhattan_grid
 from v2i.resolve import run_config
 from v2i.traffic import sumo_build
-from v2i.traffic.sumo import SumoVehicleType, sumo_options, trips_xml
+from v2i.traffic.sumo import SumoVehicleType, _vehicle_getters, sumo_options, trips_xml
 
 
-def bare_libsumo(seed: int, duration: float, penetration: float, read: bool = False) -> float:
+def bare_libsumo(seed: int, duration: float, penetration: float, read: str | None = None) -> float:
     """Wall time (s) of bare libsumo on the grid's built net and the run's trips.
 
-    With ``read``, each vehicle is also subscribed to the four variables
-    SumoBackend reads and all results are fetched once per step: the floor of
-    any backend that hands the full state to Python every step.
+    With ``read="subscriptions"``, each vehicle is also subscribed to the
+    four variables SumoBackend reads and all results are fetched once per
+    step; with ``read="getters"``, those four variables of every vehicle are
+    read with libsumo's getters into numpy columns every step, as
+    SumoBackend reads them (the cheaper of the two in libsumo: the floor of
+    a backend that hands the full state to Python every step).
     """
     import libsumo
 
@@ -65,12 +70,20 @@ def bare_libsumo(seed: int, duration: float, penetration: float, read: bool = Fa
         # SumoBackend runs SUMO's steps labelled 0 .. duration: the same count here
         tc = libsumo.constants
         sub = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION)
+        id_list, position, speed, lane, lane_pos = _vehicle_getters(libsumo)
         while libsumo.simulation.getTime() <= duration + 1e-9:
             libsumo.simulationStep()
-            if read:
+            if read == "subscriptions":
                 for vid in libsumo.simulation.getDepartedIDList():
                     libsumo.vehicle.subscribe(vid, sub)
                 libsumo.vehicle.getAllSubscriptionResults()
+            elif read == "getters":
+                names = id_list()
+                n = len(names)
+                np.fromiter(itertools.chain.from_iterable(map(position, names)), float, 2 * n)
+                np.fromiter(map(speed, names), float, n)
+                np.fromiter(map(lane_pos, names), float, n)
+                list(map(lane, names))
         libsumo.close()
         return time.perf_counter() - t0
 
@@ -115,7 +128,8 @@ def main(argv: list[str] | None = None) -> int:
 
     bare_fixed = best(bare_libsumo, a.seed, a.duration, 0.0, name="bare_fixed")
     bare_elect = best(bare_libsumo, a.seed, a.duration, 0.8, name="bare_elect")
-    bare_read = best(bare_libsumo, a.seed, a.duration, 0.0, True, name="bare_read")
+    bare_read = best(bare_libsumo, a.seed, a.duration, 0.0, "subscriptions", name="bare_read")
+    bare_getters = best(bare_libsumo, a.seed, a.duration, 0.0, "getters", name="bare_getters")
     sumo_fixed, r_sf = best(v2i_run, "sumo", "fixed", a.seed, a.duration, 0.0, name="sumo_fixed")
     sumo_elect, r_se = best(v2i_run, "sumo", "election", a.seed, a.duration, 0.8, a.comm, name="sumo_elect")
     ca_fixed, r_cf = best(v2i_run, "ca", "fixed", a.seed, a.duration, 0.0, name="ca_fixed")
@@ -128,6 +142,7 @@ def main(argv: list[str] | None = None) -> int:
         "bare_libsumo_fixed_s": bare_fixed,
         "bare_libsumo_election_trips_s": bare_elect,
         "bare_libsumo_with_state_read_s": bare_read,
+        "bare_libsumo_with_getter_read_s": bare_getters,
         "sumo_fixed_s": sumo_fixed,
         "sumo_election_s": sumo_elect,
         "ca_fixed_s": ca_fixed,
@@ -135,6 +150,7 @@ def main(argv: list[str] | None = None) -> int:
         "fixed_ratio": sumo_fixed / bare_fixed,
         "election_ratio": sumo_elect / bare_elect,
         "read_floor_ratio": bare_read / bare_fixed,
+        "getter_read_floor_ratio": bare_getters / bare_fixed,
         "ca_speedup": sumo_fixed / ca_fixed,
         "ca_speedup_election": sumo_elect / ca_elect,
         "closed_loop_ratio": ca_elect / bare_fixed,
@@ -145,6 +161,8 @@ def main(argv: list[str] | None = None) -> int:
             "ca_speedup": cpu["sumo_fixed"] / cpu["ca_fixed"],
             "ca_speedup_election": cpu["sumo_elect"] / cpu["ca_elect"],
             "closed_loop_ratio": cpu["ca_elect"] / cpu["bare_fixed"],
+            "read_floor_ratio": cpu["bare_read"] / cpu["bare_fixed"],
+            "getter_read_floor_ratio": cpu["bare_getters"] / cpu["bare_fixed"],
         },
         "ended": {
             "sumo_fixed": r_sf["ended"],
@@ -158,7 +176,10 @@ def main(argv: list[str] | None = None) -> int:
     else:
         print(f"grid {a.duration:g} s, seed {a.seed}, best of {a.repeat}")
         print(f"  bare libsumo (fixed program)    {bare_fixed:7.2f} s")
-        print(f"  bare libsumo + bulk state read  {bare_read:7.2f} s   ratio {out['read_floor_ratio']:.2f} (the floor)")
+        print(f"  bare libsumo + subscriptions    {bare_read:7.2f} s   ratio {out['read_floor_ratio']:.2f}")
+        print(
+            f"  bare libsumo + getters read     {bare_getters:7.2f} s   ratio {out['getter_read_floor_ratio']:.2f} (the floor)"
+        )
         print(f"  SumoBackend fixed cycle         {sumo_fixed:7.2f} s   ratio {out['fixed_ratio']:.2f} (target <= 1.3)")
         print(
             f"  SumoBackend election 100%/80%   {sumo_elect:7.2f} s   ratio {out['election_ratio']:.2f} (target <= 2.0)"

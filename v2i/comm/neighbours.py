@@ -29,37 +29,38 @@ def _pairs(xy, r):  # pragma: no cover - compiled
     order = np.argsort(key, kind="mergesort")
     sk = key[order]
     offs = (0, w - 1, w, w + 1, 1)
-    r2 = r * r
-    cap = 64 + 8 * n
-    out_i = np.empty(cap, np.int64)
-    out_j = np.empty(cap, np.int64)
-    m = 0
+    # First the candidate range of each (cell offset, point), and their total: the output is allocated
+    # once (an array grown and reassigned inside the loop costs a reference count per iteration).
+    lo = np.empty((5, n), np.int64)
+    hi = np.empty((5, n), np.int64)
+    total = 0
     for kk in range(5):
         off = offs[kk]
         for row in range(n):
             target = sk[row] + off
-            lo = row + 1 if kk == 0 else np.searchsorted(sk, target, side="left")
-            hi = np.searchsorted(sk, target, side="right")
+            a = row + 1 if kk == 0 else np.searchsorted(sk, target, side="left")
+            b = np.searchsorted(sk, target, side="right")
+            lo[kk, row] = a
+            hi[kk, row] = b
+            if b > a:
+                total += b - a
+    r2 = r * r
+    res = np.empty((total, 2), np.int64)
+    m = 0
+    for kk in range(5):
+        for row in range(n):
             a = order[row]
-            for x in range(lo, hi):
+            xa0 = xy[a, 0]
+            xa1 = xy[a, 1]
+            for x in range(lo[kk, row], hi[kk, row]):
                 b = order[x]
-                d0 = xy[a, 0] - xy[b, 0]
-                d1 = xy[a, 1] - xy[b, 1]
+                d0 = xa0 - xy[b, 0]
+                d1 = xa1 - xy[b, 1]
                 if d0 * d0 + d1 * d1 <= r2:
-                    if m == cap:
-                        cap *= 2
-                        grown_i = np.empty(cap, np.int64)
-                        grown_j = np.empty(cap, np.int64)
-                        grown_i[:m] = out_i[:m]
-                        grown_j[:m] = out_j[:m]
-                        out_i, out_j = grown_i, grown_j
-                    out_i[m] = a
-                    out_j[m] = b
+                    res[m, 0] = a
+                    res[m, 1] = b
                     m += 1
-    res = np.empty((m, 2), np.int64)
-    res[:, 0] = out_i[:m]
-    res[:, 1] = out_j[:m]
-    return res
+    return res[:m].copy()
 
 
 def pairs_within_compiled(xy: np.ndarray, r: float) -> np.ndarray:

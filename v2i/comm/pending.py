@@ -72,6 +72,9 @@ class RowPool:
     def __init__(self, key: str, **dtypes) -> None:
         self._dtypes = {k: np.dtype(dt) for k, dt in dtypes.items()}
         self._parts: dict[str, list[np.ndarray]] = {k: [] for k in dtypes}
+        # Smallest and largest key of each part: take_due copies or masks only the parts that straddle ``until``.
+        self._lo: list[float] = []
+        self._hi: list[float] = []
         col, _, field = key.partition(".")
         self._key_col, self._key_field = col, field or None
         #: Smallest value of the key column (a time) among the queued rows: lets callers skip the pool.
@@ -80,6 +83,14 @@ class RowPool:
     def _key_of(self, cols) -> np.ndarray:
         a = cols[self._key_col]
         return a[self._key_field] if self._key_field else a
+
+    def _append(self, cols: dict, key: np.ndarray) -> None:
+        for k in self._dtypes:
+            self._parts[k].append(cols[k])
+        lo, hi = float(key.min()), float(key.max())
+        self._lo.append(lo)
+        self._hi.append(hi)
+        self.min_key = min(self.min_key, lo)
 
     def add(self, **cols) -> None:
         """Append rows: every column an array of the same length (a scalar is repeated)."""
@@ -91,6 +102,7 @@ class RowPool:
         )
         if not n:
             return
+        out = {}
         for k, dt in self._dtypes.items():
             a = cols[k]
             if dt.names is None:
@@ -98,8 +110,8 @@ class RowPool:
                     a = np.asarray(a, dt)
                 if a.ndim == 0:
                     a = np.full(n, a)
-            self._parts[k].append(a)
-        self.min_key = min(self.min_key, float(key.min()) if isinstance(key, np.ndarray) else float(key))
+            out[k] = a
+        self._append(out, self._key_of(out))
 
     def take(self) -> dict[str, np.ndarray]:
         """Every queued row, column by column, in the order they were added; the pool is left empty."""
@@ -107,6 +119,7 @@ class RowPool:
         for k, p in self._parts.items():
             out[k] = join(p, self._dtypes[k])
             self._parts[k] = []
+        self._lo, self._hi = [], []
         self.min_key = math.inf
         return out
 
@@ -115,39 +128,43 @@ class RowPool:
 
         The others stay queued, in their order. Parts wholly due or wholly later are not copied.
         """
-        cols = list(self._parts)
-        keys = self._parts[self._key_col]
+        parts = self._parts
+        cols = list(parts)
         due: dict[str, list[np.ndarray]] = {k: [] for k in cols}
         rest: dict[str, list[np.ndarray]] = {k: [] for k in cols}
-        later_min = math.inf
-        for i, kp in enumerate(keys):
+        rest_lo: list[float] = []
+        rest_hi: list[float] = []
+        for i, (lo, hi) in enumerate(zip(self._lo, self._hi)):
+            if hi <= until:
+                for k in cols:
+                    due[k].append(parts[k][i])
+                continue
+            if lo > until:
+                for k in cols:
+                    rest[k].append(parts[k][i])
+                rest_lo.append(lo)
+                rest_hi.append(hi)
+                continue
+            kp = parts[self._key_col][i]
             kv = kp[self._key_field] if self._key_field else kp
             now = kv <= until
-            if now.all():
-                for k in cols:
-                    due[k].append(self._parts[k][i])
-                continue
-            if not now.any():
-                for k in cols:
-                    rest[k].append(self._parts[k][i])
-                later_min = min(later_min, float(kv.min()))
-                continue
             for k in cols:
-                p = self._parts[k][i]
+                p = parts[k][i]
                 due[k].append(p[now])
                 rest[k].append(p[~now])
-            later_min = min(later_min, float(kv[~now].min()))
+            later = kv[~now]
+            rest_lo.append(float(later.min()))
+            rest_hi.append(float(later.max()))
         self._parts = rest
-        self.min_key = later_min
+        self._lo, self._hi = rest_lo, rest_hi
+        self.min_key = min(rest_lo, default=math.inf)
         return {k: join(due[k], self._dtypes[k]) for k in cols}
 
     def put_back(self, cols: dict[str, np.ndarray], mask: np.ndarray) -> None:
         """Queue again the rows of ``cols`` (as :meth:`take` gave them) where ``mask`` holds."""
         if mask.any():
-            for k in self._dtypes:
-                self._parts[k].append(cols[k][mask])
-            key = self._key_of(cols)[mask]
-            self.min_key = min(self.min_key, float(key.min()))
+            kept = {k: cols[k][mask] for k in self._dtypes}
+            self._append(kept, self._key_of(kept))
 
     def size(self) -> int:
         """The number of rows queued."""

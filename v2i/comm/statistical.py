@@ -494,44 +494,33 @@ class Statistical80211p(RadioModel):
         # Most frames get through at the first attempt: draw it for every frame, and the
         # retries only for those that need them (the same trials, far fewer draws).
         # Uniform columns: fading of the frame, collision, backoff, fading of the MAC ACK.
+        from . import statkernels as sk  # numba: imported where first needed
+
         u = self.rng.random((n, 4))
-        clash = u[:, 1] < pc
-        hit = (u[:, 0] < q) & ~clash
-        delivered = hit & (u[:, 3] < q)
-        reach = hit.astype(np.int64)  # attempt at which the frame first reached the addressee (0: never)
-        tries = np.ones(n, np.int64)
-        slots = np.floor(u[:, 2] * self._cw1[0])
-        reach_slots = np.where(hit, slots, 0.0)
-        clashes = clash.astype(np.int64)
+        delivered, reach, tries, slots, reach_slots, clashes = sk.first_attempts(u, q, pc, float(self._cw1[0]))
         rest = np.flatnonzero(~delivered)
         if rest.size and a > 1:
-            b, m = a - 1, rest.size
             # Attempts 2 .. a of the frames still unacknowledged: one (m, b) block per kind of draw.
-            u = self.rng.random((4, m, b))
-            clash = u[1] < pc[rest, None]
-            hit = (u[0] < q[rest, None]) & ~clash
-            ok = hit & (u[3] < q[rest, None])
-            got = ok.any(axis=1)
-            more = np.where(got, ok.argmax(axis=1) + 1, b)
-            cum = np.cumsum(np.floor(u[2] * self._cw1[1:]), axis=1)
-            made = self._stage[None, :b] < more[:, None]
-            hit &= made
-            late = hit.any(axis=1) & (reach[rest] == 0)
-            k = hit.argmax(axis=1)[late]
-            reach[rest[late]] = 2 + k
-            reach_slots[rest[late]] = slots[rest[late]] + cum[np.flatnonzero(late), k]
-            delivered[rest] = got
-            tries[rest] += more
-            slots[rest] += cum[np.arange(m), more - 1]
-            clashes[rest] += np.sum(clash & made, axis=1)
+            u = self.rng.random((4, rest.size, a - 1))
+            sk.retries(u, rest, q, pc, self._cw1, delivered, reach, tries, slots, reach_slots, clashes)
         # The frame reaches its addressee at the end of the attempt that got through (its MAC ACK
         # follows, but the data is handed up at the frame's end); each failed attempt adds the ACK
         # timeout.
-        stretch = phy.SLOT_S * self._fp_stretch[s_idx]
-        wait = self._first_wait(s_idx)
-        delay = wait + tries * airtime + (tries - 1) * self.retry_gap + slots * stretch
+        delay, arrival = sk.timings(
+            tries,
+            reach,
+            slots,
+            reach_slots,
+            np.ascontiguousarray(airtime, float),
+            self._fp_load[s_idx],
+            self._fp_stretch[s_idx],
+            0.5 * self.t_busy,
+            self.aifs,
+            0.5 * phy.SLOT_S,
+            phy.SLOT_S,
+            self.retry_gap,
+        )
         reached = reach > 0
-        arrival = wait + reach * airtime + np.maximum(reach - 1, 0) * self.retry_gap + reach_slots * stretch
         return delivered, delay, tries, clashes, reached, arrival
 
     def _first_wait(self, s_idx) -> np.ndarray:
@@ -1076,39 +1065,19 @@ class Statistical80211p(RadioModel):
         # breaks): _pool_wake is the earliest time anything in the pool can change.
         if self._pool_wake > until:
             return np.zeros(0, MESSAGE_DTYPE)
+        from .statkernels import release  # numba: imported where first needed
+
         pool = self._pool.take()
-        cd, seq, arr = pool["cd"], pool["seq"], pool["arr"]
-        dead = self._broken[cd // 2]
-        if dead.any():
-            self._stats.dropped += int(dead.sum())
-            pool = {k: a[~dead] for k, a in pool.items()}
-            cd, seq, arr = pool["cd"], pool["seq"], pool["arr"]
-        order = np.lexsort((seq, cd))
-        cd, seq, arr = cd[order], seq[order], arr[order]
-        msg = pool["msg"][order]
-        start = np.concatenate([[0], np.flatnonzero(np.diff(cd)) + 1]) if cd.size else np.zeros(0, np.int64)
-        counts = np.diff(np.append(start, cd.size))
-        rank = np.arange(cd.size) - np.repeat(start, counts)
-        nexp = self._next_exp.ravel()[cd].astype(np.int64)
-        contiguous = seq - nexp == rank
-        # Release time: the latest arrival among the segment and all before it.
-        grp = np.repeat(np.arange(start.size), counts)
-        base = np.maximum(self._last_rel.ravel()[cd], 0.0)
-        rel = np.maximum(arr, base)
-        span = 1e7  # s, larger than any simulated time: keeps groups apart in one accumulate
-        rel = np.maximum.accumulate(rel + grp * span) - grp * span
-        # A gap ends the contiguous prefix for good within a group.
-        broken_prefix = np.maximum.accumulate(np.where(contiguous, 0, 1) + grp * 2) - grp * 2
-        go = (broken_prefix == 0) & (rel <= until)
-        # 'go' must also be a prefix in time: rel is non-decreasing within a group, so it is.
-        out = msg[go].copy()
+        order, go, rel, dead = release(
+            pool["cd"], pool["seq"], pool["arr"], self._broken, self._next_exp.ravel(), self._last_rel.ravel(), until
+        )
+        self._stats.dropped += dead
+        msg, cd, seq, arr = pool["msg"][order], pool["cd"][order], pool["seq"][order], pool["arr"][order]
+        out = msg[go]
         out["recv"] = rel[go]
-        if go.any():
-            gcd = cd[go]
-            np.add.at(self._next_exp.ravel(), gcd, 1)
-            np.maximum.at(self._last_rel.ravel(), gcd, rel[go])
-        self._pool.put_back({"msg": msg, "cd": cd, "seq": seq, "arr": arr}, ~go)
-        later = arr[~go]
+        held = ~go
+        self._pool.put_back({"msg": msg, "cd": cd, "seq": seq, "arr": arr}, held)
+        later = arr[held]
         later = later[later > until]
         self._pool_wake = float(later.min()) if later.size else math.inf
         present, _ = self._index(out["dst"])

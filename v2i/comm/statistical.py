@@ -264,6 +264,7 @@ class Statistical80211p(RadioModel):
         self._q_min = math.inf
         self._pool_wake = math.inf  # s, see _release
         self._rsu_heard = None  # see _heard_by
+        self._bc_terms = {}  # see _broadcast_terms
 
     def _grow(self, cap: int) -> None:
         """Per-connection arrays (both directions where it matters), grown with the table."""
@@ -314,6 +315,7 @@ class Statistical80211p(RadioModel):
         self._last_update = t
         self._fixed_point(rate, p0)
         self._rsu_heard = None  # see _heard_by
+        self._bc_terms = {}  # see _broadcast_terms
 
     def _fixed_point(self, rate: np.ndarray, p0: np.ndarray | None = None) -> None:
         """Solve the MAC fixed point once for this position update (``p0``: warm start)."""
@@ -590,35 +592,48 @@ class Statistical80211p(RadioModel):
         if nm == 0:
             self._stats.dropped += lost
             return
-        mi, ri, lam, q = self._heard_by(s_idx)
         air = self._air["udp"][msgs["size"]]
-        # One uniform block: [0, nm) collision, [nm, 2 nm) backoff, then per pair fading and hidden terminal.
-        k = mi.size
-        u = self.rng.random(2 * nm + 2 * k)
-        clash_tx = u[:nm] < self._fp_p[s_idx]
-        ok = (
-            (u[2 * nm : 2 * nm + k] < q)
-            & ~clash_tx[mi]
-            & ~(u[2 * nm + k :] < 1.0 - np.exp(-lam * self.hidden_window * air[mi]))
+        mi, ri, q, hid, p_tx, wait, stretch = self._broadcast_terms(s_idx, air)
+        u = self.rng.random(2 * nm + 2 * mi.size)
+        from .statkernels import broadcast_outcome  # numba: imported where first needed
+
+        rows, rcv, recv, nclash, nheard = broadcast_outcome(
+            u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, float(self.cwmin + 1), phy.SLOT_S, self._frames_now
         )
         ex = self._stats.extra
         ex["frames"] += nm
         ex["mac_attempts"] += nm
-        ex["collisions"] += int(clash_tx.sum())
-        self._frames_now += np.bincount(s_idx, minlength=self._frames_now.size)
-        delay = (
-            self._first_wait(s_idx)
-            + np.floor(u[nm : 2 * nm] * (self.cwmin + 1)) * phy.SLOT_S * self._fp_stretch[s_idx]
-            + air
-        )
-        k = mi[ok]
-        out = msgs[k]
-        out["dst"] = self.nodes.ids[ri[ok]]
-        out["recv"] = at[k] + delay[k]
-        heard = np.zeros(nm, bool)
-        heard[k] = True
-        self._stats.dropped += lost + nm - int(heard.sum())
+        ex["collisions"] += nclash
+        out = msgs[rows]
+        out["dst"] = self.nodes.ids[rcv]
+        out["recv"] = recv
+        self._stats.dropped += lost + nm - nheard
         self._udp.add(msg=out)
+
+    def _broadcast_terms(self, s_idx: np.ndarray, air: np.ndarray) -> tuple[np.ndarray, ...]:
+        """What a batch of broadcasts from ``s_idx`` with airtimes ``air`` (s) depends on, but its draws.
+
+        Per candidate pair (:meth:`_heard_by`): message row, receiver row,
+        reception probability and the probability that a hidden sender's
+        frame overlaps; per message: the sender's collision probability,
+        first wait (s) and backoff stretch. They depend only on the
+        positions and the MAC state, so the batches of the RSUs' beacons
+        (the same senders and sizes at every instant) are computed once per
+        position update.
+        """
+        cache = self._bc_terms
+        key = None
+        if s_idx.size and int(s_idx.max()) < self.nodes.rsu_ids.size:
+            key = (s_idx.tobytes(), air.tobytes())
+            hit = cache.get(key)
+            if hit is not None:
+                return hit
+        mi, ri, lam, q = self._heard_by(s_idx)
+        hid = 1.0 - np.exp(-lam * self.hidden_window * air[mi])
+        terms = (mi, ri, q, hid, self._fp_p[s_idx], self._first_wait(s_idx), self._fp_stretch[s_idx])
+        if key is not None:
+            cache[key] = terms
+        return terms
 
     def _heard_by(self, s_idx: np.ndarray) -> tuple[np.ndarray, ...]:
         """Candidate receptions of one broadcast from each of ``s_idx`` (node rows), from the positions now.
@@ -693,40 +708,34 @@ class Statistical80211p(RadioModel):
         """
         if msgs.size == 0:
             return
-        self._stats.tcp_sent += msgs.size
-        self._stats.tcp_bytes_sent_by_vehicles += int(msgs["size"][msgs["src"] >= VEHICLE_BASE].sum())
-        ok_size = self._valid_sizes(msgs, "tcp")
-        if not ok_size.all():
-            msgs, at = msgs[ok_size], at[ok_size]
-        conn = msgs["conn"]
-        valid = self.conns.valid(conn)
-        c = np.where(valid, conn, 0)
-        src = msgs["src"]
-        csrc, cdst = self.conns.src[c], self.conns.dst[c]
-        usable = valid & (self.conns.state[c] == OPEN) & ((csrc == src) | (cdst == src))
-        if not usable.all():
-            self._stats.dropped += int((~usable).sum())
-            msgs, c, at, src, csrc, cdst = msgs[usable], c[usable], at[usable], src[usable], csrc[usable], cdst[usable]
-        if msgs.size == 0:
+        from .statkernels import send_rows  # numba: imported where first needed
+
+        st = self._stats
+        st.tcp_sent += msgs.size
+        cn = self.conns
+        rows, dst, cd, seq, vb, oversize, unusable = send_rows(
+            msgs["conn"],
+            msgs["src"],
+            msgs["size"],
+            phy.MAX_PAYLOAD_B["tcp"],
+            cn.n,
+            cn.src,
+            cn.dst,
+            cn.state,
+            OPEN,
+            self._next_seq.ravel(),
+            VEHICLE_BASE,
+        )
+        st.tcp_bytes_sent_by_vehicles += vb
+        st.extra["oversize"] += oversize
+        st.dropped += oversize + unusable
+        if rows.size == 0:
             return
-        msgs = msgs.copy()
-        back = src == cdst
-        msgs["dst"] = np.where(back, csrc, cdst)
-        cd = 2 * c + back
-        # Sequence numbers: per (connection, direction), in batch order (the rows come sorted by
-        # hand-over time, so that is the order the application handed them to TCP).
-        nxt = self._next_seq.ravel()
-        order = np.argsort(cd, kind="stable")
-        scd = cd[order]
-        if not (scd[1:] == scd[:-1]).any():  # one row per (connection, direction): the usual case
-            seq = nxt[cd].astype(np.int64)
-            nxt[cd] += 1
-        else:
-            start = np.concatenate([[0], np.flatnonzero(np.diff(scd)) + 1])
-            rank = np.arange(scd.size) - np.repeat(start, np.diff(np.append(start, scd.size)))
-            seq = np.empty(cd.size, np.int64)
-            seq[order] = nxt[scd].astype(np.int64) + rank
-            np.add.at(nxt, cd, 1)
+        # Sequence numbers per (connection, direction) in row order: the rows come sorted by
+        # hand-over time, so that is the order the application handed them to TCP.
+        msgs = msgs[rows]
+        msgs["dst"] = dst
+        at = at[rows]
         n = msgs.size
         self._queue("seg", (msgs, cd, seq, at, np.zeros(n, np.int64), np.zeros(n, bool)), float(at[0]))
 

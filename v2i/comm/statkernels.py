@@ -190,3 +190,92 @@ def release(cd, seq, arr, broken, next_exp, last_rel, until):  # pragma: no cove
             if rel[y] > last_rel[c]:
                 last_rel[c] = rel[y]
     return order, go, rel, n - na
+
+
+@njit(cache=True)
+def broadcast_outcome(u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now):  # pragma: no cover
+    """Receptions of one batch of broadcasts from its uniforms; ``frames_now`` counts the frames, in place.
+
+    ``u`` holds, for ``nm`` messages and ``k`` candidate pairs, ``[0, nm)``
+    the collision of each frame, ``[nm, 2 nm)`` its backoff, then per pair
+    the fading and the hidden-terminal trial. ``mi``, ``ri``: message and
+    receiver row of each pair; ``q``, ``hid``: its reception and
+    hidden-terminal probabilities; ``p_tx``, ``wait``, ``stretch``, ``air``:
+    per message, its sender's collision probability, first wait (s), backoff
+    stretch and its airtime (s); ``cw``: CWmin + 1.
+
+    Returns ``(message row, receiver row, s of reception)`` of each pair
+    received, the frames that collided and the messages heard by at least
+    one node.
+    """
+    nm = at.size
+    k = mi.size
+    clash = np.empty(nm, np.bool_)
+    delay = np.empty(nm)
+    nclash = 0
+    for x in range(nm):
+        clash[x] = u[x] < p_tx[x]
+        if clash[x]:
+            nclash += 1
+        delay[x] = wait[x] + np.floor(u[nm + x] * cw) * slot_s * stretch[x] + air[x]
+        frames_now[s_idx[x]] += 1.0
+    rows = np.empty(k, np.int64)
+    rcv = np.empty(k, np.int64)
+    recv = np.empty(k)
+    heard = np.zeros(nm, np.bool_)
+    m = 0
+    for y in range(k):
+        x = mi[y]
+        if (u[2 * nm + y] < q[y]) and not clash[x] and not (u[2 * nm + k + y] < hid[y]):
+            rows[m] = x
+            rcv[m] = ri[y]
+            recv[m] = at[x] + delay[x]
+            heard[x] = True
+            m += 1
+    nheard = 0
+    for x in range(nm):
+        if heard[x]:
+            nheard += 1
+    return rows[:m], rcv[:m], recv[:m], nclash, nheard
+
+
+@njit(cache=True)
+def send_rows(conn, src, size, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base):  # pragma: no cover
+    """The TCP messages of one hand-over that can be sent: checks, addressee and sequence numbers.
+
+    A row is sent when its size fits one segment and its connection exists,
+    is open and has its sender at one end. Returns ``(rows, dst, cd, seq,
+    bytes sent by vehicles, oversize rows, unusable rows)``; ``cd`` is the
+    connection-direction (``2 conn + 1`` from the connection's destination
+    end), ``seq`` numbered per connection-direction in row order from
+    ``next_seq``, which is advanced in place.
+    """
+    n = conn.size
+    rows = np.empty(n, np.int64)
+    dst = np.empty(n, np.int64)
+    cd = np.empty(n, np.int64)
+    seq = np.empty(n, np.int64)
+    vb = 0
+    oversize = 0
+    unusable = 0
+    m = 0
+    for x in range(n):
+        s = src[x]
+        if s >= vehicle_base:
+            vb += size[x]
+        if size[x] < 0 or size[x] > max_payload:
+            oversize += 1
+            continue
+        c = conn[x]
+        if c < 0 or c >= n_conns or c_state[c] != open_state or (c_src[c] != s and c_dst[c] != s):
+            unusable += 1
+            continue
+        back = 1 if s == c_dst[c] else 0
+        rows[m] = x
+        dst[m] = c_src[c] if back else c_dst[c]
+        k = 2 * c + back
+        cd[m] = k
+        seq[m] = np.int64(next_seq[k])
+        next_seq[k] += 1.0
+        m += 1
+    return rows[:m], dst[:m], cd[:m], seq[:m], vb, oversize, unusable

@@ -79,3 +79,43 @@ def pairs_within_compiled(xy: np.ndarray, r: float) -> np.ndarray:
         The pairs of :func:`~v2i.comm.statistical.pairs_within`, in its order.
     """
     return _pairs(np.ascontiguousarray(xy, float), float(r))
+
+
+@njit(cache=True)
+def _near(xy, rows, r2):  # pragma: no cover - compiled
+    """``(k, j)`` with ``|xy[rows[k]] - xy[j]|**2 <= r2`` and ``j != rows[k]``, sorted by ``k`` then ``j``."""
+    n = xy.shape[0]
+    total = 0
+    for k in range(rows.size):
+        a = rows[k]
+        for j in range(n):
+            d0 = xy[a, 0] - xy[j, 0]
+            d1 = xy[a, 1] - xy[j, 1]
+            if d0 * d0 + d1 * d1 <= r2 and j != a:
+                total += 1
+    out_k = np.empty(total, np.int64)
+    out_j = np.empty(total, np.int64)
+    m = 0
+    for k in range(rows.size):
+        a = rows[k]
+        for j in range(n):
+            d0 = xy[a, 0] - xy[j, 0]
+            d1 = xy[a, 1] - xy[j, 1]
+            if d0 * d0 + d1 * d1 <= r2 and j != a:
+                out_k[m] = k
+                out_j[m] = j
+                m += 1
+    return out_k, out_j
+
+
+def near_candidates(xy: np.ndarray, rows: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Pairs ``(k, j)``: node ``j`` may be within ``r`` (m) of node ``rows[k]`` (not itself), by ``k`` then ``j``.
+
+    A superset of the pairs within ``r``: the squared distance is compared
+    with a radius a hair wider, so that the caller decides on the exact
+    distances (``np.hypot``, as the distance matrix of
+    :meth:`~v2i.comm.nodes.NodePositions.within`) and keeps the matrix's
+    pairs, order and values.
+    """
+    rw = r * (1 + 1e-9) + 1e-9
+    return _near(np.ascontiguousarray(xy, float), np.ascontiguousarray(rows, np.int64), rw * rw)

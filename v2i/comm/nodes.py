@@ -23,7 +23,7 @@ class NodePositions:
         self.xy = xy[order]
         self._tree = None  # k-d tree of xy, built on the first query after each update
 
-    def within(self, rows: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    def within(self, rows: np.ndarray, r: float, compiled: bool = False) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Nodes at most ``r`` (m) from each of the nodes ``rows`` (indices into :attr:`ids`), themselves excluded.
 
         Returns ``(k, j, d)``: for each pair, the position ``k`` in ``rows`` of
@@ -31,12 +31,24 @@ class NodePositions:
         the coordinate differences), sorted by ``k`` then ``j``: the order
         and the values of ``np.nonzero`` on the full distance matrix, at the
         cost of a k-d tree (:class:`scipy.spatial.cKDTree`, built once per
-        position update) instead of ``len(rows) x n`` distances.
+        position update) instead of ``len(rows) x n`` distances. ``compiled``
+        scans small queries in one compiled loop
+        (:func:`~v2i.comm.neighbours.near_candidates`, numba) instead of the
+        matrix: the same pairs, order and distances.
         """
         rows = np.asarray(rows, np.int64)
         if rows.size == 0 or self.ids.size == 0:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         xy = self.xy
+        if rows.size * self.ids.size <= DENSE_CELLS and compiled:
+            from .neighbours import near_candidates  # numba: imported where first needed
+
+            # The candidates by squared distance (a hair wider), then the matrix's own test on np.hypot:
+            # the pairs, order and distances of np.nonzero on the full matrix.
+            k, j = near_candidates(xy, rows, r)
+            d = np.hypot(xy[rows[k], 0] - xy[j, 0], xy[rows[k], 1] - xy[j, 1])
+            keep = d <= r
+            return k[keep], j[keep], d[keep]
         if rows.size * self.ids.size <= DENSE_CELLS:  # small: the matrix is cheaper than the tree
             d = np.hypot(xy[rows, None, 0] - xy[None, :, 0], xy[rows, None, 1] - xy[None, :, 1])
             near = d <= r

@@ -128,13 +128,21 @@ class RowPool:
 
         The others stay queued, in their order. Parts wholly due or wholly later are not copied.
         """
+        lows, highs = self._lo, self._hi
+        if not lows:
+            return {k: np.zeros(0, dt) for k, dt in self._dtypes.items()}
         parts = self._parts
+        if highs[0] <= until and len(lows) == 1:  # one part, wholly due: the usual case
+            self._parts = {k: [] for k in parts}
+            self._lo, self._hi = [], []
+            self.min_key = math.inf
+            return {k: p[0] for k, p in parts.items()}
         cols = list(parts)
         due: dict[str, list[np.ndarray]] = {k: [] for k in cols}
         rest: dict[str, list[np.ndarray]] = {k: [] for k in cols}
         rest_lo: list[float] = []
         rest_hi: list[float] = []
-        for i, (lo, hi) in enumerate(zip(self._lo, self._hi)):
+        for i, (lo, hi) in enumerate(zip(lows, highs)):
             if hi <= until:
                 for k in cols:
                     due[k].append(parts[k][i])

@@ -660,7 +660,7 @@ class Statistical80211p(RadioModel):
 
     def _candidates(self, s_idx: np.ndarray) -> tuple[np.ndarray, ...]:
         """:meth:`_heard_by` computed from the positions (message rows in order)."""
-        mi, ri, dist = self.nodes.within(s_idx, self.cand_range)
+        mi, ri, dist = self.nodes.within(s_idx, self.cand_range, compiled=True)
         si = s_idx[mi]
         lam = self._hidden_rate(si, ri)
         q = self._reception(si, ri, dist)

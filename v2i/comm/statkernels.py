@@ -193,7 +193,9 @@ def release(cd, seq, arr, broken, next_exp, last_rel, until):  # pragma: no cove
 
 
 @njit(cache=True)
-def broadcast_outcome(u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now):  # pragma: no cover
+def broadcast_outcome(
+    u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now
+):  # pragma: no cover
     """Receptions of one batch of broadcasts from its uniforms; ``frames_now`` counts the frames, in place.
 
     ``u`` holds, for ``nm`` messages and ``k`` candidate pairs, ``[0, nm)``
@@ -240,7 +242,9 @@ def broadcast_outcome(u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw
 
 
 @njit(cache=True)
-def send_rows(conn, src, size, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base):  # pragma: no cover
+def send_rows(
+    conn, src, size, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base
+):  # pragma: no cover
     """The TCP messages of one hand-over that can be sent: checks, addressee and sequence numbers.
 
     A row is sent when its size fits one segment and its connection exists,

@@ -139,6 +139,7 @@ def finite_load_fixed_point(
     attempts: int,
     iterations: int = 30,
     p0: np.ndarray | None = None,
+    compiled: bool = False,
 ) -> dict:
     """Finite-load Bianchi fixed point over a carrier-sense graph (see module docstring).
 
@@ -160,6 +161,9 @@ def finite_load_fixed_point(
         Starting collision probabilities (e.g. the solution at the previous
         position update, which moves little between updates: a warm start
         needs a few iterations instead of a dozen). Default: 0 (idle channel).
+    compiled : bool
+        Evaluate each station's response in one compiled loop (numba, the
+        same arithmetic in the same order: the same result to the bit).
 
     Returns
     -------
@@ -170,6 +174,11 @@ def finite_load_fixed_point(
         of the successful attempt).
     """
     n = rate_hz.size
+    if compiled:
+        from . import statkernels as kernels  # numba: imported where first needed
+
+        rate_hz = np.ascontiguousarray(rate_hz, float)
+        tau_half = 2.0 / (w + 1.0 + m * w / 2.0)
     k = np.arange(attempts)
     # Mean backoff slots of attempt k (W_k - 1) / 2, as in mean_backoff_slots.
     half_w = (np.minimum(2.0**k * w, 2.0**m * w) - 1.0) / 2.0
@@ -177,6 +186,10 @@ def finite_load_fixed_point(
     def respond(p):
         # A station facing collision probability p: its slot, service time, load and attempt rate.
         # sum_k p**k (W_k - 1) / 2 and sum_k p**k by Horner's rule (no power per station and attempt).
+        if compiled:
+            # The same arithmetic in one loop; the power of Bianchi's eq. 7 stays in numpy.
+            pm = np.minimum(p, 1 - 1e-9)
+            return kernels.respond(p, pm, (2.0 * pm) ** m, rate_hz, half_w, phy.SLOT_S, float(t_busy_s), w, tau_half)
         backoff = np.full(n, half_w[-1])
         tries = np.ones(n)
         for c in half_w[-2::-1]:

@@ -336,7 +336,15 @@ class Statistical80211p(RadioModel):
         i = np.concatenate([pairs[:, 0], pairs[:, 1]])
         j = np.concatenate([pairs[:, 1], pairs[:, 0]])
         fp = mac.finite_load_fixed_point(
-            rate, i, j, w=self.w, m=self.m_stages, t_busy_s=self.t_busy, attempts=self.mac_params.retry_limit, p0=p0
+            rate,
+            i,
+            j,
+            w=self.w,
+            m=self.m_stages,
+            t_busy_s=self.t_busy,
+            attempts=self.mac_params.retry_limit,
+            p0=p0,
+            compiled=True,
         )
         p = fp["collision_probability"]
         self._fp_p = p

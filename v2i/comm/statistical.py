@@ -401,10 +401,10 @@ class Statistical80211p(RadioModel):
         self._hid = HiddenTables(n, n_rsu, i, j, q, c, rate)
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        k = np.searchsorted(self.nodes.ids, ids)
-        k = np.minimum(k, max(self.nodes.ids.size - 1, 0))
-        ok = (self.nodes.ids[k] == ids) if self.nodes.ids.size else np.zeros(ids.size, bool)
-        return ok, k
+        """(present mask, node row) of each of ``ids``; the row is 0 or the last where absent."""
+        from .statkernels import index  # numba: imported where first needed
+
+        return index(self.nodes.ids, ids)
 
     # -- link draws --------------------------------------------------------------
     def _threshold(self, s_idx, r_idx, d) -> np.ndarray:
@@ -973,6 +973,10 @@ class Statistical80211p(RadioModel):
     def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
         """Queue the rows of ``msgs`` handed over after ``t``; return those handed over now."""
         self._due(t)
+        from .statkernels import handover_split  # numba: imported where first needed
+
+        if handover_split(msgs["sent"], t) == (0, 0):  # every row handed over now: the usual case
+            return msgs
         now, later, tau, invalid = split(msgs, t)
         self._stats.dropped += invalid
         self._app.add(op, later, tau)

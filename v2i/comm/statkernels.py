@@ -323,3 +323,41 @@ def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half):  # pragma: no
         rho[x] = r
         tau[x] = r * bt
     return slot, service, rho, tau
+
+
+@njit(cache=True)
+def index(sorted_ids, ids):  # pragma: no cover - compiled
+    """``(present, row)`` of each of ``ids`` in ``sorted_ids``: ``np.searchsorted`` clipped to the last row."""
+    n = sorted_ids.size
+    ok = np.zeros(ids.size, np.bool_)
+    rows = np.zeros(ids.size, np.int64)
+    if n == 0:
+        return ok, rows
+    for x in range(ids.size):
+        v = ids[x]
+        lo, hi = 0, n
+        while lo < hi:
+            mid = (lo + hi) >> 1
+            if sorted_ids[mid] < v:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo > n - 1:
+            lo = n - 1
+        rows[x] = lo
+        ok[x] = sorted_ids[lo] == v
+    return ok, rows
+
+
+@njit(cache=True)
+def handover_split(sent, t):  # pragma: no cover - compiled
+    """Rows of a batch given at ``t`` (s) with a nan ``sent``, and rows handed over later (``sent > t``)."""
+    nan = 0
+    later = 0
+    for x in range(sent.size):
+        s = sent[x]
+        if s != s:
+            nan += 1
+        elif s > t:
+            later += 1
+    return nan, later

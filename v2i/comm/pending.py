@@ -206,47 +206,40 @@ def split(msgs: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarra
 
 
 class PendingRows:
-    """Rows queued until their hand-over time, per operation, in arrival order (a :class:`RowPool`)."""
+    """Rows queued until their hand-over time, per operation, in arrival order (a :class:`RowPool` each)."""
 
     def __init__(self) -> None:
-        self._pool = RowPool("tau", op=np.int8, msg=MESSAGE_DTYPE, tau=float)
-
-    @property
-    def min_tau(self) -> float:
+        self._pools = [RowPool("tau", msg=MESSAGE_DTYPE, tau=float) for _ in (BROADCAST, UNICAST, SEND)]
+        self.min_tau = math.inf
         """s, earliest hand-over time waiting (inf: none): lets callers skip :meth:`take`."""
-        return self._pool.min_key
 
     def __len__(self) -> int:
-        return self._pool.size()
+        return sum(p.size() for p in self._pools)
 
     def add(self, op: int, msgs: np.ndarray, tau: np.ndarray) -> None:
         """Queue rows ``msgs`` for operation ``op`` (broadcast, unicast, send), to be handed over at ``tau`` (s)."""
         if msgs.size:
-            self._pool.add(op=np.full(msgs.size, op, np.int8), msg=msgs, tau=np.asarray(tau, float))
+            pool = self._pools[op]
+            pool.add(msg=msgs, tau=np.asarray(tau, float))
+            self.min_tau = min(self.min_tau, pool.min_key)
 
     def take(self, until: float) -> list[tuple[int, np.ndarray, np.ndarray]]:
-        """The rows due by ``until`` (s) as ``(op, rows, hand-over times)``, each sorted by time.
+        """The rows due by ``until`` (s) as ``(op, rows, hand-over times)``, by operation, each sorted by time.
 
         The sort is stable, so rows due at the same instant keep their call
         and row order; that is the order TCP numbers them in.
         """
         if self.min_tau > until:
             return []
-        cols = self._pool.take_due(until)
-        op, m, tau = cols["op"], cols["msg"], cols["tau"]
-        if op.size == 0:
-            return []
         out = []
-        first = int(op[0])
-        ops = [first] if (op == first).all() else np.unique(op).tolist()
-        for o in ops:
-            if len(ops) == 1:
-                mo, to = m, tau
-            else:
-                sel = op == o
-                mo, to = m[sel], tau[sel]
+        for op, pool in enumerate(self._pools):
+            if pool.min_key > until:
+                continue
+            cols = pool.take_due(until)
+            mo, to = cols["msg"], cols["tau"]
             if to.size > 1 and (np.diff(to) < 0).any():
                 order = np.argsort(to, kind="stable")
                 mo, to = mo[order], to[order]
-            out.append((o, mo, to))
+            out.append((op, mo, to))
+        self.min_tau = min(p.min_key for p in self._pools)
         return out

@@ -1063,23 +1063,23 @@ class Statistical80211p(RadioModel):
 
     def _events_due(self, until: float) -> np.ndarray:
         """Connection events whose time has come by ``until`` (s), in time order; applied to the table."""
+        from .statkernels import apply_events  # numba: imported where first needed
+
         ev = self._ev.take_due(until)
         conn, kind, et = ev["conn"], ev["event"], ev["t"]
-        est = kind == Event.ESTABLISHED
-        est_live = est & (self.conns.state[conn] == OPENING)
-        self.conns.state[conn[est_live]] = OPEN
-        self._stats.connections_established += int(est_live.sum())
-        failed = kind == Event.FAILED
-        self.conns.state[conn[failed]] = CLOSED
-        self._stats.connections_failed += int(failed.sum())
-        keep = ~est | est_live
-        events = np.zeros(int(keep.sum()), EVENT_DTYPE)
-        events["conn"] = conn[keep]
-        events["event"] = kind[keep]
-        events["t"] = et[keep]
-        events["src"] = self.conns.src[conn[keep]]
-        events["dst"] = self.conns.dst[conn[keep]]
-        return events[np.argsort(events["t"], kind="stable")] if events.size > 1 else events
+        rows, n_est, n_failed = apply_events(
+            conn, kind, et, self.conns.state, int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED
+        )
+        self._stats.connections_established += n_est
+        self._stats.connections_failed += n_failed
+        c = conn[rows]
+        events = np.zeros(rows.size, EVENT_DTYPE)
+        events["conn"] = c
+        events["event"] = kind[rows]
+        events["t"] = et[rows]
+        events["src"] = self.conns.src[c]
+        events["dst"] = self.conns.dst[c]
+        return events
 
     def _release(self, until: float) -> np.ndarray:
         # Segments held behind a missing one stay held until a new segment arrives (or a connection
@@ -1089,21 +1089,20 @@ class Statistical80211p(RadioModel):
         from .statkernels import release  # numba: imported where first needed
 
         pool = self._pool.take()
-        order, go, rel, dead = release(
-            pool["cd"], pool["seq"], pool["arr"], self._broken, self._next_exp.ravel(), self._last_rel.ravel(), until
+        p_cd, p_seq, p_arr = pool["cd"], pool["seq"], pool["arr"]
+        rows, rel, held, wake, dead = release(
+            p_cd, p_seq, p_arr, self._broken, self._next_exp.ravel(), self._last_rel.ravel(), until
         )
         self._stats.dropped += dead
-        msg, cd, seq, arr = pool["msg"][order], pool["cd"][order], pool["seq"][order], pool["arr"][order]
-        out = msg[go]
-        out["recv"] = rel[go]
-        held = ~go
-        self._pool.put_back({"msg": msg, "cd": cd, "seq": seq, "arr": arr}, held)
-        later = arr[held]
-        later = later[later > until]
-        self._pool_wake = float(later.min()) if later.size else math.inf
+        if held.size:
+            self._pool.add(msg=pool["msg"][held], cd=p_cd[held], seq=p_seq[held], arr=p_arr[held])
+        self._pool_wake = wake
+        out = pool["msg"][rows]
+        out["recv"] = rel
         present, _ = self._index(out["dst"])
-        self._stats.dropped += int((~present).sum())
-        out = out[present]
+        if not present.all():
+            self._stats.dropped += int((~present).sum())
+            out = out[present]
         st = self._stats
         st.tcp_delivered += out.size
         st.tcp_delay_sum += float(np.sum(out["recv"] - out["sent"]))

@@ -131,12 +131,14 @@ def release(cd, seq, arr, broken, next_exp, last_rel, until):  # pragma: no cove
 
     Returns
     -------
-    order : int array
-        The live segments (rows of the pool), sorted by connection-direction then sequence number.
-    go : bool array
-        Per row of ``order``: released now.
-    rel : float array
-        Per row of ``order``: s of release (the latest arrival among it and the segments before it).
+    out_rows : int array
+        The pool's rows released now, sorted by connection-direction then sequence number.
+    out_rel : float array
+        s, their release times (the latest arrival among the segment and those before it).
+    held : int array
+        The pool's live rows held, in the same order.
+    wake : float
+        s, the earliest arrival after ``until`` among the rows held (inf: none).
     dead : int
         Segments of broken connections, dropped.
     """
@@ -183,13 +185,32 @@ def release(cd, seq, arr, broken, next_exp, last_rel, until):  # pragma: no cove
         r = run - grp * span
         rel[y] = r
         go[y] = (not gap) and r <= until
+    n_go = 0
     for y in range(na):
         if go[y]:
+            n_go += 1
             c = cd[order[y]]
             next_exp[c] += 1.0
             if rel[y] > last_rel[c]:
                 last_rel[c] = rel[y]
-    return order, go, rel, n - na
+    out_rows = np.empty(n_go, np.int64)
+    out_rel = np.empty(n_go)
+    held = np.empty(na - n_go, np.int64)
+    wake = np.inf
+    a = 0
+    b = 0
+    for y in range(na):
+        x = order[y]
+        if go[y]:
+            out_rows[a] = x
+            out_rel[a] = rel[y]
+            a += 1
+        else:
+            held[b] = x
+            b += 1
+            if arr[x] > until and arr[x] < wake:
+                wake = arr[x]
+    return out_rows, out_rel, held, wake, n - na
 
 
 @njit(cache=True)
@@ -361,3 +382,40 @@ def handover_split(sent, t):  # pragma: no cover - compiled
         elif s > t:
             later += 1
     return nan, later
+
+
+@njit(cache=True)
+def apply_events(conn, kind, t, state, established, failed, opening, open_state, closed):  # pragma: no cover
+    """Connection events due: the table's states updated in place, and the rows handed to the application.
+
+    An ESTABLISHED event opens a connection still OPENING (it is dropped
+    otherwise: the connection failed or was closed meanwhile); a FAILED one
+    closes it. All tests read the states from before the batch, as the numpy
+    formulation does. Returns the rows kept, sorted by time (stable), and
+    the counts of connections established and failed.
+    """
+    n = conn.size
+    live = np.empty(n, np.bool_)
+    for x in range(n):
+        live[x] = kind[x] == established and state[conn[x]] == opening
+    n_est = 0
+    n_failed = 0
+    for x in range(n):
+        if live[x]:
+            state[conn[x]] = open_state
+            n_est += 1
+    for x in range(n):
+        if kind[x] == failed:
+            state[conn[x]] = closed
+            n_failed += 1
+    keep = np.empty(n, np.int64)
+    m = 0
+    for x in range(n):
+        if kind[x] != established or live[x]:
+            keep[m] = x
+            m += 1
+    keep = keep[:m]
+    tk = np.empty(m)
+    for y in range(m):
+        tk[y] = t[keep[y]]
+    return keep[np.argsort(tk, kind="mergesort")], n_est, n_failed

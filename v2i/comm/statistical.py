@@ -297,7 +297,8 @@ class Statistical80211p(RadioModel):
         self._is_rsu = self.nodes.ids < VEHICLE_BASE
         if gone.size:
             n = self.conns.n
-            hit = np.isin(self.conns.src[:n], gone) | np.isin(self.conns.dst[:n], gone)
+            # np.isin against the sorted ids gone, as one lookup each.
+            hit = self._among(gone, self.conns.src[:n]) | self._among(gone, self.conns.dst[:n])
             self._break(hit, t)
         # Offered frame rate per station over the last interval.
         dt = (t - self._last_update) if self._last_update is not None else 0.0
@@ -399,6 +400,13 @@ class Statistical80211p(RadioModel):
         from .hidden import HiddenTables
 
         self._hid = HiddenTables(n, n_rsu, i, j, q, c, rate)
+
+    @staticmethod
+    def _among(sorted_ids: np.ndarray, ids: np.ndarray) -> np.ndarray:
+        """Mask of ``ids`` found in the sorted, unique ``sorted_ids`` (``np.isin``)."""
+        from .statkernels import index  # numba: imported where first needed
+
+        return index(sorted_ids, ids)[0]
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, node row) of each of ``ids``; the row is 0 or the last where absent."""
@@ -799,15 +807,11 @@ class Statistical80211p(RadioModel):
             dly[hs_ok] = arrival[a : a + nh] + arrival[a + nh : b]
             self._handshake_done(h_conn, h_at, h_tries, good, dly)
         if seg is not None:
-            g_msg, g_cd, g_seq, g_at, g_tries, g_arr, g_ok = seg
             a, b = batch.spans["seg"]
             ns = (b - a) // 2
-            n = g_msg.size
-            data, acked = np.zeros(n, bool), np.zeros(n, bool)
-            d_data, d_ack = np.zeros(n), np.zeros(n)
-            data[g_ok], d_data[g_ok] = reached[a : a + ns], arrival[a : a + ns]
-            acked[g_ok], d_ack[g_ok] = reached[a + ns : b] & data[g_ok], arrival[a + ns : b]
-            self._segments_done(g_msg, g_cd, g_seq, g_at, g_tries, g_arr, g_ok, data, acked, d_data, d_ack)
+            self._segments_done(
+                *seg, reached[a : a + ns], arrival[a : a + ns], reached[a + ns : b], arrival[a + ns : b]
+            )
         if uc is not None:
             u_msg, u_at, u_ok = uc
             a, b = batch.spans["uc"]
@@ -898,44 +902,48 @@ class Statistical80211p(RadioModel):
             stay = ~give_up
             self._hs.add(conn=c[stay], due=a[stay] + wait[stay], tries=nxt[stay])
 
-    def _segments_done(self, msgs, cd, seq, at, tries, arrived, ok, data, acked, d_data, d_ack) -> None:
-        """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission."""
-        first = data & ~arrived
-        if first.any():
-            arr = at[first] + d_data[first]
+    def _segments_done(self, msgs, cd, seq, at, tries, arrived, ok, rd, ad, ra, aa) -> None:
+        """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission.
+
+        ``rd``, ``ad`` (``ra``, ``aa``): per segment sent (``ok``), whether
+        its data frame (its TCP ACK) reached the peer, and when (s).
+        """
+        from .statkernels import segments_outcome  # numba: imported where first needed
+
+        tp = self.tcp_params
+        first, arr, first_min, lost, base, arrived, not_ok = segments_outcome(
+            ok,
+            rd,
+            ad,
+            ra,
+            aa,
+            arrived,
+            at,
+            tries,
+            cd,
+            self._srtt.ravel(),
+            self._rttvar.ravel(),
+            float(tp.initial_rto_s),
+            float(tp.min_rto_s),
+            float(tp.max_rto_s),
+        )
+        if first.size:
             self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=arr)
-            self._pool_wake = min(self._pool_wake, float(arr.min()))
-        arrived = arrived | data
-        # RTT sample only from segments sent once (Karn's rule).
-        sample = acked & (tries == 0)
-        if sample.any():
-            cs = cd[sample]
-            srtt, rttvar = self._srtt.ravel(), self._rttvar.ravel()
-            s_new, v_new = tcpm.rtt_update(srtt[cs], rttvar[cs], d_data[sample] + d_ack[sample])
-            srtt[cs] = s_new
-            rttvar[cs] = v_new
-        lost = ok & ~acked
-        if lost.any():
+            self._pool_wake = min(self._pool_wake, first_min)
+        if lost.size:
             cs = cd[lost]
-            base = tcpm.rto(self._srtt.ravel()[cs], self._rttvar.ravel()[cs], self.tcp_params)
-            wait = tcpm.backed_off(base, tries[lost], self.tcp_params)
+            wait = tcpm.backed_off(base, tries[lost], tp)
             nxt = tries[lost] + 1
             due = at[lost] + wait
-            give_up = nxt > self.tcp_params.max_retransmissions
+            give_up = nxt > tp.max_retransmissions
             if give_up.any():
                 broken = np.zeros(self.conns.n, bool)
                 broken[cs[give_up] // 2] = True
                 self._break_at(np.flatnonzero(broken), float(np.min(due[give_up])))
-            keep = ~give_up
-            self._retx.add(
-                msg=msgs[lost][keep],
-                cd=cs[keep],
-                seq=seq[lost][keep],
-                due=due[keep],
-                tries=nxt[keep],
-                arrived=arrived[lost][keep],
-            )
-        self._stats.dropped += int((~ok).sum())
+                keep = ~give_up
+                lost, cs, due, nxt = lost[keep], cs[keep], due[keep], nxt[keep]
+            self._retx.add(msg=msgs[lost], cd=cs, seq=seq[lost], due=due, tries=nxt, arrived=arrived[lost])
+        self._stats.dropped += not_ok
 
     def close(self, conns, t) -> None:
         """Close connections ``conns`` at ``t`` (s) (FIN); each peer gets an ``Event.CLOSED``."""

@@ -419,3 +419,90 @@ def apply_events(conn, kind, t, state, established, failed, opening, open_state,
     for y in range(m):
         tk[y] = t[keep[y]]
     return keep[np.argsort(tk, kind="mergesort")], n_est, n_failed
+
+
+@njit(cache=True)
+def segments_outcome(
+    ok, rd, ad, ra, aa, arrived, at, tries, cd, srtt, rttvar, initial_rto, min_rto, max_rto
+):  # pragma: no cover
+    """Outcome of one TCP transmission of each segment: RFC 6298 RTT samples applied to ``srtt``, ``rttvar`` in place.
+
+    ``ok``: the segment's two ends were present and its connection alive;
+    ``rd``, ``ad`` (``ra``, ``aa``): per segment sent, whether its data frame
+    (its TCP ACK) reached the peer and when (s after ``at``). The TCP ACK
+    counts only if the data arrived. Returns the segments that arrived for
+    the first time and their arrival times (s) with the earliest of them,
+    the segments to retransmit with their RTO before backoff (s), the
+    segments' arrived flags after this transmission, and how many were not
+    sent. RTT samples come only from segments sent once (Karn's rule); the
+    samples of one batch read the estimates from before it, as the numpy
+    formulation does.
+    """
+    n = ok.size
+    data = np.zeros(n, np.bool_)
+    acked = np.zeros(n, np.bool_)
+    d_data = np.zeros(n)
+    d_ack = np.zeros(n)
+    y = 0
+    n_not_ok = 0
+    for x in range(n):
+        if ok[x]:
+            data[x] = rd[y]
+            d_data[x] = ad[y]
+            acked[x] = ra[y] and rd[y]
+            d_ack[x] = aa[y]
+            y += 1
+        else:
+            n_not_ok += 1
+    first = np.empty(n, np.int64)
+    first_arr = np.empty(n)
+    first_min = np.inf
+    nf = 0
+    arrived_new = np.empty(n, np.bool_)
+    for x in range(n):
+        if data[x] and not arrived[x]:
+            first[nf] = x
+            v = at[x] + d_data[x]
+            first_arr[nf] = v
+            if v < first_min:
+                first_min = v
+            nf += 1
+        arrived_new[x] = arrived[x] or data[x]
+    # RFC 6298 (2.2)/(2.3), from the estimates before the batch, written in row order.
+    s_new = np.empty(n)
+    v_new = np.empty(n)
+    for x in range(n):
+        if acked[x] and tries[x] == 0:
+            c = cd[x]
+            sample = d_data[x] + d_ack[x]
+            s = srtt[c]
+            if s != s:
+                v_new[x] = sample / 2.0
+                s_new[x] = sample
+            else:
+                v_new[x] = 0.75 * rttvar[c] + 0.25 * abs(s - sample)
+                s_new[x] = 0.875 * s + 0.125 * sample
+    for x in range(n):
+        if acked[x] and tries[x] == 0:
+            srtt[cd[x]] = s_new[x]
+            rttvar[cd[x]] = v_new[x]
+    lost = np.empty(n, np.int64)
+    base = np.empty(n)
+    nl = 0
+    for x in range(n):
+        if ok[x] and not acked[x]:
+            c = cd[x]
+            s = srtt[c]
+            if s != s:
+                r = initial_rto
+            else:
+                kv = 4.0 * rttvar[c]
+                r = s + (kv if kv > 1e-3 else 1e-3)
+            if r < min_rto:
+                r = min_rto
+            if r > max_rto:
+                r = max_rto
+            lost[nl] = x
+            base[nl] = r
+            nl += 1
+    return first[:nf], first_arr[:nf], first_min, lost[:nl], base[:nl], arrived_new, n_not_ok

@@ -1,0 +1,272 @@
+"""The statistical model's compiled kernels give the numpy formulations' results, bit for bit.
+
+Each reference below is the numpy code a kernel replaced, kept here to pin
+the kernel to it on random inputs (ties, duplicates and edge values
+included).
+"""
+
+import numpy as np
+import pytest
+
+from v2i.comm import mac, phy
+from v2i.comm import statkernels as sk
+from v2i.comm.base import MESSAGE_DTYPE
+from v2i.comm.connections import CLOSED, OPEN, OPENING
+from v2i.comm.nodes import NodePositions
+from v2i.types import Event
+
+
+def links_numpy(u1, draw2, q, pc, cw1, stage, a):
+    """The MAC attempts of ``Statistical80211p._links`` as numpy did them; ``draw2(m)`` gives the retries' uniforms."""
+    n = q.size
+    clash = u1[:, 1] < pc
+    hit = (u1[:, 0] < q) & ~clash
+    delivered = hit & (u1[:, 3] < q)
+    reach = hit.astype(np.int64)
+    tries = np.ones(n, np.int64)
+    slots = np.floor(u1[:, 2] * cw1[0])
+    reach_slots = np.where(hit, slots, 0.0)
+    clashes = clash.astype(np.int64)
+    rest = np.flatnonzero(~delivered)
+    if rest.size and a > 1:
+        b, m = a - 1, rest.size
+        u = draw2(m)
+        clash = u[1] < pc[rest, None]
+        hit = (u[0] < q[rest, None]) & ~clash
+        ok = hit & (u[3] < q[rest, None])
+        got = ok.any(axis=1)
+        more = np.where(got, ok.argmax(axis=1) + 1, b)
+        cum = np.cumsum(np.floor(u[2] * cw1[1:]), axis=1)
+        made = stage[None, :b] < more[:, None]
+        hit &= made
+        late = hit.any(axis=1) & (reach[rest] == 0)
+        k = hit.argmax(axis=1)[late]
+        reach[rest[late]] = 2 + k
+        reach_slots[rest[late]] = slots[rest[late]] + cum[np.flatnonzero(late), k]
+        delivered[rest] = got
+        tries[rest] += more
+        slots[rest] += cum[np.arange(m), more - 1]
+        clashes[rest] += np.sum(clash & made, axis=1)
+    return delivered, reach, tries, slots, reach_slots, clashes
+
+
+@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("a", [1, 2, 7])
+def test_mac_attempts_are_the_numpy_draws(seed, a):
+    rng = np.random.default_rng(seed)
+    n = 200
+    q = rng.choice([0.0, 0.3, 0.9, 1.0], n) * rng.uniform(0.5, 1.0, n)
+    pc = rng.choice([0.0, 0.05, 0.6], n)
+    cw1 = np.minimum(16 * 2.0 ** np.arange(a) - 1, 1023) + 1.0
+    u1 = rng.random((n, 4))
+    u2 = {}
+
+    def draw2(m):
+        return u2.setdefault(m, rng.random((4, m, a - 1)))
+
+    want = links_numpy(u1, draw2, q, pc, cw1, np.arange(a), a)
+    got = list(sk.first_attempts(u1, q, pc, float(cw1[0])))
+    rest = np.flatnonzero(~got[0])
+    if rest.size and a > 1:
+        sk.retries(u2[rest.size], rest, q, pc, cw1, *got)
+    for w, g in zip(want, got):
+        assert w.dtype == g.dtype and np.array_equal(w, g)
+    # The delays and arrivals, against the numpy arithmetic.
+    delivered, reach, tries, slots, reach_slots, _ = got
+    air, load, stretch = rng.uniform(1e-4, 1e-3, n), rng.uniform(0, 800, n), rng.uniform(1, 20, n)
+    t_busy, aifs, gap = 4e-4, 1.1e-4, 1.5e-4
+    busy = np.minimum(1.0, load * (0.5 * t_busy))
+    wait = busy * aifs + (1.0 - busy) * (0.5 * phy.SLOT_S)
+    st = phy.SLOT_S * stretch
+    delay = wait + tries * air + (tries - 1) * gap + slots * st
+    arrival = wait + reach * air + np.maximum(reach - 1, 0) * gap + reach_slots * st
+    d, r = sk.timings(
+        tries, reach, slots, reach_slots, air, load, stretch, 0.5 * t_busy, aifs, 0.5 * phy.SLOT_S, phy.SLOT_S, gap
+    )
+    assert np.array_equal(d, delay) and np.array_equal(r, arrival)
+
+
+def release_numpy(cd, seq, arr, broken, next_exp, last_rel, until):
+    """The in-order release of ``Statistical80211p._release`` as numpy did it (``next_exp``, ``last_rel`` in place)."""
+    dead = broken[cd // 2]
+    rows = np.flatnonzero(~dead)
+    cd, seq, arr = cd[rows], seq[rows], arr[rows]
+    order = np.lexsort((seq, cd))
+    cd, seq, arr, rows = cd[order], seq[order], arr[order], rows[order]
+    start = np.concatenate([[0], np.flatnonzero(np.diff(cd)) + 1]) if cd.size else np.zeros(0, np.int64)
+    counts = np.diff(np.append(start, cd.size))
+    rank = np.arange(cd.size) - np.repeat(start, counts)
+    contiguous = seq - next_exp[cd].astype(np.int64) == rank
+    grp = np.repeat(np.arange(start.size), counts)
+    rel = np.maximum(arr, np.maximum(last_rel[cd], 0.0))
+    span = 1e7
+    rel = np.maximum.accumulate(rel + grp * span) - grp * span
+    broken_prefix = np.maximum.accumulate(np.where(contiguous, 0, 1) + grp * 2) - grp * 2
+    go = (broken_prefix == 0) & (rel <= until)
+    if go.any():
+        np.add.at(next_exp, cd[go], 1)
+        np.maximum.at(last_rel, cd[go], rel[go])
+    later = arr[~go]
+    later = later[later > until]
+    wake = float(later.min()) if later.size else np.inf
+    return rows[go], rel[go], rows[~go], wake, int(dead.sum())
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_release_is_the_numpy_release(seed):
+    rng = np.random.default_rng(seed)
+    n, n_cd = 300, 40
+    cd = rng.integers(0, n_cd, n)
+    seq = rng.integers(0, 12, n)
+    arr = np.round(rng.uniform(0, 10, n), 1)  # ties in time
+    broken = rng.random(n_cd // 2) < 0.2
+    next_exp = rng.integers(0, 3, n_cd).astype(float)
+    last_rel = np.where(rng.random(n_cd) < 0.5, -np.inf, rng.uniform(0, 5, n_cd))
+    ne, lr = next_exp.copy(), last_rel.copy()
+    want = release_numpy(cd, seq, arr, broken, ne, lr, 6.0)
+    got = sk.release(cd, seq, arr, broken, next_exp, last_rel, 6.0)
+    for w, g in zip(want, got):
+        assert np.array_equal(w, g)
+    assert np.array_equal(ne, next_exp) and np.array_equal(lr, last_rel)
+
+
+def test_broadcast_outcome_is_the_numpy_draw():
+    rng = np.random.default_rng(3)
+    nm, n_nodes = 16, 50
+    s_idx = rng.permutation(n_nodes)[:nm]
+    cnt = rng.integers(0, 8, nm)
+    mi = np.repeat(np.arange(nm), cnt)
+    ri = rng.integers(0, n_nodes, mi.size)
+    q, hid = rng.random(mi.size), rng.random(mi.size) * 0.3
+    p_tx, wait, stretch = rng.random(nm) * 0.2, rng.uniform(0, 1e-4, nm), rng.uniform(1, 3, nm)
+    air, at = rng.uniform(1e-4, 5e-4, nm), np.full(nm, 12.5)
+    u = rng.random(2 * nm + 2 * mi.size)
+    k = mi.size
+    clash_tx = u[:nm] < p_tx
+    ok = (u[2 * nm : 2 * nm + k] < q) & ~clash_tx[mi] & ~(u[2 * nm + k :] < hid)
+    delay = wait + np.floor(u[nm : 2 * nm] * 16) * phy.SLOT_S * stretch + air
+    frames = np.arange(n_nodes, dtype=float)
+    want_frames = frames + np.bincount(s_idx, minlength=n_nodes)
+    rows, rcv, recv, nclash, nheard = sk.broadcast_outcome(
+        u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, 16.0, phy.SLOT_S, frames
+    )
+    assert np.array_equal(rows, mi[ok]) and np.array_equal(rcv, ri[ok])
+    assert np.array_equal(recv, at[mi[ok]] + delay[mi[ok]])
+    assert nclash == clash_tx.sum() and nheard == np.unique(mi[ok]).size
+    assert np.array_equal(frames, want_frames)
+
+
+def test_send_rows_checks_and_numbers_like_numpy():
+    rng = np.random.default_rng(4)
+    n_conn, n = 30, 200
+    c_src = rng.integers(0, 10, n_conn)
+    c_dst = 10**9 + rng.integers(0, 10, n_conn)
+    state = rng.choice([OPENING, OPEN, CLOSED], n_conn, p=[0.1, 0.8, 0.1]).astype(np.int8)
+    conn = rng.integers(-2, n_conn + 2, n)
+    ends = np.where(rng.random(n) < 0.5, c_src[np.clip(conn, 0, n_conn - 1)], c_dst[np.clip(conn, 0, n_conn - 1)])
+    src = np.where(rng.random(n) < 0.9, ends, 7)
+    size = rng.choice([-1, 10, 1200, 1460, 5000], n).astype(np.int32)
+    nxt = rng.integers(0, 5, 2 * n_conn).astype(float)
+    want_nxt = nxt.copy()
+    rows, dst, cd, seq, vb, oversize, unusable = sk.send_rows(
+        conn, src, size, 1460, n_conn, c_src, c_dst, state, OPEN, nxt, 10**9
+    )
+    ok = (size >= 0) & (size <= 1460)
+    valid = (conn >= 0) & (conn < n_conn)
+    c = np.where(valid, conn, 0)
+    usable = ok & valid & (state[c] == OPEN) & ((c_src[c] == src) | (c_dst[c] == src))
+    assert np.array_equal(rows, np.flatnonzero(usable))
+    back = src[usable] == c_dst[c[usable]]
+    assert np.array_equal(dst, np.where(back, c_src[c[usable]], c_dst[c[usable]]))
+    assert np.array_equal(cd, 2 * c[usable] + back)
+    order = np.argsort(cd, kind="stable")
+    scd = cd[order]
+    start = np.concatenate([[0], np.flatnonzero(np.diff(scd)) + 1])
+    rank = np.arange(scd.size) - np.repeat(start, np.diff(np.append(start, scd.size)))
+    want_seq = np.empty(cd.size, np.int64)
+    want_seq[order] = want_nxt[scd].astype(np.int64) + rank
+    np.add.at(want_nxt, cd, 1)
+    assert np.array_equal(seq, want_seq) and np.array_equal(nxt, want_nxt)
+    assert vb == int(size[src >= 10**9].sum()) and oversize == (~ok).sum() and unusable == (ok & ~usable).sum()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_fixed_point_compiled_is_numpy(seed):
+    rng = np.random.default_rng(seed)
+    n = 120
+    xy = rng.uniform(0, 600, (n, 2))
+    from v2i.comm.statistical import pairs_within
+
+    pairs = pairs_within(xy, 150.0)
+    i = np.concatenate([pairs[:, 0], pairs[:, 1]])
+    j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+    rate = rng.choice([0.0, 2.0, 20.0, 400.0], n)
+    p0 = rng.random(n) * 0.3 if seed % 2 else None
+    kw = dict(w=16, m=6, t_busy_s=4.3e-4, attempts=7, p0=p0)
+    want = mac.finite_load_fixed_point(rate, i, j, **kw)
+    got = mac.finite_load_fixed_point(rate, i, j, compiled=True, **kw)
+    for key in want:
+        assert np.array_equal(want[key], got[key]), key
+    # p = 1/2 exactly: the limit of eq. 7.
+    half = np.full(3, 0.5)
+    _, _, rho, tau = sk.respond(
+        half, half, (2.0 * half) ** 6, np.ones(3), np.array([7.5, 15.5]), phy.SLOT_S, 1e-3, 16, 2.0 / (17.0 + 48.0)
+    )
+    assert np.array_equal(tau, rho * mac.bianchi_tau(half, 16, 6))
+
+
+def test_index_is_searchsorted():
+    ids = np.array([3, 5, 9, 10**9 + 2], np.int64)
+    q = np.array([0, 3, 4, 5, 9, 10, 10**9 + 2, 10**10], np.int64)
+    ok, rows = sk.index(ids, q)
+    k = np.minimum(np.searchsorted(ids, q), ids.size - 1)
+    assert np.array_equal(rows, k) and np.array_equal(ok, ids[k] == q)
+    ok, rows = sk.index(np.zeros(0, np.int64), q)
+    assert not ok.any() and not rows.any()
+
+
+def test_handover_split_counts():
+    sent = np.array([1.0, np.nan, 2.0, 2.5, np.inf, -np.inf])
+    assert sk.handover_split(sent, 2.0) == (1, 2)
+
+
+def test_apply_events_like_numpy():
+    rng = np.random.default_rng(5)
+    n_conn, n = 20, 60
+    state = rng.choice([OPENING, OPEN, CLOSED], n_conn).astype(np.int8)
+    conn = rng.integers(0, n_conn, n)  # duplicates: states are read from before the batch
+    kind = rng.choice([int(Event.ESTABLISHED), int(Event.FAILED), int(Event.CLOSED)], n).astype(np.int8)
+    t = np.round(rng.uniform(0, 3, n), 1)
+    want_state = state.copy()
+    est = kind == Event.ESTABLISHED
+    live = est & (want_state[conn] == OPENING)
+    want_state[conn[live]] = OPEN
+    failed = kind == Event.FAILED
+    want_state[conn[failed]] = CLOSED
+    keep = np.flatnonzero(~est | live)
+    want_rows = keep[np.argsort(t[keep], kind="stable")]
+    rows, n_est, n_failed = sk.apply_events(
+        conn, kind, t, state, int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED
+    )
+    assert np.array_equal(rows, want_rows) and np.array_equal(state, want_state)
+    assert n_est == live.sum() and n_failed == failed.sum()
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_compiled_within_is_the_matrix(seed):
+    rng = np.random.default_rng(seed)
+    xy = np.round(rng.uniform(0, 500, (300, 2)) / 50.0) * 50.0  # pairs exactly r apart, coincident nodes
+    nodes = NodePositions(np.arange(16), xy[:16])
+    nodes.update(10**9 + np.arange(284), xy[16:])
+    rows = rng.permutation(nodes.ids.size)[:16]
+    for r in (50.0, 100.0, 141.4213562373095):
+        want = nodes.within(rows, r)
+        got = nodes.within(rows, r, compiled=True)
+        for w, g in zip(want, got):
+            assert np.array_equal(w, g)
+
+
+def test_messages_dtype_fields_the_kernels_read():
+    m = np.zeros(3, MESSAGE_DTYPE)
+    ok, _ = sk.index(np.array([0, 1], np.int64), m["src"])  # a strided field view
+    assert ok.all()

@@ -71,6 +71,25 @@ HIDDEN_MARGIN_DB = 6.0
 _EMPTY = Delivered.empty()
 
 
+class _Kernels:
+    """The compiled kernels (:mod:`~v2i.comm.statkernels`), imported on first use.
+
+    numba is loaded only when the model first draws something, so ``import
+    v2i`` stays light; the first attribute read replaces this stand-in by the
+    module, so later calls pay no import.
+    """
+
+    def __getattr__(self, name):
+        global sk
+        from . import statkernels
+
+        sk = statkernels
+        return getattr(statkernels, name)
+
+
+sk = _Kernels()
+
+
 def pairs_within(xy: np.ndarray, r: float, compiled: bool = True) -> np.ndarray:
     """Pairs of points at most ``r`` (m) apart, each once as ``(i, j)`` with ``i != j``; shape (k, 2).
 
@@ -404,15 +423,11 @@ class Statistical80211p(RadioModel):
     @staticmethod
     def _among(sorted_ids: np.ndarray, ids: np.ndarray) -> np.ndarray:
         """Mask of ``ids`` found in the sorted, unique ``sorted_ids`` (``np.isin``)."""
-        from .statkernels import index  # numba: imported where first needed
-
-        return index(sorted_ids, ids)[0]
+        return sk.index(sorted_ids, ids)[0]
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, node row) of each of ``ids``; the row is 0 or the last where absent."""
-        from .statkernels import index  # numba: imported where first needed
-
-        return index(self.nodes.ids, ids)
+        return sk.index(self.nodes.ids, ids)
 
     # -- link draws --------------------------------------------------------------
     def _threshold(self, s_idx, r_idx, d) -> np.ndarray:
@@ -512,8 +527,6 @@ class Statistical80211p(RadioModel):
         # Most frames get through at the first attempt: draw it for every frame, and the
         # retries only for those that need them (the same trials, far fewer draws).
         # Uniform columns: fading of the frame, collision, backoff, fading of the MAC ACK.
-        from . import statkernels as sk  # numba: imported where first needed
-
         u = self.rng.random((n, 4))
         delivered, reach, tries, slots, reach_slots, clashes = sk.first_attempts(u, q, pc, float(self._cw1[0]))
         rest = np.flatnonzero(~delivered)
@@ -611,9 +624,7 @@ class Statistical80211p(RadioModel):
         air = self._air["udp"][msgs["size"]]
         mi, ri, q, hid, p_tx, wait, stretch = self._broadcast_terms(s_idx, air)
         u = self.rng.random(2 * nm + 2 * mi.size)
-        from .statkernels import broadcast_outcome  # numba: imported where first needed
-
-        rows, rcv, recv, nclash, nheard = broadcast_outcome(
+        rows, rcv, recv, nclash, nheard = sk.broadcast_outcome(
             u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, float(self.cwmin + 1), phy.SLOT_S, self._frames_now
         )
         ex = self._stats.extra
@@ -724,12 +735,10 @@ class Statistical80211p(RadioModel):
         """
         if msgs.size == 0:
             return
-        from .statkernels import send_rows  # numba: imported where first needed
-
         st = self._stats
         st.tcp_sent += msgs.size
         cn = self.conns
-        rows, dst, cd, seq, vb, oversize, unusable = send_rows(
+        rows, dst, cd, seq, vb, oversize, unusable = sk.send_rows(
             msgs["conn"],
             msgs["src"],
             msgs["size"],
@@ -908,10 +917,8 @@ class Statistical80211p(RadioModel):
         ``rd``, ``ad`` (``ra``, ``aa``): per segment sent (``ok``), whether
         its data frame (its TCP ACK) reached the peer, and when (s).
         """
-        from .statkernels import segments_outcome  # numba: imported where first needed
-
         tp = self.tcp_params
-        first, arr, first_min, lost, base, arrived, not_ok = segments_outcome(
+        first, arr, first_min, lost, base, arrived, not_ok = sk.segments_outcome(
             ok,
             rd,
             ad,
@@ -981,9 +988,7 @@ class Statistical80211p(RadioModel):
     def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
         """Queue the rows of ``msgs`` handed over after ``t``; return those handed over now."""
         self._due(t)
-        from .statkernels import handover_split  # numba: imported where first needed
-
-        if handover_split(msgs["sent"], t) == (0, 0):  # every row handed over now: the usual case
+        if sk.handover_split(msgs["sent"], t) == (0, 0):  # every row handed over now: the usual case
             return msgs
         now, later, tau, invalid = split(msgs, t)
         self._stats.dropped += invalid
@@ -1071,11 +1076,9 @@ class Statistical80211p(RadioModel):
 
     def _events_due(self, until: float) -> np.ndarray:
         """Connection events whose time has come by ``until`` (s), in time order; applied to the table."""
-        from .statkernels import apply_events  # numba: imported where first needed
-
         ev = self._ev.take_due(until)
         conn, kind, et = ev["conn"], ev["event"], ev["t"]
-        rows, n_est, n_failed = apply_events(
+        rows, n_est, n_failed = sk.apply_events(
             conn, kind, et, self.conns.state, int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED
         )
         self._stats.connections_established += n_est
@@ -1094,11 +1097,9 @@ class Statistical80211p(RadioModel):
         # breaks): _pool_wake is the earliest time anything in the pool can change.
         if self._pool_wake > until:
             return np.zeros(0, MESSAGE_DTYPE)
-        from .statkernels import release  # numba: imported where first needed
-
         pool = self._pool.take()
         p_cd, p_seq, p_arr = pool["cd"], pool["seq"], pool["arr"]
-        rows, rel, held, wake, dead = release(
+        rows, rel, held, wake, dead = sk.release(
             p_cd, p_seq, p_arr, self._broken, self._next_exp.ravel(), self._last_rel.ravel(), until
         )
         self._stats.dropped += dead

@@ -82,6 +82,27 @@ def _row_sums(n_rsu, ptr, col, qv, rate):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _entry(ptr, col, left, right, base, a, jj, rate):  # pragma: no cover - compiled
+    """``max(base - sum_k left[a, k] A[k, jj], 0)`` with ``A[k, jj] = rate_k right(k, jj)``, in ascending ``k``."""
+    x, xe = ptr[a], ptr[a + 1]
+    y, ye = ptr[jj], ptr[jj + 1]
+    acc = 0.0
+    while x < xe and y < ye:
+        ka, kb = col[x], col[y]
+        if ka < kb:
+            x += 1
+        elif kb < ka:
+            y += 1
+        else:
+            av = rate[ka] if ka == jj else rate[ka] * right[y]
+            acc += left[x] * av
+            x += 1
+            y += 1
+    v = base - acc
+    return v if v > 0.0 else 0.0
+
+
+@njit(cache=True)
 def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no cover - compiled
     """``max(base[.] - sum_k left[s, k] A[k, j], 0)`` for each link, ``A[k, j] = rate_k right(k, j)``.
 
@@ -91,22 +112,28 @@ def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no c
     out = np.empty(s.size)
     for p in range(s.size):
         a, jj = s[p], jr[p]
-        x, xe = ptr[a], ptr[a + 1]
-        y, ye = ptr[jj], ptr[jj + 1]
-        acc = 0.0
-        while x < xe and y < ye:
-            ka, kb = col[x], col[y]
-            if ka < kb:
-                x += 1
-            elif kb < ka:
-                y += 1
-            else:
-                av = rate[ka] if ka == jj else rate[ka] * right[y]
-                acc += left[x] * av
-                x += 1
-                y += 1
-        v = (base[a] if outgoing else base[jj]) - acc
-        out[p] = v if v > 0.0 else 0.0
+        out[p] = _entry(ptr, col, left, right, base[a] if outgoing else base[jj], a, jj, rate)
+    return out
+
+
+@njit(cache=True)
+def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own):  # pragma: no cover - compiled
+    """Hidden-terminal rate of each link: :func:`_lookup` where an RSU is at one end, else the load difference.
+
+    Between vehicles: ``max(load[r] - load[s] - own[s], 0)``; to an RSU
+    ``r``: ``lambda(s -> r)``; from an RSU ``s`` to a vehicle: ``lambda(s -> r)``
+    of the outgoing table.
+    """
+    out = np.empty(s_idx.size)
+    for p in range(s_idx.size):
+        s, r = s_idx[p], r_idx[p]
+        if r < n_rsu:
+            out[p] = _entry(ptr, col, c, q, a_sum[r], s, r, rate)
+        elif s < n_rsu:
+            out[p] = _entry(ptr, col, q, c, q_rate[r], r, s, rate)
+        else:
+            v = load[r] - load[s] - own[s]
+            out[p] = v if v > 0.0 else 0.0
     return out
 
 
@@ -146,3 +173,26 @@ class HiddenTables:
         r = np.ascontiguousarray(r_idx, np.int64)
         jr = np.ascontiguousarray(rsu_idx, np.int64)
         return _lookup(self.ptr, self.col, self.q, self.c, self.q_rate, r, jr, self.rate, True)
+
+    def link_rates(self, n_rsu: int, s_idx, r_idx, load, own) -> np.ndarray:
+        """frames/s hidden at ``r`` from ``s`` for each link, in one compiled loop.
+
+        :meth:`to_rsu` for a link to an RSU, :meth:`from_rsu` for one from
+        an RSU to a vehicle, and ``max(load[r] - load[s] - own[s], 0)``
+        between vehicles (``load``: frames/s heard around each node,
+        ``own``: its own rate).
+        """
+        return _link_rates(
+            self.ptr,
+            self.col,
+            self.q,
+            self.c,
+            self.a_sum,
+            self.q_rate,
+            self.rate,
+            n_rsu,
+            np.ascontiguousarray(s_idx, np.int64),
+            np.ascontiguousarray(r_idx, np.int64),
+            load,
+            own,
+        )

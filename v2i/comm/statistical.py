@@ -478,14 +478,9 @@ class Statistical80211p(RadioModel):
     def _hidden_rate(self, s_idx, r_idx) -> np.ndarray:
         """frames/s of hidden senders at ``r`` for frames from ``s`` (:meth:`_hidden_tables`)."""
         # Between vehicles: r's neighbours' frames minus those s hears too (and s's own), a crude set difference.
-        lam = np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
-        if self._hid is not None:
-            n_rsu = self.nodes.rsu_ids.size
-            to = r_idx < n_rsu
-            fr = (s_idx < n_rsu) & ~to
-            lam[to] = self._hid.to_rsu(s_idx[to], r_idx[to])
-            lam[fr] = self._hid.from_rsu(s_idx[fr], r_idx[fr])
-        return lam
+        if self._hid is not None:  # links with an RSU at one end from the tables, the others as below
+            return self._hid.link_rates(self.nodes.rsu_ids.size, s_idx, r_idx, self._fp_load, self._fp_rate)
+        return np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
 
     def _hidden(self, s_idx, r_idx, airtime) -> np.ndarray:
         """Probability that a hidden sender's frame overlaps a frame of ``airtime`` (s) from ``s`` at ``r``."""

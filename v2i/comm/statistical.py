@@ -456,6 +456,12 @@ class Statistical80211p(RadioModel):
         against it is the same Bernoulli trial as drawing the gain, at a
         fraction of the cost (the gain itself is used for nothing else).
         """
+        if self._fs_k is not None and self._m_int is not None and self.prop_params.fading != "none":
+            # Free space with an integer shape: the arithmetic below in one compiled loop, exp in numpy.
+            k, c = self._fs_k
+            factor = 10.0 ** (shift_db / 10.0) if shift_db else 1.0
+            neg_y, acc = sk.free_space_series(np.ascontiguousarray(d, float), k, c, factor, bool(shift_db), self._m_int)
+            return np.exp(neg_y) * acc
         thr = self._threshold(s_idx, r_idx, d)
         if shift_db:  # against a threshold shift_db above the sensitivity (the carrier-sense threshold)
             thr = thr * 10.0 ** (shift_db / 10.0)

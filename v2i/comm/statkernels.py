@@ -506,3 +506,31 @@ def segments_outcome(
             base[nl] = r
             nl += 1
     return first[:nf], first_arr[:nf], first_min, lost[:nl], base[:nl], arrived_new, n_not_ok
+
+
+@njit(cache=True)
+def free_space_series(d, k, c, factor, scaled, m):  # pragma: no cover - compiled
+    """``(-y, sum_{j<m} y**j / j!)`` per distance ``d`` (m), ``y = m x`` with ``x`` Friis' fading threshold.
+
+    ``x = c (k max(d, 1e-3))**2`` (times ``factor`` if ``scaled``): the
+    arithmetic of ``Statistical80211p._threshold`` and ``_reception``; the
+    reception probability is ``exp(-y)`` (numpy) times the sum.
+    """
+    n = d.size
+    neg_y = np.empty(n)
+    acc = np.empty(n)
+    for i in range(n):
+        di = d[i]
+        x = k * (di if di > 1e-3 else 1e-3)
+        thr = c * x * x
+        if scaled:
+            thr = thr * factor
+        y = m * thr
+        term = 1.0
+        a = 1.0
+        for j in range(1, m):
+            term = term * y / j
+            a += term
+        neg_y[i] = -y
+        acc[i] = a
+    return neg_y, acc

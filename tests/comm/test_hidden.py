@@ -52,6 +52,14 @@ def test_lookups_equal_the_dense_products(seed, same):
     r = np.tile(np.arange(n_rsu), n)
     assert np.array_equal(h.to_rsu(s, r), hid_in[s, r])
     assert np.array_equal(h.from_rsu(r, s), hid_out[s, r])
+    # A batch of links of every kind in one call: the tables, or the load difference between vehicles.
+    ls, lr = rng.integers(0, n, 500), rng.integers(0, n, 500)
+    load, own = rng.uniform(0, 50, n), rng.uniform(0, 5, n)
+    want = np.maximum(load[lr] - load[ls] - own[ls], 0.0)
+    to, fr = lr < n_rsu, (ls < n_rsu) & (lr >= n_rsu)
+    want[to] = hid_in[ls[to], lr[to]]
+    want[fr] = hid_out[lr[fr], ls[fr]]
+    assert np.array_equal(h.link_rates(n_rsu, ls, lr, load, own), want)
 
 
 def test_no_pairs():

@@ -270,3 +270,22 @@ def test_messages_dtype_fields_the_kernels_read():
     m = np.zeros(3, MESSAGE_DTYPE)
     ok, _ = sk.index(np.array([0, 1], np.int64), m["src"])  # a strided field view
     assert ok.all()
+
+
+@pytest.mark.parametrize("m", [1, 2, 3, 5])
+def test_free_space_series_is_the_numpy_reception(m):
+    rng = np.random.default_rng(m)
+    d = np.concatenate([[0.0, 1e-3, 5e-4], rng.uniform(0, 2000, 500)])
+    k, c = 4.0 * np.pi / 0.0508, 10.0 ** ((-85.0 - 20.0) / 10.0)
+    for shift in (0.0, 3.0):
+        x = k * np.maximum(d, 1e-3)
+        thr = c * x * x
+        if shift:
+            thr = thr * 10.0 ** (shift / 10.0)
+        y = m * thr
+        term, acc = np.ones_like(y), np.ones_like(y)
+        for j in range(1, m):
+            term = term * y / j
+            acc += term
+        neg_y, a = sk.free_space_series(d, k, c, 10.0 ** (shift / 10.0) if shift else 1.0, bool(shift), m)
+        assert np.array_equal(np.exp(neg_y) * a, np.exp(-y) * acc)

@@ -568,17 +568,15 @@ class Statistical80211p(RadioModel):
         busy = np.minimum(1.0, self._fp_load[s_idx] * (0.5 * self.t_busy))
         return busy * self.aifs + (1.0 - busy) * (0.5 * phy.SLOT_S)
 
-    def _count_link(self, s_idx, r_idx, tries, delivered, clashes) -> None:
+    def _count_link(self, s_idx, r_idx, tries, delivered, clashes, sent) -> None:
+        """Count the unicast frames ``sent``; add their attempts and MAC ACKs to the next fixed point's load."""
+        n, nt, nd, ncl = sk.count_links(s_idx, r_idx, tries, delivered, clashes, sent, self._frames_now)
         ex = self._stats.extra
-        nt, nd = int(tries.sum()), int(delivered.sum())
         ex["mac_attempts"] += nt
-        ex["mac_retries"] += nt - tries.size
-        ex["mac_failures"] += tries.size - nd
-        ex["collisions"] += int(clashes.sum())
+        ex["mac_retries"] += nt - n
+        ex["mac_failures"] += n - nd
+        ex["collisions"] += ncl
         ex["frames"] += nt + nd
-        # Offered frames per station, the next fixed point's load: attempts, and the MAC ACKs.
-        self._frames_now += np.bincount(s_idx, weights=tries, minlength=self._frames_now.size)
-        self._frames_now += np.bincount(r_idx[delivered], minlength=self._frames_now.size)
 
     # -- UDP ---------------------------------------------------------------------
     def _valid_sizes(self, msgs: np.ndarray, transport: str) -> np.ndarray:
@@ -806,7 +804,7 @@ class Statistical80211p(RadioModel):
         if not batch.senders:
             return
         delivered, reached, arrival, tries, clashes, sent = self._draw_unicasts(batch)
-        self._count_link(batch.s_idx[sent], batch.r_idx[sent], tries[sent], delivered[sent], clashes[sent])
+        self._count_link(batch.s_idx, batch.r_idx, tries, delivered, clashes, sent)
         if hs is not None:
             h_conn, h_at, h_tries, hs_ok = hs
             a, b = batch.spans["hs"]

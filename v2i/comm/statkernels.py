@@ -534,3 +534,27 @@ def free_space_series(d, k, c, factor, scaled, m):  # pragma: no cover - compile
         neg_y[i] = -y
         acc[i] = a
     return neg_y, acc
+
+
+@njit(cache=True)
+def count_links(s_idx, r_idx, tries, delivered, clashes, sent, frames_now):  # pragma: no cover - compiled
+    """Counters of the unicast frames sent; their attempts and MAC ACKs added to ``frames_now`` in place.
+
+    Returns ``(frames sent, attempts, acknowledged, collisions)``. The
+    counts are integers, so their sums do not depend on the order.
+    """
+    n = 0
+    nt = 0
+    nd = 0
+    nc = 0
+    for x in range(s_idx.size):
+        if not sent[x]:
+            continue
+        n += 1
+        nt += tries[x]
+        nc += clashes[x]
+        frames_now[s_idx[x]] += tries[x]
+        if delivered[x]:
+            nd += 1
+            frames_now[r_idx[x]] += 1.0
+    return n, nt, nd, nc

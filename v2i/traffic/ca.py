@@ -110,6 +110,7 @@ fifth vehicle on about 1.8 s, 2000 veh/h).
 
 from __future__ import annotations
 
+import sys
 from collections.abc import Mapping
 from typing import NamedTuple
 
@@ -129,6 +130,10 @@ _BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells
 _EPS = 1e-9
 #: Per-vehicle state arrays, all in the same row order (by lane, then position).
 _STATE = ("_vid", "_lane", "_key", "_v", "_rp", "_prev")
+#: Lanes from which ``compiled=None`` runs the compiled update rule even when
+#: numba is not loaded yet: about the 16 x 16 grid, where a run's saving
+#: exceeds the CPU second or so of loading numba (docs/performance.md).
+COMPILED_MIN_LANES = 1000
 
 
 class _Leads(NamedTuple):
@@ -204,6 +209,15 @@ class CellularAutomaton:
         this many seconds from the node. Default 4 s (about the critical
         headway of a left turn from the major road in the Highway Capacity
         Manual); 0 disables yielding.
+    compiled : bool or None
+        Whether the update rule runs as the compiled kernel of
+        :mod:`v2i.traffic.ca_kernel` (numba) rather than as numpy code; the
+        results are the same to the bit. ``None`` (default): compiled when
+        numba is loaded in the process (by the radio models; from the tick it
+        is on, if that happens during the run) or the
+        network has at least :data:`COMPILED_MIN_LANES` lanes, where the
+        kernel saves more than loading numba costs. Networks with lane
+        connections (read from SUMO) always run the numpy code.
     """
 
     cell_length: float = attrs.field(default=0.5, validator=v.positive)  # m
@@ -215,6 +229,9 @@ class CellularAutomaton:
     jam_speed: float = attrs.field(default=1.0, validator=v.positive)  # m/s
     lane_change_prob: float = attrs.field(default=0.5, validator=v.probability)
     critical_gap: float = attrs.field(default=4.0, validator=v.non_negative)  # s
+    compiled: bool | None = attrs.field(
+        default=None, validator=attrs.validators.optional(attrs.validators.instance_of(bool))
+    )
 
     name = "ca"
     capabilities = frozenset({"routing", "multi_lane", "lane_change"})
@@ -294,6 +311,7 @@ class CellularAutomaton:
         self._check_trips(trips, n_e)
         self._trips = trips
         self._lane_groups(net)
+        self._kernel = self._pick_kernel()
         self._given_routes(net, trips)
         self._load_depart_rules(scenario, trips)
         self._depart = np.asarray(trips.depart, dtype=float)
@@ -308,6 +326,12 @@ class CellularAutomaton:
         self._q_ptr = start.astype(np.int64)
         self._q_end = (start + count).astype(np.int64)
         self._q_dep = self._depart[order]
+        # departure of each queue's head (inf once empty): one comparison finds the due heads
+        self._q_head = np.where(
+            self._q_ptr < self._q_end, self._q_dep[np.minimum(self._q_ptr, max(n_t - 1, 0))], np.inf
+        )
+        self._t_orig = np.asarray(trips.origin, dtype=np.int64)
+        self._t_dest = np.asarray(trips.destination, dtype=np.int64)
         # route pool; with lane choice, the lane group of each route position
         self._pool = np.zeros(1024, dtype=np.int32)
         self._gpool = np.zeros(1024, dtype=np.int32) if self._lane_choice else None
@@ -331,6 +355,28 @@ class CellularAutomaton:
         # the trips due at t = 0
         first = np.full(n_l, -1, dtype=np.int32)
         self._assemble(None, self._insert_lanes(0.0, first), sort=False)
+
+    def _pick_kernel(self):
+        """The compiled rule's module if this run uses it now (see ``compiled``), else None.
+
+        With ``compiled=None`` on a small network this is asked again at
+        every tick until numba is loaded (the radio models load it at their
+        first position update, after the traffic is loaded): from then on
+        the kernel costs only its own cache load.
+        """
+        use = self.compiled
+        self._kernel_pending = False
+        if self._lane_choice:
+            use = False  # lane groups, per-movement signals and yielding are numpy only
+        elif use is None:
+            use = "numba" in sys.modules or self._n_lanes >= COMPILED_MIN_LANES
+            self._kernel_pending = not use
+        if not use:
+            return None
+        self._kernel_pending = False
+        from . import ca_kernel
+
+        return ca_kernel
 
     def _check_trips(self, trips: Trips, n_e: int) -> None:
         net = self._net
@@ -765,9 +811,14 @@ class CellularAutomaton:
         t_new = (self._steps + 1) * self._dt
         first_new = np.full(self._n_lanes, -1, dtype=np.int32)
         self._steps += 1
+        if self._kernel_pending and "numba" in sys.modules:
+            self._kernel = self._pick_kernel()
         if n == 0:
             self._prot[:] = 0
             self._assemble(None, self._insert_lanes(t_new, first_new), sort=False)
+            return
+        if self._kernel is not None:
+            self._tick_compiled(first_new, t_new)
             return
         gap, leads = self._gaps_and_leads()
         look = self._look_past_edge_end(leads)
@@ -775,6 +826,30 @@ class CellularAutomaton:
         speed = self._nagel_schreckenberg(gap)
         arriving, entering, entry_lane = self._edge_crossings(leads, look, speed)
         self._move(leads, speed, arriving, entering, entry_lane, first_new, t_new)
+
+    def _tick_compiled(self, first_new: np.ndarray, t_new: float) -> None:
+        """The update rule, edge crossings and move as :mod:`v2i.traffic.ca_kernel`'s kernels; draws as numpy's."""
+        k = self._kernel
+        n = self._vid.size
+        if self.dawdle_prob > 0:  # the draw of _nagel_schreckenberg
+            dawdle = self._rng.random(n, dtype=np.float32) < self.dawdle_prob
+        else:
+            dawdle = np.zeros(n, dtype=bool)
+        speed, row, last, lane, to_end, arriving, goes, target, merge = k.rule(
+            self._key, self._lane, self._v, self._rp, self._pool, self._sig, self._prot,
+            self._Lc, self._lane_off, self._lane_first, self._nlanes, self._lane_edge,
+            self._vmax, self._cell_l, dawdle, self.dawdle_prob > 0, self._a, self._veh, self._dt, self.decel, int(_BIG),
+        )  # fmt: skip
+        if merge:  # one entrant per target lane, drawn at random (as _edge_crossings)
+            pri = self._rng.random(goes.size)
+            o = np.lexsort((pri, target))
+            keep = np.ones(goes.size, dtype=bool)
+            keep[o[1:]] = target[o[1:]] != target[o[:-1]]
+            lose = goes[~keep]
+            speed[row[lose]] = to_end[lose]
+            goes, target = goes[keep], target[keep]
+        leads = _Leads(row=row, last=last, lane=lane)
+        self._move(leads, speed, arriving, goes, target.astype(np.int32), first_new, t_new)
 
     def _gaps_and_leads(self) -> tuple[np.ndarray, _Leads]:
         """Free cells ahead of every vehicle (to its leader's rear) and each occupied lane's lead and last vehicle.
@@ -958,6 +1033,30 @@ class CellularAutomaton:
     def _move(self, leads: _Leads, speed, arriving, entering, entry_lane, first_new, t_new) -> None:
         """Move every vehicle, put entrants on their new lane, record arrivals, insert, restore the order."""
         n = self._vid.size
+        win = leads.row[entering]
+        if self._kernel is not None:
+            self._prot = np.zeros(self._n_lanes, dtype=np.int32)
+            key_new, lane = self._kernel.move(
+                self._key, self._lane, self._rp, self._prev, speed, leads.row, leads.last, leads.lane,
+                arriving, entering, entry_lane, self._lane_off, self._Lc, self._veh, first_new, self._prot,
+            )  # fmt: skip
+        else:
+            key_new, lane = self._move_numpy(leads, speed, arriving, entering, entry_lane, first_new)
+        self._v = speed
+        self._key = key_new
+        self._lane = lane
+        keep_idx = None
+        if arriving.size:
+            arrive = leads.row[arriving]
+            self._log_arr[self._vid[arrive]] = t_new
+            self._ended += int(arrive.size)
+            mask = np.ones(n, dtype=bool)
+            mask[arrive] = False
+            keep_idx = np.flatnonzero(mask)
+        self._assemble(keep_idx, self._insert_lanes(t_new, first_new, keep_idx), sort=bool(win.size))
+
+    def _move_numpy(self, leads: _Leads, speed, arriving, entering, entry_lane, first_new):
+        """The new keys and lanes after the move; entrants' route position and previous lane, ``first_new`` and the protected cells updated."""
         veh_cells = self._veh
         lane = self._lane
         key_new = self._key + speed
@@ -985,18 +1084,7 @@ class CellularAutomaton:
         hang = (cand_pos < veh_cells - 1) & (self._prev[cand] >= 0)
         if hang.any():
             np.maximum.at(self._prot, self._prev[cand[hang]], (veh_cells - 1) - cand_pos[hang])
-        self._v = speed
-        self._key = key_new
-        self._lane = lane
-        keep_idx = None
-        if arriving.size:
-            arrive = leads.row[arriving]
-            self._log_arr[self._vid[arrive]] = t_new
-            self._ended += int(arrive.size)
-            mask = np.ones(n, dtype=bool)
-            mask[arrive] = False
-            keep_idx = np.flatnonzero(mask)
-        self._assemble(keep_idx, self._insert_lanes(t_new, first_new, keep_idx), sort=bool(win.size))
+        return key_new, lane
 
     def _insert_lanes(self, t: float, first_new: np.ndarray, keep: np.ndarray | None = None):
         """:meth:`_insert`, and on a SUMO network's multi-lane origins up to one vehicle per lane and tick.
@@ -1025,12 +1113,7 @@ class CellularAutomaton:
         ``keep``: rows still in the network (None: all), for the travel times.
         """
         ptr = self._q_ptr
-        if ptr.size == 0:
-            return None
-        due = ptr < self._q_end
-        if not due.any():
-            return None
-        due[due] = self._q_dep[ptr[due]] <= t + _EPS
+        due = self._q_head <= t + _EPS
         if not due.any():
             return None
         L = self._veh
@@ -1043,21 +1126,22 @@ class CellularAutomaton:
             if qi.size == 0:
                 return None
             rows = self._q_rows[ptr[qi]]
-            orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
-            dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
+            orig = self._t_orig[rows]
+            dest = self._t_dest[rows]
             flat, lens = self._insertion_routes(rows, orig, dest, keep)
         else:
             got = self._select_with_rules(qi, space, room, keep)
             if got is None:
                 return None
             qi, rows, orig, dest, flat, lens, placed = got
-        self._q_ptr[qi] += 1
+        p = self._q_ptr[qi] + 1
+        self._q_ptr[qi] = p
+        self._q_head[qi] = np.where(p < self._q_end[qi], self._q_dep[np.minimum(p, self._q_dep.size - 1)], np.inf)
         # each route followed by a -1 end marker
         ends = np.cumsum(lens + 1)
         beg = self._pool_n + ends - (lens + 1)
         need = self._pool_n + int(ends[-1])
-        block = np.full(int(ends[-1]), -1, dtype=np.int32)
-        block[np.repeat(beg - self._pool_n, lens) + _ranks(lens)] = flat
+        block = np.insert(flat, np.cumsum(lens), -1)
         if need > self._pool.size:
             grown = np.zeros(max(need, 2 * self._pool.size), dtype=np.int32)
             grown[: self._pool_n] = self._pool[: self._pool_n]
@@ -1123,8 +1207,8 @@ class CellularAutomaton:
             return None
         rows = self._q_rows[self._q_ptr[qi]]
         special = rules.special[rows]
-        orig = np.asarray(self._trips.origin, dtype=np.int64)[rows]
-        dest = np.asarray(self._trips.destination, dtype=np.int64)[rows]
+        orig = self._t_orig[rows]
+        dest = self._t_dest[rows]
         flat, lens = self._insertion_routes(rows, orig, dest, keep)
         starts = np.cumsum(lens) - lens
         if self._lane_choice:
@@ -1247,6 +1331,12 @@ class CellularAutomaton:
 
     def _travel_times(self, keep: np.ndarray | None = None) -> np.ndarray:
         """s, current travel time of each edge for routing (see the module doc)."""
+        if self._kernel is not None:
+            rows = np.arange(self._vid.size) if keep is None else keep
+            return self._kernel.travel_times(
+                self._tt_free, self._lane, self._v, rows, self._lane_edge, self._cell_l, self._dt,
+                self._length, self._vfree, self._nlanes, float(self.jam_speed), float(self.vehicle_length),
+            )  # fmt: skip
         tt = self._tt_free.copy()
         lane = self._lane if keep is None else self._lane[keep]
         vel = self._v if keep is None else self._v[keep]

@@ -150,21 +150,25 @@ def test_rule_kernel_matches_the_numpy_methods(seed):
     assert merges > 0
 
 
-def test_auto_picks_the_kernel_only_where_it_pays(monkeypatch):
-    """``compiled=None``: numpy on a small network while numba is not loaded,
-    compiled once it is or on a large network; lane connections: numpy."""
+def test_auto_picks_the_kernel_once_numba_is_loaded(monkeypatch):
+    """``compiled=None``: numpy while numba is not loaded, compiled once it
+    is; a network with lane connections: numpy."""
+    import sys
+
     sc = manhattan_grid(duration=10.0)
-    streams = Streams.from_seed(0)
-    trips = sc.realise(streams.demand).trips
-    ca = CellularAutomaton()
-    monkeypatch.delitem(__import__("sys").modules, "numba", raising=False)
-    monkeypatch.setattr(ca_mod, "COMPILED_MIN_LANES", 10**9)
-    ca.load(sc, trips, streams.traffic)
-    assert ca._kernel is None
-    monkeypatch.setattr(ca_mod, "COMPILED_MIN_LANES", 10)
+    trips = sc.realise(Streams.from_seed(0).demand).trips
     ca = CellularAutomaton()
     ca.load(sc, trips, Streams.from_seed(0).traffic)
+    assert ca._kernel is not None  # numba is loaded in this process
+    monkeypatch.delitem(sys.modules, "numba")
+    ca = CellularAutomaton()
+    ca.load(sc, trips, Streams.from_seed(0).traffic)
+    assert ca._kernel is None
+    ca = CellularAutomaton(compiled=True)
+    ca.load(sc, trips, Streams.from_seed(0).traffic)
     assert ca._kernel is not None
+    ca._lane_choice = True  # as on a SUMO net with lane connections
+    assert ca._pick_kernel() is None
 
 
 def test_auto_switches_to_the_kernel_when_numba_loads_mid_run(monkeypatch):
@@ -177,7 +181,6 @@ def test_auto_switches_to_the_kernel_when_numba_loads_mid_run(monkeypatch):
     ref, _ = pair(sc, 3)
     streams = Streams.from_seed(3)
     ca = CellularAutomaton()
-    monkeypatch.setattr(ca_mod, "COMPILED_MIN_LANES", 10**9)
     monkeypatch.delitem(sys.modules, "numba")
     ca.load(sc, sc.realise(streams.demand).trips, streams.traffic)
     ca.step(60.0)

@@ -130,10 +130,6 @@ _BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells
 _EPS = 1e-9
 #: Per-vehicle state arrays, all in the same row order (by lane, then position).
 _STATE = ("_vid", "_lane", "_key", "_v", "_rp", "_prev")
-#: Lanes from which ``compiled=None`` runs the compiled update rule even when
-#: numba is not loaded yet: about the 16 x 16 grid, where a run's saving
-#: exceeds the CPU second or so of loading numba (docs/performance.md).
-COMPILED_MIN_LANES = 1000
 
 
 class _Leads(NamedTuple):
@@ -212,12 +208,13 @@ class CellularAutomaton:
     compiled : bool or None
         Whether the update rule runs as the compiled kernel of
         :mod:`v2i.traffic.ca_kernel` (numba) rather than as numpy code; the
-        results are the same to the bit. ``None`` (default): compiled when
-        numba is loaded in the process (by the radio models; from the tick it
-        is on, if that happens during the run) or the
-        network has at least :data:`COMPILED_MIN_LANES` lanes, where the
-        kernel saves more than loading numba costs. Networks with lane
-        connections (read from SUMO) always run the numpy code.
+        results are the same to the bit. ``None`` (default): compiled once
+        numba is loaded in the process (by the radio models, from the tick it
+        is on if that happens during the run), numpy until then: loading
+        numba costs about a CPU second per process, more than the kernel
+        saves in a run on any grid up to 50 x 50 (docs/performance.md).
+        Networks with lane connections (read from SUMO) always run the
+        numpy code.
     """
 
     cell_length: float = attrs.field(default=0.5, validator=v.positive)  # m
@@ -369,7 +366,7 @@ class CellularAutomaton:
         if self._lane_choice:
             use = False  # lane groups, per-movement signals and yielding are numpy only
         elif use is None:
-            use = "numba" in sys.modules or self._n_lanes >= COMPILED_MIN_LANES
+            use = "numba" in sys.modules
             self._kernel_pending = not use
         if not use:
             return None

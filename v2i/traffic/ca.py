@@ -1032,16 +1032,17 @@ class CellularAutomaton:
         n = self._vid.size
         win = leads.row[entering]
         if self._kernel is not None:
-            self._prot = np.zeros(self._n_lanes, dtype=np.int32)
+            self.__dict__["_prot"] = prot = np.zeros(self._n_lanes, dtype=np.int32)
             key_new, lane = self._kernel.move(
                 self._key, self._lane, self._rp, self._prev, speed, leads.row, leads.last, leads.lane,
-                arriving, entering, entry_lane, self._lane_off, self._Lc, self._veh, first_new, self._prot,
+                arriving, entering, entry_lane, self._lane_off, self._Lc, self._veh, first_new, prot,
             )  # fmt: skip
         else:
             key_new, lane = self._move_numpy(leads, speed, arriving, entering, entry_lane, first_new)
-        self._v = speed
-        self._key = key_new
-        self._lane = lane
+        d = self.__dict__
+        d["_v"] = speed
+        d["_key"] = key_new
+        d["_lane"] = lane
         keep_idx = None
         if arriving.size:
             arrive = leads.row[arriving]
@@ -1049,7 +1050,7 @@ class CellularAutomaton:
             self._ended += int(arrive.size)
             mask = np.ones(n, dtype=bool)
             mask[arrive] = False
-            keep_idx = np.flatnonzero(mask)
+            keep_idx = mask.nonzero()[0]
         self._assemble(keep_idx, self._insert_lanes(t_new, first_new, keep_idx), sort=bool(win.size))
 
     def _move_numpy(self, leads: _Leads, speed, arriving, entering, entry_lane, first_new):
@@ -1114,12 +1115,19 @@ class CellularAutomaton:
         if not due.any():
             return None
         L = self._veh
-        space = np.where(first_new >= 0, first_new - (L - 1), self._Lc - self._prot)
-        room, best = self._edge_room(space)
-        qi = np.flatnonzero(due)
+        qi = due.nonzero()[0]
         placed = None
+        simple = self._rules is None and not self._multi and not self._lane_choice
+        if simple:  # one lane per edge, lane index = edge index: the room of the due heads' lanes only
+            e = self._q_edge[qi]
+            f = first_new[e]
+            qi = qi[np.where(f >= 0, f - (L - 1), self._Lc[e] - self._prot[e]) >= L]
+        else:
+            space = np.where(first_new >= 0, first_new - (L - 1), self._Lc - self._prot)
+            room, best = self._edge_room(space)
         if self._rules is None:
-            qi = qi[room[self._q_edge[qi]] >= L]
+            if not simple:
+                qi = qi[room[self._q_edge[qi]] >= L]
             if qi.size == 0:
                 return None
             rows = self._q_rows[ptr[qi]]
@@ -1156,7 +1164,7 @@ class CellularAutomaton:
         self._log_in[rows] = t
         self._inserted += int(rows.size)
         k = rows.size
-        lanes = best[orig].astype(np.int32)
+        lanes = orig.astype(np.int32) if simple else best[orig].astype(np.int32)
         if self._lane_choice:  # a lane serving the first turn, where it has room
             g0 = self._gpool[beg]
             room_g, best_g = self._group_room(space)
@@ -1309,22 +1317,23 @@ class CellularAutomaton:
         Every state array is rewritten at most once: one gather with the
         kept rows in key order.
         """
+        d = self.__dict__  # the state written past attrs' validating __setattr__ (a Python call per write)
         if new is not None:
-            n0 = self._vid.size
+            n0 = d["_vid"].size
             for k in _STATE:
-                setattr(self, k, np.concatenate([getattr(self, k), new[k]]))
+                d[k] = np.concatenate((d[k], new[k]))
             if keep is not None:
-                keep = np.concatenate([keep, n0 + np.arange(new["_vid"].size)])
+                keep = np.concatenate((keep, np.arange(n0, n0 + new["_vid"].size)))
             sort = True
         idx = keep
-        if sort and self._vid.size > 1:
-            key = self._key if keep is None else self._key[keep]
-            if not np.all(key[1:] > key[:-1]):
-                order = np.argsort(key, kind="stable")
+        if sort and d["_vid"].size > 1:
+            key = d["_key"] if keep is None else d["_key"][keep]
+            if not (key[1:] > key[:-1]).all():
+                order = key.argsort(kind="stable")
                 idx = order if keep is None else keep[order]
         if idx is not None:
             for k in _STATE:
-                setattr(self, k, np.take(getattr(self, k), idx))
+                d[k] = d[k].take(idx)
 
     def _travel_times(self, keep: np.ndarray | None = None) -> np.ndarray:
         """s, current travel time of each edge for routing (see the module doc)."""

@@ -414,7 +414,7 @@ class Simulation:
         return self._vs
 
     def _advance_heads(self, t: float) -> None:
-        for k in np.flatnonzero(self._head_due <= t + 1e-9).tolist():  # the heads' own tolerance
+        for k in (self._head_due <= t + 1e-9).nonzero()[0].tolist():  # the heads' own tolerance
             h = self.heads[k]
             changes = h.advance(t)
             if changes:
@@ -426,7 +426,7 @@ class Simulation:
 
     def _show_signals(self, t: float) -> None:
         # A head's colours change only at its transitions (advance), so only those heads are looked at.
-        changed = np.flatnonzero(self._head_changed).tolist()
+        changed = self._head_changed.nonzero()[0].tolist()
         self._head_changed[:] = False
         for k in changed:
             h = self.heads[k]
@@ -535,7 +535,7 @@ class Simulation:
                 self.security.tick(self._radio, tau)
             self._pump(tau)
         self._advance_heads(tau)
-        due = np.flatnonzero(self.next_decide <= tau + _EPS)
+        due = (self.next_decide <= tau + _EPS).nonzero()[0]
         if due.size:
             elect_j, elect_v = self._decide_due(due, tau)
             if elect_j:  # one batch of elections for all junctions, carried out by the protocol
@@ -563,8 +563,19 @@ class Simulation:
                     continue
                 rest = rest[~mask[rest]]
                 elect, phase = decide_batch([self.controllers[j] for j in sel.tolist()], sel, table, tau)
-                for j, v, ph in zip(sel.tolist(), elect.tolist(), phase.tolist()):
-                    self._take(j, v if v >= 0 else None, ph if ph >= 0 else None, tau, elect_j, elect_v)
+                if self._trace is not None:  # each election is a record
+                    for j, v, ph in zip(sel.tolist(), elect.tolist(), phase.tolist()):
+                        self._take(j, v if v >= 0 else None, ph if ph >= 0 else None, tau, elect_j, elect_v)
+                    continue
+                # What _take does, for all at once: a batch runs on the v2i source, so an election
+                # goes to the protocol; a phase without one goes to the head.
+                won = elect >= 0
+                if won.any():
+                    self.elections += int(np.count_nonzero(won))
+                    elect_j += sel[won].tolist()
+                    elect_v += elect[won].tolist()
+                for j, ph in zip(sel[~won & (phase >= 0)].tolist(), phase[~won & (phase >= 0)].tolist()):
+                    self.heads[j].request(ph, tau)
         for j in rest.tolist():
             decision = self.controllers[j].decide(self._view(j, tau), tau)
             if decision is not None:

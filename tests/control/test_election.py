@@ -2,11 +2,14 @@ import functools
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from v2i.control.base import JunctionView, KnownVehicles
 from v2i.control.election import Election, elect, leads
 from v2i.params import V2IParams, reading_defaults
 from v2i.scenarios import single_junction
+from v2i.types import KnownTable
 from v2i.simulation import Simulation
 
 D, A = 100.0, 2.0
@@ -218,3 +221,89 @@ def test_every_reading_is_deterministic_and_keeps_the_traffic(reading):
 def test_restart_reading_changes_the_light_more_often():
     # at 400 veh/h with everyone heard, today's reading mostly elects the priority lead
     assert _run(priority_clock="restart").mean_action_interval < _run().mean_action_interval
+
+
+# -- the batch decision --------------------------------------------------------------------------
+
+_row = st.tuples(
+    st.integers(0, 2),  # junction
+    st.integers(-1, 1),  # approach (the single junction has two)
+    st.sampled_from([5.0, 40.0, 99.0, 100.0, 150.0, 200.0, 201.0, 400.0]),  # m
+    st.booleans(),  # approaching
+)
+
+
+@given(st.lists(_row, max_size=25), st.sampled_from([10.0, 50.0]), st.lists(st.booleans(), min_size=3, max_size=3))
+def test_batch_decision_is_each_junction_s_decision(rows, t, sync):
+    # Three junctions of the same layout decide at once as each would from its own view.
+    junction = _junction()
+    ctls = [Election(junction, V2IParams()) for _ in range(3)]
+    rows = sorted(rows, key=lambda r: r[0])
+    n = len(rows)
+    owner = np.array([r[0] for r in rows], np.int64)
+    approach = np.array([r[1] for r in rows], np.int64)
+    distance = np.array([r[2] for r in rows])
+    approaching = np.array([r[3] for r in rows], bool)
+    vehicle = np.arange(n, dtype=np.int64)[::-1].copy()  # ids not in row order, so ties by id matter
+    table = KnownTable(
+        owner=owner,
+        approach=approach,
+        distance=distance,
+        approaching=approaching,
+        vehicle=vehicle,
+        synchronised=np.array(sync),
+    )
+    elect_, phase = Election.decide_batch(ctls, np.arange(3), table, t)
+    for j, ctl in enumerate(ctls):
+        mine = owner == j
+        view = _view(vehicle[mine], approach[mine], distance[mine], approaching[mine], t=t, sync=sync[j])
+        d = ctl.decide(view, t)
+        assert (elect_[j], phase[j]) == ((-1, -1) if d is None else (d.elect, d.phase))
+
+
+@settings(deadline=None)  # the first example compiles the kernel (or loads it from numba's cache)
+@given(
+    st.lists(
+        st.tuples(
+            st.integers(0, 3),  # junction
+            st.integers(-1, 2),  # approach
+            st.sampled_from([-0.0, 0.0, 40.0, 100.0, 150.0, 200.0, 250.0, np.inf, np.nan]),
+            st.booleans(),
+            st.integers(0, 5),  # vehicle
+        ),
+        max_size=30,
+    ),
+    st.lists(st.integers(-1, 2), min_size=12, max_size=12),  # phase of each (junction, approach)
+    st.sets(st.integers(0, 3), min_size=1),
+    st.integers(0, 2),
+)
+def test_compiled_batch_election_gives_the_numpy_answers(rows, phases, deciding, prio):
+    import numba  # noqa: F401  (the compiled loop is used where numba is loaded)
+
+    from v2i.control import election
+
+    rows = sorted(rows, key=lambda r: r[0])
+    cols = [np.array([r[k] for r in rows]) for k in range(5)]
+    owner, approach, vehicle = (c.astype(np.int64) for c in (cols[0], cols[1], cols[4]))
+    junctions = np.array(sorted(deciding), np.int64)
+    args = (
+        owner,
+        approach,
+        cols[2].astype(float),
+        cols[3].astype(bool),
+        vehicle,
+        junctions,
+        np.array(phases, np.int64).reshape(4, 3),
+        np.full(junctions.size, prio, np.int64),
+        junctions % 2 == 0,
+        100.0,
+        2.0,
+    )
+    answers = []
+    for use in (True, False):
+        election.USE_COMPILED = use
+        try:
+            answers.append(election.elect_batch(*args))
+        finally:
+            election.USE_COMPILED = True
+    assert all(np.array_equal(a, b) for a, b in zip(*answers))

@@ -45,3 +45,20 @@ def test_beacons_heard_by_rsus_and_udp_bsms_pass():
     m["kind"][1] = int(Kind.BSM)
     m["src"][1] = V
     assert s.keep(m).all() and s.counts() == {}
+
+
+def test_accepted_rows_are_the_kept_rows_to_rsus():
+    from v2i.protocols.screen import to_rsus
+
+    m = messages(6, kind=int(Kind.REPORT), src=V, dst=0, conn=3, size=30, x=1.0, y=2.0, stamp=1.0)
+    m["dst"][1] = V  # to a vehicle
+    m["x"][2] = np.nan
+    m["kind"][4] = int(Kind.BEACON)  # another RSU's beacon: passes
+    m["conn"][5] = 8
+    a, b = _screen(), _screen()
+    rows = to_rsus(m)
+    assert rows.tolist() == [0, 2, 3, 4, 5]
+    accepted = a.accepted(m, rows)
+    keep = b.keep(m)
+    assert accepted.tolist() == [0, 3, 4] and np.flatnonzero(keep & (m["dst"] < VEHICLE_BASE)).tolist() == [0, 3, 4]
+    assert a.rejected == b.rejected == {"wrong_type": 0, "non_finite": 1, "oversize": 0, "unknown_conn": 1}

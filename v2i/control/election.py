@@ -17,6 +17,7 @@ and ``v`` the closest lead among the approaches of all other phases.
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -24,6 +25,10 @@ from ..params import V2IParams, reading_defaults
 from ..scenario import Junction
 from ..types import KnownTable
 from .base import Decision, JunctionView, SignalTiming
+
+#: Run :func:`elect_batch` as one compiled loop (:mod:`v2i.control.compiled`) where numba is
+#: loaded already; False keeps to numpy (the same answers; the tests compare the two).
+USE_COMPILED = True
 
 
 def elect(p, v, d_p: float, d_v: float, d_min: float, alpha: float):
@@ -189,24 +194,33 @@ class Election:
             groups = [
                 (d_min, alpha, np.array([r == (d_min, alpha) for r in rule])) for d_min, alpha in dict.fromkeys(rule)
             ]
-            cached = controllers[0]._batch_plan = (key, phase_of, groups)
-        _, phase_of, groups = cached
-        prio = np.array([c.priority_phase(t) for c in controllers])
+            # The program's priority clock of each junction (the batch runs today's readings only), in
+            # one operation where no controller has a clock of its own.
+            clock = None
+            if all(
+                type(c).priority_phase is Election.priority_phase and c.params.priority_clock == "program"
+                for c in controllers
+            ):
+                clock = (
+                    np.array([c._period for c in controllers]),
+                    np.array([len(c.junction.phases) for c in controllers], np.int64),
+                )
+            cached = controllers[0]._batch_plan = (key, phase_of, groups, clock)
+        _, phase_of, groups, clock = cached
+        if clock is None:
+            prio = np.array([c.priority_phase(t) for c in controllers])
+        else:
+            period, n_phases = clock
+            prio = np.floor(t / period + 1e-9).astype(np.int64) % n_phases
+        rows = (table.owner, table.approach, table.distance, table.approaching, table.vehicle)
+        if len(groups) == 1:
+            d_min, alpha, _ = groups[0]
+            return elect_batch(*rows, junctions, phase_of, prio, table.synchronised[junctions], d_min, alpha)
         for d_min, alpha, sel in groups:
-            winner, phase = elect_batch(
-                table.owner,
-                table.approach,
-                table.distance,
-                table.approaching,
-                table.vehicle,
-                junctions[sel],
-                phase_of,
-                prio[sel],
-                table.synchronised[junctions[sel]],
-                d_min,
-                alpha,
+            j = junctions[sel]
+            elect_out[sel], phase_out[sel] = elect_batch(
+                *rows, j, phase_of, prio[sel], table.synchronised[j], d_min, alpha
             )
-            elect_out[sel], phase_out[sel] = winner, phase
         return elect_out, phase_out
 
     def priority_phase(self, t: float, view: JunctionView | None = None) -> int:
@@ -316,34 +330,49 @@ def elect_batch(
         Per deciding junction, the elected vehicle and its phase (-1: the
         election failed).
     """
-    n_j, width = phase_of.shape
-    lead_id = np.full((n_j, width), -1, np.int64)
-    lead_d = np.full((n_j, width), np.inf)
-    ok = approaching & (approach >= 0)
-    if ok.any():
-        o, a, d, vid = owner[ok], approach[ok], distance[ok], vehicle[ok]
-        order = np.lexsort((vid, d, a, o))  # by junction, approach, distance, then lowest id
-        o, a, d, vid = o[order], a[order], d[order], vid[order]
-        first = np.ones(o.size, bool)
-        first[1:] = (o[1:] != o[:-1]) | (a[1:] != a[:-1])
-        lead_id[o[first], a[first]] = vid[first]
-        lead_d[o[first], a[first]] = d[first]
-    ids, dist, ph = lead_id[junctions], lead_d[junctions], phase_of[junctions]
-    valid = (ph >= 0) & (ids >= 0)
-    prio = ph == priority[:, None]
+    if USE_COMPILED and "numba" in sys.modules:
+        # The same choices in one compiled loop, where the comm model has loaded numba already
+        # (importing it would cost more than the loop saves on a small run).
+        from .compiled import elect_batch as compiled
 
-    def closest(mask):
-        dm = np.where(mask & valid, dist, np.inf)
-        k = np.argmin(dm, axis=1)  # first minimum, as _closest
-        rows = np.arange(k.size)
-        has = np.isfinite(dm[rows, k])
-        return np.where(has, ids[rows, k], -1), np.where(has, dm[rows, k], np.inf), k
-
-    p, d_p, kp = closest(prio)
-    v, d_v, kv = closest(~prio)
+        return compiled(
+            owner, approach, distance, approaching, vehicle, junctions, phase_of, priority, synchronised, d_min, alpha
+        )
+    n_j = phase_of.shape[0]
+    k = junctions.size
+    # Each deciding junction's place in ``junctions`` (-1: not deciding) and priority phase.
+    place = np.full(n_j, -1, np.int64)
+    place[junctions] = np.arange(k)
+    ok = approaching & (approach >= 0) & np.isfinite(distance)
+    ok &= place[owner] >= 0
+    rows = ok.nonzero()[0]
+    a = approach[rows]
+    at = place[owner[rows]]
+    ph = phase_of[junctions[at], a]
+    # Each row's group: (its junction's place, 0 on an approach of the priority phase, else 1).
+    grp = 2 * at + (ph != priority[at])
+    use = ph >= 0
+    if not use.all():
+        rows, a, ph, grp = rows[use], a[use], ph[use], grp[use]
+    lead = np.full(2 * k, -1, np.int64)
+    lead_d = np.full(2 * k, np.inf)
+    lead_ph = np.full(2 * k, -1, np.int64)
+    if rows.size:
+        d, vid = distance[rows], vehicle[rows]
+        # The closest row of each group, ties to the lowest approach, then the lowest id: the
+        # lead of each approach (closest approaching vehicle, ties lowest id) and, of the
+        # leads, the closest (ties: the first approach), as Election.decide takes them.
+        order = np.lexsort((vid, a, d, grp))
+        g = grp[order]
+        first = np.empty(g.size, bool)
+        first[0] = True
+        np.not_equal(g[1:], g[:-1], out=first[1:])
+        at = order[first]
+        g = g[first]
+        lead[g], lead_d[g], lead_ph[g] = vid[at], d[at], ph[at]
+    p, v, d_p, d_v = lead[0::2], lead[1::2], lead_d[0::2], lead_d[1::2]
     choose_v = (v >= 0) & (d_v < d_min) & ((p < 0) | (d_p > alpha * d_min))
     winner = np.where(choose_v, v, p)
-    k = np.where(choose_v, kv, kp)
-    phase = ph[np.arange(k.size), k]
-    fail = (winner < 0) | ~synchronised | (ph.max(axis=1) < 1)  # one phase: nothing to elect for
+    phase = np.where(choose_v, lead_ph[1::2], lead_ph[0::2])
+    fail = (winner < 0) | ~synchronised | (phase_of[junctions].max(axis=1) < 1)  # one phase: nothing to elect for
     return np.where(fail, -1, winner), np.where(fail, -1, phase)

@@ -46,6 +46,7 @@ from ..types import VEHICLE_BASE, Delivered, Kind, VehicleStates, messages
 from .base import RsuMapViews
 from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap
 from .paper.intersection import IntersectionApp
+from .screen import to_rsus
 
 #: B, J2735 BSM Part I: 1 B message id + 37 B of core data.
 PART_I_BYTES = 38
@@ -84,12 +85,17 @@ class _BsmRsus(IntersectionApp):
                 self.passed.upsert(m.owner[gone], m.key[gone], m.lst[gone], m.x[gone], m.y[gone])
                 m.remove_rows(gone)
 
-    def hear(self, msgs: np.ndarray) -> np.ndarray:
-        """Put the BSMs heard by RSUs into their maps; return the rows heard."""
-        dst = msgs["dst"]
-        heard = sel = np.flatnonzero((dst >= 0) & (dst < VEHICLE_BASE) & (msgs["kind"] == _BSM))
+    def hear(self, msgs: np.ndarray, rows: np.ndarray | None = None) -> np.ndarray:
+        """Put the BSMs heard by RSUs into their maps; return the rows heard.
+
+        ``rows`` (indices into ``msgs``, increasing) are the rows to read; by
+        default every row addressed to an RSU.
+        """
+        if rows is None:
+            rows = to_rsus(msgs)
+        heard = sel = rows[msgs["kind"][rows] == _BSM]
         if sel.size:
-            j, src = dst[sel], msgs["src"][sel]
+            j, src = msgs["dst"][sel], msgs["src"][sel]
             x, y = msgs["x"][sel] - self._jx[j], msgs["y"][sel] - self._jy[j]
             if np.isfinite(self.map_distance):
                 near = np.hypot(x, y) <= self.map_distance
@@ -124,7 +130,7 @@ class _BsmRsus(IntersectionApp):
 
     def approach_of(self, rows: np.ndarray, t: float) -> np.ndarray:
         """Approach index (into the junction's ``incoming``) of map rows at ``t``."""
-        return self._snapshot(t)[3][rows]
+        return self._approaches()[rows]
 
 
 class BsmProtocol(RsuMapViews):
@@ -249,10 +255,8 @@ class BsmProtocol(RsuMapViews):
         msgs = delivered.messages
         if msgs.size == 0:
             return
-        keep = self.rsus.screen.keep(msgs)  # malformed messages never reach the maps (docs/faults.md)
-        if not keep.all():
-            msgs = msgs[keep]
-        sel = self.rsus.hear(msgs)
+        # Malformed messages never reach the maps (docs/faults.md).
+        sel = self.rsus.hear(msgs, self.rsus.screen.accepted(msgs, to_rsus(msgs)))
         if sel.size:
             self._heard += int(sel.size)
             self._delay_sum += float(np.sum(msgs["recv"][sel] - msgs["sent"][sel]))

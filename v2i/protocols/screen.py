@@ -50,6 +50,12 @@ _TCP = _table([int(Kind.REPORT), int(Kind.REQUEST)])
 _ESTABLISHED = int(Event.ESTABLISHED)
 
 
+def to_rsus(msgs: np.ndarray) -> np.ndarray:
+    """Indices of the rows of ``msgs`` addressed to RSUs."""
+    dst = msgs["dst"]
+    return ((dst >= 0) & (dst < VEHICLE_BASE)).nonzero()[0]
+
+
 class Screen:
     """The check of the messages reaching the RSUs of one run, with its counts.
 
@@ -74,9 +80,11 @@ class Screen:
         """Remember the connections established to RSUs (``events``: :data:`v2i.types.EVENT_DTYPE` rows)."""
         if events.size == 0:
             return
-        est = events[(events["event"] == _ESTABLISHED) & (events["dst"] >= 0) & (events["dst"] < VEHICLE_BASE)]
-        if est.size == 0:
+        dst = events["dst"]
+        est = (events["event"] == _ESTABLISHED) & (dst >= 0) & (dst < VEHICLE_BASE)
+        if not est.any():
             return
+        est = events[est]
         top = int(est["conn"].max()) + 1
         if top > self._peer.shape[0]:
             grown = np.full((max(top, 2 * self._peer.shape[0]), 2), -1, np.int64)
@@ -88,26 +96,39 @@ class Screen:
     def keep(self, msgs: np.ndarray) -> np.ndarray:
         """Boolean mask of the rows of ``msgs`` to read (False: a malformed message to an RSU, counted)."""
         ok = np.ones(msgs.size, bool)
-        if msgs.size == 0:
-            return ok
-        dst = msgs["dst"]
-        rows = np.flatnonzero((dst >= 0) & (dst < VEHICLE_BASE))
+        if msgs.size:
+            rows = to_rsus(msgs)
+            good = self.accepted(msgs, rows)
+            if good.size < rows.size:
+                ok[rows] = False
+                ok[good] = True
+        return ok
+
+    def accepted(self, msgs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """Of the rows ``rows`` (indices into ``msgs``, increasing) of messages to RSUs, those to read.
+
+        The others are malformed, and counted (:attr:`rejected`).
+        """
         if rows.size == 0:
-            return ok
-        m = msgs[rows]  # only the rows to RSUs are looked at
-        kind = m["kind"].astype(np.int64) + 128  # int8 kinds, as indices of the membership tables
-        finite = np.isfinite(m["x"]) & np.isfinite(m["y"]) & np.isfinite(m["stamp"])
-        conn = m["conn"]
+            return rows
+        # Only the rows to RSUs are looked at, one field at a time (a copy of whole rows costs more).
+        kind = msgs["kind"][rows].astype(np.intp) + 128  # int8 kinds, as indices of the membership tables
+        size = msgs["size"][rows]
+        src, dst, conn = msgs["src"][rows], msgs["dst"][rows], msgs["conn"][rows]
+        finite = np.isfinite(msgs["x"][rows]) & np.isfinite(msgs["y"][rows]) & np.isfinite(msgs["stamp"][rows])
         known = (conn >= 0) & (conn < self._peer.shape[0])
         if self._peer.shape[0]:
             c = np.where(known, conn, 0)
-            known &= (self._peer[c, 0] == m["src"]) & (self._peer[c, 1] == m["dst"])
+            known &= (self._peer[c, 0] == src) & (self._peer[c, 1] == dst)
         bad = {
             "wrong_type": ~_KINDS[kind],
             "non_finite": _POSITIONED[kind] & ~finite,
-            "oversize": (m["size"] < 0) | (m["size"] > self.limit),
+            "oversize": (size < 0) | (size > self.limit),
             "unknown_conn": _TCP[kind] & ~known,
         }
+        good = ~(bad["wrong_type"] | bad["non_finite"] | bad["oversize"] | bad["unknown_conn"])
+        if good.all():
+            return rows
         good = np.ones(rows.size, bool)
         for reason in REASONS:  # each message counted once, under the first reason it breaks
             hit = bad[reason] & good
@@ -115,12 +136,11 @@ class Screen:
             if n:
                 self.rejected[reason] += n
                 good &= ~hit
-        ok[rows] = good
-        return ok
+        return rows[good]
 
     def counts(self) -> dict[str, int]:
         """``malformed_rejected.REASON`` -> count, for the reasons that occurred."""
         return {f"malformed_rejected.{r}": n for r, n in self.rejected.items() if n}
 
 
-__all__ = ["MAX_PAYLOAD_BYTES", "REASONS", "Screen"]
+__all__ = ["MAX_PAYLOAD_BYTES", "REASONS", "Screen", "to_rsus"]

@@ -54,3 +54,25 @@ def test_tick_reading_puts_every_report_on_the_tick():
 def test_bad_report_phase():
     with pytest.raises(ValueError, match="report_phase"):
         V2IParams(report_phase="sometimes")
+
+
+def test_compiled_loops_give_the_numpy_run(monkeypatch):
+    # The statistical radio loads numba: the map's upsert, the vehicle's tick and the batch
+    # election then run compiled. Without them (numpy only) the run is the same, to the trace.
+    import io
+
+    from v2i.control import election
+    from v2i.protocols.paper import dynamic_map
+
+    def run(use):
+        monkeypatch.setattr(dynamic_map, "USE_COMPILED", use)
+        monkeypatch.setattr(election, "USE_COMPILED", use)
+        trace = io.StringIO()
+        sim = Simulation("grid", comm="statistical", controller="election", duration=150, seed=3, trace=trace)
+        r = sim.run().to_dict()
+        r.pop("wall_time_s")
+        return r, trace.getvalue(), dynamic_map.compiled() is not None
+
+    compiled, plain = run(True), run(False)
+    assert compiled[2] and not plain[2]  # numba was loaded by the radio
+    assert compiled[:2] == plain[:2] and compiled[0]["messages_sent"] > 0

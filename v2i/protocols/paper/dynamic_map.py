@@ -7,9 +7,12 @@ The same module serves both sides of the protocol:
 * the vehicle side, one map per vehicle, keyed by RSU, coordinates relative to
   the vehicle.
 
-All maps of one side live in one columnar table (struct of arrays) sorted by
-``(owner, key)``, so an update of thousands of records is a handful of numpy
-operations. Each record holds the fields of the RSU map (docs/model.md, "5. The RSU map"): ``conn`` (c),
+All maps of one side live in one table sorted by ``(owner, key)``, so an
+update of thousands of records is a handful of numpy operations; its columns
+are views of two blocks (integers, floats), so that inserting or dropping
+records copies two arrays. Where numba is loaded already (by the comm model),
+the upsert runs as one compiled loop (:mod:`v2i.protocols.paper.compiled`)
+that leaves the same table. Each record holds the fields of the RSU map (docs/model.md, "5. The RSU map"): ``conn`` (c),
 the trajectory ``T`` (a ring buffer of the last :attr:`DynamicMap.depth`
 (time, x, y) entries), ``fst``/``lst`` (first/last time heard), ``r``,
 ``cos``/``sin`` of the direction seen from the origin, and the state ``s``.
@@ -23,6 +26,8 @@ the junction it hears).
 
 from __future__ import annotations
 
+import sys
+
 import numpy as np
 
 APPROACHING, LEAVING = 1, -1
@@ -32,9 +37,45 @@ _EPS = 0.05
 
 _KEY_BITS = 32
 
+#: Use the compiled upsert (:mod:`v2i.protocols.paper.compiled`) where numba is loaded already.
+#: The numpy code gives the same tables; False keeps to it (the tests compare the two).
+USE_COMPILED = True
+_compiled = None
+_FIRST = np.zeros(1, np.intp)
+_NO_INTS = np.zeros(0, np.int64)
+_NO_FLOATS = np.zeros(0)
+
+
+def compiled():
+    """The compiled upsert's module where numba is loaded already (by the comm model), else None.
+
+    Importing numba costs about a second of CPU in a fresh process, more than the
+    kernel saves on a small run: a run whose comm model does not load it (the ideal
+    channel) keeps to numpy.
+    """
+    global _compiled
+    if not USE_COMPILED:
+        return None
+    if _compiled is None:
+        if "numba" not in sys.modules:
+            return None
+        from . import compiled as module
+
+        _compiled = module
+    return _compiled
+
 
 class DynamicMap:
     """Records ``(owner, key) -> fields`` for many owners at once.
+
+    The fields are columns of two row-major blocks, one row per record, so
+    that inserting or dropping records copies two arrays, not one per field:
+    the integers ``ck`` (the combined key the rows are sorted by),
+    ``owner``, ``key``, ``conn``, ``traj_n`` (entries ever written; ring
+    index ``n % depth``) and ``state``; the floats ``fst``, ``lst``, ``x``,
+    ``y``, ``r``, ``cos``, ``sin``, ``speed`` and the trajectory ``traj_t``,
+    ``traj_x``, ``traj_y`` (each ``(rows, depth)``). Each field is a view of
+    its block: read it, or write into it (``m.state[rows] = ...``), as an array.
 
     Parameters
     ----------
@@ -43,43 +84,61 @@ class DynamicMap:
     """
 
     _FIELDS = ("owner", "key", "conn", "fst", "lst", "x", "y", "r", "cos", "sin", "state", "speed")
+    #: Columns of the integer block, and of the first part of the float block (the trajectory follows).
+    _INTS = ("ck", "owner", "key", "conn", "traj_n", "state")
+    _FLOATS = ("fst", "lst", "x", "y", "r", "cos", "sin", "speed")
 
     def __init__(self, depth: int = 11) -> None:
         self.depth = depth
-        self.ck = np.zeros(0, np.int64)
-        self.owner = np.zeros(0, np.int64)
-        self.key = np.zeros(0, np.int64)
-        self.conn = np.zeros(0, np.int64)
-        self.fst = np.zeros(0)
-        self.lst = np.zeros(0)
-        self.x = np.zeros(0)
-        self.y = np.zeros(0)
-        self.r = np.zeros(0)
-        self.cos = np.zeros(0)
-        self.sin = np.zeros(0)
-        self.state = np.zeros(0, np.int8)
-        self.speed = np.zeros(0)  # m/s, as reported (nan: not reported)
-        self.traj_t = np.zeros((0, depth))
-        self.traj_x = np.zeros((0, depth))
-        self.traj_y = np.zeros((0, depth))
-        self.traj_n = np.zeros(0, np.int64)  # entries ever written (ring index = n % depth)
+        self._width = len(self._FLOATS) + 3 * depth
+        self._i = np.zeros((0, len(self._INTS)), np.int64)
+        self._f = np.zeros((0, self._width))
+        # A new record's columns: conn -1, traj_n 0, state approaching; fst, lst set at insertion;
+        # r = inf until its first position is written (so that position counts as approaching);
+        # bearing (1, 0); speed and trajectory nan.
+        self._new_i = np.array([[0, 0, 0, -1, 0, APPROACHING]], np.int64)
+        self._new_f = np.full((1, self._width), np.nan)
+        self._new_f[0, 2:7] = 0.0, 0.0, np.inf, 1.0, 0.0
         #: Bumped by every change, so views derived from the table can be cached.
         self.version = 0
 
+    ck = property(lambda self: self._i[:, 0])
+    owner = property(lambda self: self._i[:, 1])
+    key = property(lambda self: self._i[:, 2])
+    conn = property(lambda self: self._i[:, 3])
+    traj_n = property(lambda self: self._i[:, 4])
+    state = property(lambda self: self._i[:, 5])
+    fst = property(lambda self: self._f[:, 0])
+    lst = property(lambda self: self._f[:, 1])
+    x = property(lambda self: self._f[:, 2])
+    y = property(lambda self: self._f[:, 3])
+    r = property(lambda self: self._f[:, 4])
+    cos = property(lambda self: self._f[:, 5])
+    sin = property(lambda self: self._f[:, 6])
+    speed = property(lambda self: self._f[:, 7])  # m/s, as reported (nan: not reported)
+    traj_t = property(lambda self: self._f[:, 8 : 8 + self.depth])
+    traj_x = property(lambda self: self._f[:, 8 + self.depth : 8 + 2 * self.depth])
+    traj_y = property(lambda self: self._f[:, 8 + 2 * self.depth :])
+
     def __len__(self) -> int:
-        return int(self.ck.size)
+        return self._i.shape[0]
 
     @staticmethod
     def _combine(owner: np.ndarray, key: np.ndarray) -> np.ndarray:
         return (np.asarray(owner, np.int64) << _KEY_BITS) | np.asarray(key, np.int64)
 
+    def _locate(self, ck: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Insertion point of each combined key, and whether the key is there."""
+        table = self._i[:, 0]
+        pos = table.searchsorted(ck)
+        if table.size == 0:
+            return pos, np.zeros(pos.shape, bool)
+        return pos, table.take(pos, mode="clip") == ck
+
     def find(self, owner: np.ndarray, key: np.ndarray) -> np.ndarray:
         """Row of each (owner, key), -1 where absent."""
-        ck = self._combine(owner, key)
-        i = np.searchsorted(self.ck, ck)
-        i = np.minimum(i, max(self.ck.size - 1, 0))
-        hit = (self.ck.size > 0) & (self.ck[i] == ck) if self.ck.size else np.zeros(ck.size, bool)
-        return np.where(hit, i, -1)
+        pos, hit = self._locate(self._combine(owner, key))
+        return np.where(hit, pos, -1)
 
     def upsert(self, owner, key, t, x, y, heard=None, conn=None, speed=None) -> None:
         """Insert or refresh records with a position at time ``t``.
@@ -97,150 +156,248 @@ class DynamicMap:
             Connection id to store in ``c``.
         speed : array of float, optional
             m/s, the speed the sender reported with the position.
+
+        A key repeated in the batch is applied entry by entry in time order
+        (ties in batch order), as that many successive upserts would: its
+        trajectory keeps every entry, and its state follows each step.
         """
-        owner = np.atleast_1d(np.asarray(owner, np.int64))
-        if owner.size == 0:
-            return
+        owner = np.ascontiguousarray(owner, np.int64).reshape(-1)
         n = owner.size
+        if n == 0:
+            return
+        self.version += 1
 
         def col(a, dtype):
-            a = np.asarray(a, dtype)
+            a = np.ascontiguousarray(a, dtype)  # one compiled signature for every caller
             return a if a.shape == (n,) else np.full(n, a, dtype)
 
         key, t, x, y = col(key, np.int64), col(t, float), col(x, float), col(y, float)
-        heard = t if heard is None else col(heard, float)
-        conn = np.full(n, -1, np.int64) if conn is None else col(conn, np.int64)
-        speed = np.full(n, np.nan) if speed is None else col(speed, float)
-        ck = self._combine(owner, key)
-        sorted_ck = np.sort(ck)
-        if n == 1 or not (sorted_ck[1:] == sorted_ck[:-1]).any():
-            self._upsert_unique(owner, key, t, x, y, heard, conn, speed)
+        ck = (owner << _KEY_BITS) | key
+        kernels = compiled()
+        if kernels is not None:
+            # The same update as below, in one compiled loop: the order, distances and bearings
+            # are numpy's (computed here), and the loop only compares and assigns.
+            order = np.lexsort((t, ck)) if n > 1 else _FIRST
+            r = np.hypot(x, y)
+            safe = np.where(r > 0, r, 1.0)
+            self._i, self._f = kernels.upsert(
+                self._i,
+                self._f,
+                self.depth,
+                ck,
+                order,
+                owner,
+                key,
+                t,
+                x,
+                y,
+                t if heard is None else col(heard, float),
+                _NO_INTS if conn is None else col(conn, np.int64),
+                _NO_FLOATS if speed is None else col(speed, float),
+                r,
+                x / safe,
+                y / safe,
+                _EPS,
+                APPROACHING,
+                LEAVING,
+            )
             return
-        # A key repeated in the batch goes in successive passes, in time
-        # order, so its trajectory keeps every entry.
-        order = np.lexsort((t, ck))
-        cks = ck[order]
-        rank = np.arange(n) - np.searchsorted(cks, cks, side="left")
-        for p in range(int(rank.max()) + 1):
-            sel = order[rank == p]
-            self._upsert_unique(owner[sel], key[sel], t[sel], x[sel], y[sel], heard[sel], conn[sel], speed[sel])
+        starts = None
+        if n > 1:
+            order = np.lexsort((t, ck))  # by record, then time (ties: batch order)
+            ck, owner, key, t, x, y = ck[order], owner[order], key[order], t[order], x[order], y[order]
+            if heard is not None:
+                heard = col(heard, float)[order]
+            if conn is not None:
+                conn = col(conn, np.int64)[order]
+            if speed is not None:
+                speed = col(speed, float)[order]
+            step = ck[1:] != ck[:-1]
+            if np.count_nonzero(step) < n - 1:
+                starts = np.concatenate(([0], step.nonzero()[0] + 1))
+        else:
+            heard = None if heard is None else col(heard, float)
+            conn = None if conn is None else col(conn, np.int64)
+            speed = None if speed is None else col(speed, float)
+        if heard is None:
+            heard = t
+        if starts is None:
+            self._update(ck, owner, key, t, x, y, heard, conn, speed)
+        else:
+            self._update_repeated(starts, ck, owner, key, t, x, y, heard, conn, speed)
 
-    def _upsert_unique(self, owner, key, t, x, y, heard, conn, speed) -> None:
-        self.version += 1
-        rows = self.find(owner, key)
-        new = rows < 0
-        if new.any():
-            self._insert(owner[new], key[new], heard[new])
-            rows = self.find(owner, key)
+    def _rows(self, ck, owner, key, heard) -> np.ndarray:
+        """Rows of the sorted, distinct keys ``ck``, inserting the absent ones (``fst`` = ``lst`` = ``heard``)."""
+        pos, hit = self._locate(ck)
+        k = hit.size - np.count_nonzero(hit)
+        if k == 0:
+            return pos
+        new = ~hit
+        # An absent key's row is its insertion point shifted by the absent keys before it (the keys
+        # are sorted), and so is a present key's: the table's rows fill the other places in order.
+        rows = pos + (new.cumsum() - new)
+        sel = new.nonzero()[0]
+        fill = np.zeros(k, np.intp)
+        add_i = self._new_i[fill]
+        add_i[:, 0], add_i[:, 1], add_i[:, 2] = ck[sel], owner[sel], key[sel]
+        add_f = self._new_f[fill]
+        add_f[:, 0] = add_f[:, 1] = heard[sel]
+        self._insert(pos[sel], add_i, add_f)
+        return rows
+
+    def _insert(self, pos, add_i, add_f) -> None:
+        """Insert rows before the table's rows ``pos`` (increasing)."""
+        if len(self) == 0:
+            self._i, self._f = add_i, add_f
+            return
+        if pos.size > 8:
+            n, k = len(self), pos.size
+            # Row of the old table (or any, for a new row) behind each final row.
+            src = np.arange(n + k)
+            at = pos + np.arange(k)
+            shift = np.zeros(n + k, np.int64)
+            shift[at] = 1
+            src -= shift.cumsum()
+            self._i = self._i.take(src, axis=0, mode="clip")
+            self._f = self._f.take(src, axis=0, mode="clip")
+            self._i[at] = add_i
+            self._f[at] = add_f
+            return
+        parts_i, parts_f, prev = [], [], 0
+        for j, p in enumerate(pos.tolist()):
+            parts_i += (self._i[prev:p], add_i[j : j + 1])
+            parts_f += (self._f[prev:p], add_f[j : j + 1])
+            prev = p
+        parts_i.append(self._i[prev:])
+        parts_f.append(self._f[prev:])
+        self._i = np.concatenate(parts_i)
+        self._f = np.concatenate(parts_f)
+
+    def _update(self, ck, owner, key, t, x, y, heard, conn, speed) -> None:
+        """Upsert of distinct keys, sorted."""
+        rows = self._rows(ck, owner, key, heard)
         r = np.hypot(x, y)
-        old_r = self.r[rows]
-        fresh = new
-        state = self.state[rows].copy()
-        state[fresh] = APPROACHING
-        state[~fresh & (r < old_r - _EPS)] = APPROACHING
-        state[~fresh & (r > old_r + _EPS)] = LEAVING
-        safe = np.where(r > 0, r, 1.0)
-        self.lst[rows] = np.maximum(self.lst[rows], heard)
-        self.x[rows], self.y[rows], self.r[rows] = x, y, r
+        fb = self._f[rows, :8]  # fst, lst, x, y, r, cos, sin, speed
+        ib = self._i[rows, 3:]  # conn, traj_n, state
+        old_r = fb[:, 4]
+        state = ib[:, 2]
+        state[r < old_r - _EPS] = APPROACHING
+        state[r > old_r + _EPS] = LEAVING
+        np.maximum(fb[:, 1], heard, out=fb[:, 1])
+        fb[:, 2], fb[:, 3], fb[:, 4] = x, y, r
         # At r = 0 (a vehicle stopped with its front on the light) the bearing is
         # undefined: keep the last one, so the vehicle stays on the approach it came by.
-        self.cos[rows] = np.where(r > 0, x / safe, self.cos[rows])
-        self.sin[rows] = np.where(r > 0, y / safe, self.sin[rows])
-        self.state[rows] = state
-        self.speed[rows] = speed
-        has = conn >= 0
-        self.conn[rows[has]] = conn[has]
-        slot = self.traj_n[rows] % self.depth
-        self.traj_t[rows, slot] = t
-        self.traj_x[rows, slot] = x
-        self.traj_y[rows, slot] = y
-        self.traj_n[rows] += 1
+        moved = r > 0
+        safe = np.where(moved, r, 1.0)
+        np.copyto(fb[:, 5], x / safe, where=moved)
+        np.copyto(fb[:, 6], y / safe, where=moved)
+        fb[:, 7] = np.nan if speed is None else speed
+        if conn is not None:
+            np.copyto(ib[:, 0], conn, where=conn >= 0)
+        written = ib[:, 1]
+        at = rows * self._width + (8 + written % self.depth)
+        written += 1
+        self._f[rows, :8] = fb
+        self._i[rows, 3:] = ib
+        flat = self._f.reshape(-1)
+        flat[at] = t
+        flat[at + self.depth] = x
+        flat[at + 2 * self.depth] = y
 
-    def _insert(self, owner, key, t) -> None:
-        k = owner.size
-        new_ck = self._combine(owner, key)
-        order = np.argsort(new_ck, kind="stable")
-        new_ck = new_ck[order]
-        # Merge into the sorted table: the new keys are absent from it and distinct, so their final
-        # rows are their insertion points shifted by the new rows before them (the order a stable
-        # sort of the concatenation gives), and the old rows fill the others in their order.
-        n = self.ck.size
-        at = np.searchsorted(self.ck, new_ck) + np.arange(k)
-        old = np.ones(n + k, bool)
-        old[at] = False
+    def _update_repeated(self, starts, ck, owner, key, t, x, y, heard, conn, speed) -> None:
+        """Upsert of sorted keys some of which repeat (``starts``: first entry of each key)."""
+        n = ck.size
+        ends = np.empty_like(starts)
+        ends[:-1] = starts[1:] - 1
+        ends[-1] = n - 1
+        count = ends - starts + 1
+        gid = np.repeat(np.arange(starts.size), count)  # key of each entry
+        idx = np.arange(n)
+        rank = idx - starts[gid]  # entry's place among its key's
+        rows = self._rows(ck[starts], owner[starts], key[starts], heard[starts])
+        fb = self._f[rows, :8]
+        ib = self._i[rows, 3:]  # conn, traj_n, state
 
-        def merged(cur, add):
-            out = np.empty((n + k, *cur.shape[1:]), cur.dtype)
-            out[old] = cur
-            out[at] = add
-            return out
+        def last_where(mask):
+            """Per key: its last entry where ``mask`` holds, and whether it has one."""
+            at = np.maximum.accumulate(np.where(mask, idx, -1))[ends]
+            return at, at >= starts
 
-        self.ck = merged(self.ck, new_ck)
-        t = t[order]
-        fill = {
-            "owner": owner[order],
-            "key": key[order],
-            "conn": -1,
-            "fst": t,
-            "lst": t,
-            "x": 0.0,
-            "y": 0.0,
-            "r": 0.0,
-            "cos": 1.0,
-            "sin": 0.0,
-            "state": APPROACHING,
-            "speed": np.nan,
-        }
-        for name in self._FIELDS:
-            setattr(self, name, merged(getattr(self, name), fill[name]))
-        for name in ("traj_t", "traj_x", "traj_y"):
-            setattr(self, name, merged(getattr(self, name), np.nan))
-        self.traj_n = merged(self.traj_n, 0)
+        r = np.hypot(x, y)
+        # Each entry's distance trend against the one before (the record's own for the first).
+        prev = np.empty(n)
+        prev[1:] = r[:-1]
+        prev[starts] = fb[:, 4]
+        step = np.zeros(n, np.int64)
+        step[r < prev - _EPS] = APPROACHING
+        step[r > prev + _EPS] = LEAVING
+        at, has = last_where(step != 0)
+        ib[has, 2] = step[at[has]]
+        np.maximum(fb[:, 1], np.maximum.reduceat(heard, starts), out=fb[:, 1])
+        fb[:, 2], fb[:, 3], fb[:, 4] = x[ends], y[ends], r[ends]
+        moved = r > 0
+        safe = np.where(moved, r, 1.0)
+        at, has = last_where(moved)
+        a = at[has]
+        fb[has, 5] = x[a] / safe[a]
+        fb[has, 6] = y[a] / safe[a]
+        fb[:, 7] = np.nan if speed is None else speed[ends]
+        if conn is not None:
+            at, has = last_where(conn >= 0)
+            ib[has, 0] = conn[at[has]]
+        # Entry k of a key goes to slot (n + k) % depth; of more than depth entries the last depth stay.
+        keep = rank >= count[gid] - self.depth
+        at = (rows * self._width + 8)[gid[keep]] + (ib[:, 1][gid[keep]] + rank[keep]) % self.depth
+        ib[:, 1] += count
+        self._f[rows, :8] = fb
+        self._i[rows, 3:] = ib
+        flat = self._f.reshape(-1)
+        flat[at] = t[keep]
+        flat[at + self.depth] = x[keep]
+        flat[at + 2 * self.depth] = y[keep]
 
     def remove_rows(self, mask: np.ndarray) -> None:
         """Drop the records where ``mask`` is True."""
-        keep = ~np.asarray(mask, bool)
-        if keep.all():
+        mask = np.asarray(mask, bool)
+        if not np.count_nonzero(mask):
             return
         self.version += 1
-        self.ck = self.ck[keep]
-        for name in (*self._FIELDS, "traj_t", "traj_x", "traj_y", "traj_n"):
-            setattr(self, name, getattr(self, name)[keep])
+        keep = ~mask
+        self._i = self._i.compress(keep, axis=0)
+        self._f = self._f.compress(keep, axis=0)
 
     def remove(self, owner, key) -> None:
         """Drop the records (owner, key) that exist."""
         rows = self.find(np.atleast_1d(owner), np.atleast_1d(key))
         rows = rows[rows >= 0]
         if rows.size:
-            mask = np.zeros(self.ck.size, bool)
+            mask = np.zeros(len(self), bool)
             mask[rows] = True
             self.remove_rows(mask)
 
     def remove_owners(self, owners: np.ndarray) -> None:
         """Drop every record of the given owners."""
-        if self.ck.size and np.size(owners):
-            self.remove_rows(np.isin(self.owner, owners))
+        if len(self) and np.size(owners):
+            self.remove_rows(_member(self.owner, owners))
 
     def expire(self, t: float, map_length: float) -> None:
         """Drop records not heard within ``map_length`` seconds before ``t``."""
-        if self.ck.size:
-            self.remove_rows(self.lst < t - map_length - 1e-9)
+        if len(self):
+            self.remove_rows(self._f[:, 1] < t - map_length - 1e-9)
 
     def synchronised(self, owners: np.ndarray, t: float, map_timeout: float) -> np.ndarray:
         """Per owner: every record was heard within ``map_timeout`` (True if it has none)."""
         owners = np.asarray(owners, np.int64)
-        stale = self.owner[self.lst < t - map_timeout - 1e-9]
+        stale = self._i[:, 1][self._f[:, 1] < t - map_timeout - 1e-9]
         if stale.size == 0:
             return np.ones(owners.size, bool)
-        return ~np.isin(owners, stale)
+        return ~_member(owners, stale)
 
     def bounds(self, owners: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """First and one-past-last row of each owner (the table is sorted by owner)."""
         owners = np.asarray(owners, np.int64)
-        return (
-            np.searchsorted(self.ck, self._combine(owners, 0)),
-            np.searchsorted(self.ck, self._combine(owners + 1, 0)),
-        )
+        ck = self._i[:, 0]
+        return ck.searchsorted(owners << _KEY_BITS), ck.searchsorted((owners + 1) << _KEY_BITS)
 
     def rows_of(self, owner: int) -> slice:
         """The contiguous rows of one owner."""
@@ -254,3 +411,9 @@ class DynamicMap:
         m = min(n, self.depth)
         idx = (np.arange(n - m, n)) % self.depth
         return self.traj_t[row, idx], self.traj_x[row, idx], self.traj_y[row, idx]
+
+
+def _member(values: np.ndarray, among) -> np.ndarray:
+    """``np.isin(values, among)`` for int64 arrays, by a binary search (isin's sorts cost more on small arrays)."""
+    s = np.sort(np.asarray(among, np.int64).ravel())
+    return s.take(s.searchsorted(values), mode="clip") == values

@@ -24,7 +24,7 @@ import numpy as np
 from ...params import V2IParams
 from ...scenario import Network
 from ...types import VEHICLE_BASE, Event, Kind, KnownTable, KnownVehicles, messages
-from ..screen import MAX_PAYLOAD_BYTES, Screen
+from ..screen import MAX_PAYLOAD_BYTES, Screen, to_rsus
 from .dynamic_map import APPROACHING, DynamicMap
 
 # Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
@@ -72,8 +72,15 @@ class IntersectionApp:
         for k, d in enumerate(dirs):
             self._dirs_padded[k, : d.shape[0]] = d
             self._dirs_valid[k, : d.shape[0]] = True
-        self._snap_key = None
-        self._snap = None
+        # Per junction: the approaches' x and y components and 0 (an approach) or -inf (padding),
+        # so a row's scores are one gather and a few operations.
+        self._dirs_score = np.stack(
+            [self._dirs_padded[:, :, 0], self._dirs_padded[:, :, 1], np.where(self._dirs_valid, 0.0, -np.inf)], axis=1
+        )
+        self._junctions = np.arange(len(network.junctions))
+        # Views of the map, each kept until the map changes (version) or the time moves.
+        self._approach_key = self._sync_key = self._snap_key = self._table_key = None
+        self._approach = self._sync = self._snap = self._table = None
         self.requests: list[tuple[int, int, float]] = []  # (junction index, edge index, t)
         #: Rejects malformed messages before they reach the map (docs/faults.md).
         self.screen = Screen(max(MAX_PAYLOAD_BYTES, params.payload_bytes))
@@ -93,7 +100,7 @@ class IntersectionApp:
     # -- protocol --------------------------------------------------------------
     def tick(self, comm, t: float) -> None:
         """Beacons when due, and expiry of the maps."""
-        due = np.flatnonzero(self.next_beacon < t + self.tick_length - 1e-9)
+        due = (self.next_beacon < t + self.tick_length - 1e-9).nonzero()[0]
         if due.size:
             sent = np.maximum(self.next_beacon[due], t)
             rsu = self.rsus[due]
@@ -117,33 +124,35 @@ class IntersectionApp:
 
     def receive(self, msgs: np.ndarray, events: np.ndarray) -> None:
         """Reports update the map; requests are queued for the signal heads; closes drop records."""
-        if msgs.size == 0 and events.size == 0:
-            return
-        self.screen.learn(events)
-        keep = self.screen.keep(msgs)
-        if not keep.all():
-            msgs = msgs[keep]
-        dst, kind = msgs["dst"], msgs["kind"]
-        to_rsu = (dst >= 0) & (dst < VEHICLE_BASE)
-        sel = np.flatnonzero(to_rsu & (kind == _REPORT))
-        if sel.size:
-            j = dst[sel]
-            self.map.upsert(
-                j,
-                msgs["src"][sel],
-                msgs["stamp"][sel],
-                msgs["x"][sel] - self._jx[j],
-                msgs["y"][sel] - self._jy[j],
-                heard=msgs["recv"][sel],
-                conn=msgs["conn"][sel],
-                speed=msgs["speed"][sel],
-            )
-        sel = np.flatnonzero(to_rsu & (kind == _REQUEST))
-        for j, edge, t in zip(dst[sel].tolist(), msgs["value"][sel].tolist(), msgs["recv"][sel].tolist()):
-            self.requests.append((j, edge, t))
-        down = events[(events["dst"] < VEHICLE_BASE) & (events["event"] != _ESTABLISHED)]
-        if down.size:
-            self.map.remove(down["dst"], down["src"])
+        if events.size:
+            self.screen.learn(events)
+        if msgs.size:
+            # The rows to RSUs that are well formed (the others are rejected, and counted).
+            rows = self.screen.accepted(msgs, to_rsus(msgs))
+            if rows.size:
+                kind = msgs["kind"][rows]
+                sel = rows[kind == _REPORT]
+                if sel.size:
+                    j = msgs["dst"][sel]
+                    self.map.upsert(
+                        j,
+                        msgs["src"][sel],
+                        msgs["stamp"][sel],
+                        msgs["x"][sel] - self._jx[j],
+                        msgs["y"][sel] - self._jy[j],
+                        heard=msgs["recv"][sel],
+                        conn=msgs["conn"][sel],
+                        speed=msgs["speed"][sel],
+                    )
+                sel = rows[kind == _REQUEST]
+                for j, edge, t in zip(
+                    msgs["dst"][sel].tolist(), msgs["value"][sel].tolist(), msgs["recv"][sel].tolist()
+                ):
+                    self.requests.append((j, edge, t))
+        if events.size:
+            down = events[(events["dst"] < VEHICLE_BASE) & (events["event"] != _ESTABLISHED)]
+            if down.size:
+                self.map.remove(down["dst"], down["src"])
 
     def take_requests(self) -> list[tuple[int, int, float]]:
         """Green requests since the last call: (junction index, incoming edge index, time in s)."""
@@ -152,7 +161,28 @@ class IntersectionApp:
 
     def synchronised(self, junction: int, t: float) -> bool:
         """Whether every record of the junction's map is recent enough at ``t`` (s) to decide on."""
-        return bool(self._snapshot(t)[0][junction])
+        return bool(self._synchronised(t)[junction])
+
+    def _approaches(self) -> np.ndarray:
+        """Approach of every map row: the one whose upstream direction is closest to the row's bearing."""
+        m = self.map
+        if self._approach_key != m.version:
+            if len(m):
+                d = self._dirs_score[m.owner]  # (rows, [x, y, padding], approaches)
+                score = d[:, 0] * m.cos[:, None] + d[:, 1] * m.sin[:, None] + d[:, 2]
+                self._approach = score.argmax(axis=1)
+            else:
+                self._approach = np.zeros(0, int)
+            self._approach_key = m.version
+        return self._approach
+
+    def _synchronised(self, t: float) -> np.ndarray:
+        """Per junction of the network: whether its map is synchronised at ``t``."""
+        key = (t, self.map.version)
+        if self._sync_key != key:
+            self._sync = self.map.synchronised(self._junctions, t, self.p.map_timeout)
+            self._sync_key = key
+        return self._sync
 
     def _snapshot(self, t: float):
         """Per-row observation fields of every map at ``t``, computed once per map state.
@@ -164,31 +194,26 @@ class IntersectionApp:
         if self._snap_key == key:
             return self._snap
         m = self.map
-        n_j = len(self.network.junctions)
-        if len(m):
-            dirs = self._dirs_padded[m.owner]  # (rows, approaches, 2)
-            score = dirs[:, :, 0] * m.cos[:, None] + dirs[:, :, 1] * m.sin[:, None]
-            approach = np.argmax(np.where(self._dirs_valid[m.owner], score, -np.inf), axis=1)
-        else:
-            approach = np.zeros(0, int)
-        sync = self.map.synchronised(np.arange(n_j), t, self.p.map_timeout)
-        lo, hi = m.bounds(np.arange(n_j))
-        self._snap = (sync, lo, hi, approach, self._speeds(), t - m.lst)
+        lo, hi = m.bounds(self._junctions)
+        self._snap = (self._synchronised(t), lo, hi, self._approaches(), self._speeds(), t - m.lst)
         self._snap_key = key
         return self._snap
 
     def table(self, t: float) -> KnownTable:
         """Every map row at ``t`` (junction, approach, distance, approaching, vehicle) and per-junction sync."""
-        sync, _, _, approach, _, _ = self._snapshot(t)
-        m = self.map
-        return KnownTable(
-            owner=m.owner,
-            approach=approach,
-            distance=m.r,
-            approaching=m.state == APPROACHING,
-            vehicle=m.key - VEHICLE_BASE,
-            synchronised=sync,
-        )
+        key = (t, self.map.version)
+        if self._table_key != key:
+            m = self.map
+            self._table = KnownTable(
+                owner=m.owner,
+                approach=self._approaches(),
+                distance=m.r,
+                approaching=m.state == APPROACHING,
+                vehicle=m.key - VEHICLE_BASE,
+                synchronised=self._synchronised(t),
+            )
+            self._table_key = key
+        return self._table
 
     def known_vehicles(self, junction: int, t: float) -> KnownVehicles:
         """The RSU map of ``junction`` as the controller's observation."""
@@ -228,23 +253,29 @@ class IntersectionApp:
 
         Returns the number sent (a vehicle without a connection is skipped).
         """
+        m = self.map
+        if len(m) == 0:
+            return 0
         junctions = np.asarray(junctions, np.int64)
         vehicles = np.asarray(vehicles, np.int64) + VEHICLE_BASE
-        rows = self.map.find(junctions, vehicles)
-        ok = rows >= 0
-        ok[ok] = self.map.conn[rows[ok]] >= 0
-        if ok.any():
+        rows = m.find(junctions, vehicles)
+        conn = m.conn[rows]  # rows -1 (absent) are masked below
+        ok = (rows >= 0) & (conn >= 0)
+        n = int(np.count_nonzero(ok))
+        if n:
+            if n < ok.size:
+                junctions, vehicles, conn = junctions[ok], vehicles[ok], conn[ok]
             comm.send(
                 messages(
-                    int(ok.sum()),
+                    n,
                     kind=_ELECTED,
-                    src=junctions[ok],
-                    dst=vehicles[ok],
-                    conn=self.map.conn[rows[ok]],
+                    src=junctions,
+                    dst=vehicles,
+                    conn=conn,
                     size=self.p.payload_bytes,
                     sent=t,
                     stamp=t,
                 ),
                 t,
             )
-        return int(ok.sum())
+        return n

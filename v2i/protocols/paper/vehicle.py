@@ -19,7 +19,7 @@ import numpy as np
 
 from ...params import V2IParams
 from ...types import VEHICLE_BASE, Event, Kind, messages
-from .dynamic_map import LEAVING, DynamicMap
+from .dynamic_map import LEAVING, DynamicMap, compiled
 
 # Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
 _BEACON, _REPORT, _ELECTED, _REQUEST = int(Kind.BEACON), int(Kind.REPORT), int(Kind.ELECTED), int(Kind.REQUEST)
@@ -53,12 +53,20 @@ class VehicleApp:
         self.target = np.full(n_trips, -1, np.int64)
         self.conn = np.full(n_trips, -1, np.int64)
         self.next_report = np.zeros(n_trips)
-        # Latest known state of the vehicles present (set by :meth:`observe`).
+        # Latest known state of the vehicles present (set by :meth:`observe`), sorted by trip row;
+        # _at[trip] is the trip's index in these arrays (-1: not present).
         self.ids = np.zeros(0, np.int64)
-        self.xy = np.zeros((0, 2))
+        self.x = np.zeros(0)
+        self.y = np.zeros(0)
         self.edge = np.zeros(0, np.int64)
         self.speed = np.zeros(0)
+        self._at = np.full(n_trips, -1, np.int64)
         self.connections_opened = 0
+
+    @property
+    def xy(self) -> np.ndarray:
+        """m, positions of the vehicles present, one row per entry of ``ids``."""
+        return np.column_stack([self.x, self.y])
 
     # -- inputs ----------------------------------------------------------------
     def observe(
@@ -66,163 +74,210 @@ class VehicleApp:
     ) -> None:
         """Positions and speeds (GPS) of the equipped vehicles present now; forget those gone."""
         ids = np.asarray(ids, np.int64)
-        present = np.zeros(self.state.size, bool)
-        present[ids] = True
-        gone = self.ids[~present[self.ids]]
+        order = ids.argsort()
+        at, old = self._at, self.ids
+        at[old] = -1
+        self.ids = ids[order]
+        at[self.ids] = np.arange(order.size)
+        gone = old[at[old] < 0]
         if gone.size:
             self.state[gone] = IDLE
             self.target[gone] = -1
             self.conn[gone] = -1
-            self.map.remove_owners(gone)
-        order = np.argsort(ids)
-        self.ids = np.asarray(ids, np.int64)[order]
-        self.xy = np.column_stack([x, y])[order]
+            m = self.map
+            if len(m):  # its records are of the vehicles present at the last fix: drop the others'
+                m.remove_rows(at[m.owner] < 0)
+        self.x = np.asarray(x, float)[order]
+        self.y = np.asarray(y, float)[order]
         self.edge = np.asarray(edge, np.int64)[order]
-        self.speed = (np.full(order.size, np.nan) if speed is None else np.asarray(speed, float))[order]
+        self.speed = np.full(order.size, np.nan) if speed is None else np.asarray(speed, float)[order]
 
     def _row(self, trip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, index into ``self.ids``) of trip rows."""
-        k = np.searchsorted(self.ids, trip)
-        k = np.minimum(k, max(self.ids.size - 1, 0))
-        ok = (self.ids[k] == trip) if self.ids.size else np.zeros(np.size(trip), bool)
-        return ok, k
+        k = self._at[trip]
+        return k >= 0, k
 
     def receive(self, msgs: np.ndarray, events: np.ndarray, comm, t: float) -> None:
         """Handle what arrived for vehicles: beacons, "elected" messages, connection events."""
-        if msgs.size == 0 and events.size == 0:
-            return
-        # Select on field views and take only the needed columns: a broadcast
-        # gives one row per receiver, and copying whole rows is the cost.
-        dst, kind = msgs["dst"], msgs["kind"]
-        to_vehicle = dst >= VEHICLE_BASE
-        sel = np.flatnonzero(to_vehicle & (kind == _BEACON))
-        if sel.size:
-            trip = dst[sel] - VEHICLE_BASE
-            ok, k = self._row(trip)
-            sel, k, trip = sel[ok], k[ok], trip[ok]
-            self.map.upsert(
-                trip,
-                msgs["src"][sel],
-                msgs["recv"][sel],
-                msgs["x"][sel] - self.xy[k, 0],
-                msgs["y"][sel] - self.xy[k, 1],
-            )
-        sel = np.flatnonzero(to_vehicle & (kind == _ELECTED))
-        if sel.size:
-            trip = dst[sel] - VEHICLE_BASE
-            conn = msgs["conn"][sel]
-            ok, k = self._row(trip)
-            ok &= (self.state[trip] == OPEN) & (self.conn[trip] == conn)
-            if ok.any():
-                k, trip, conn = k[ok], trip[ok], conn[ok]
-                comm.send(
-                    messages(
-                        trip.size,
-                        kind=_REQUEST,
-                        src=trip + VEHICLE_BASE,
-                        conn=conn,
-                        size=self.p.payload_bytes,
-                        sent=t,
-                        x=self.xy[k, 0],
-                        y=self.xy[k, 1],
-                        stamp=t,
-                        value=self.edge[k],
-                    ),
-                    t,
+        if msgs.size:
+            # Select on field views and take only the needed columns: a broadcast
+            # gives one row per receiver, and copying whole rows is the cost.
+            dst, kind = msgs["dst"], msgs["kind"]
+            to_vehicle = dst >= VEHICLE_BASE
+            sel = (to_vehicle & (kind == _BEACON)).nonzero()[0]
+            if sel.size:
+                trip = dst[sel] - VEHICLE_BASE
+                k = self._at[trip]
+                ok = k >= 0
+                if not ok.all():
+                    sel, k, trip = sel[ok], k[ok], trip[ok]
+                self.map.upsert(
+                    trip,
+                    msgs["src"][sel],
+                    msgs["recv"][sel],
+                    msgs["x"][sel] - self.x[k],
+                    msgs["y"][sel] - self.y[k],
                 )
+            sel = (to_vehicle & (kind == _ELECTED)).nonzero()[0]
+            if sel.size:
+                self._answer(dst[sel] - VEHICLE_BASE, msgs["conn"][sel], comm, t)
+        if events.size:
+            self._events(events, t)
+
+    def _answer(self, trip: np.ndarray, conn: np.ndarray, comm, t: float) -> None:
+        """8. A vehicle elected over its open connection requests green for its current edge."""
+        k = self._at[trip]
+        ok = (k >= 0) & (self.state[trip] == OPEN) & (self.conn[trip] == conn)
+        if ok.any():
+            k, trip, conn = k[ok], trip[ok], conn[ok]
+            comm.send(
+                messages(
+                    trip.size,
+                    kind=_REQUEST,
+                    src=trip + VEHICLE_BASE,
+                    conn=conn,
+                    size=self.p.payload_bytes,
+                    sent=t,
+                    x=self.x[k],
+                    y=self.y[k],
+                    stamp=t,
+                    value=self.edge[k],
+                ),
+                t,
+            )
+
+    def _events(self, events: np.ndarray, t: float) -> None:
+        """Connections established (the report clock starts) or lost."""
         # Connections of this run's vehicles only (an attacker's invented identities have theirs; v2i.security).
-        ev = events[(events["src"] >= VEHICLE_BASE) & (events["src"] < VEHICLE_BASE + self.state.size)]
-        if ev.size:
-            trip = ev["src"] - VEHICLE_BASE
-            cur = self.conn[trip] == ev["conn"]
-            est = cur & (ev["event"] == _ESTABLISHED)
+        src = events["src"]
+        mine = (src >= VEHICLE_BASE) & (src < VEHICLE_BASE + self.state.size)
+        if not mine.all():
+            events = events[mine]
+            if events.size == 0:
+                return
+            src = events["src"]
+        trip = src - VEHICLE_BASE
+        cur = self.conn[trip] == events["conn"]
+        established = events["event"] == _ESTABLISHED
+        est = cur & established
+        if est.any():
             self.state[trip[est]] = OPEN
             if self.p.report_phase == "random":
                 # The clock starts at a phase of its own: connections open at application ticks, so
                 # starting it at once would put every vehicle's reports in the same millisecond.
-                n = int(est.sum())
+                n = int(np.count_nonzero(est))
                 self.next_report[trip[est]] = t + self.rng.uniform(0.0, self.p.position_send_interval, n)
             else:
-                self.next_report[trip[est]] = ev["t"][est]
-            down = cur & (ev["event"] != _ESTABLISHED)
-            self.state[trip[down]] = IDLE
-            self.conn[trip[down]] = -1
-            self.target[trip[down]] = -1
+                self.next_report[trip[est]] = events["t"][est]
+        down = cur & ~established
+        if down.any():
+            trip = trip[down]
+            self.state[trip] = IDLE
+            self.conn[trip] = -1
+            self.target[trip] = -1
 
     # -- periodic work ---------------------------------------------------------
+    def _leave(self, veh: np.ndarray, comm, t: float) -> None:
+        """9. Close the connections of ``veh`` (trip rows): they start again with the next RSU."""
+        comm.close(self.conn[veh], t)
+        self.state[veh] = IDLE
+        self.conn[veh] = -1
+        self.target[veh] = -1
+
+    def _connect(self, veh: np.ndarray, rsu: np.ndarray, comm, t: float) -> None:
+        """3. Open a connection from each of ``veh`` (trip rows) to its elected RSU."""
+        conns = comm.connect(veh + VEHICLE_BASE, rsu, t)
+        self.connections_opened += conns.size
+        self.state[veh] = OPENING
+        self.target[veh] = rsu
+        self.conn[veh] = conns
+
     def tick(self, comm, t: float) -> None:
         """Expire the maps, disconnect after passing, connect, and send reports."""
         p = self.p
-        self.map.expire(t, p.map_length)
+        m = self.map
+        m.expire(t, p.map_length)
         ids = self.ids
         if ids.size == 0:
             return
-        # 9. Leave: the target is behind (leaving) and far enough, or no longer heard.
-        busy = ids[self.state[ids] != IDLE]
-        if busy.size:
-            rows = self.map.find(busy, self.target[busy])
-            known = rows >= 0
-            passed = np.zeros(busy.size, bool)
-            if known.any():  # the map may be empty: every beacon lost or expired
-                r = rows[known]
-                passed[known] = (self.map.state[r] == LEAVING) & (self.map.r[r] >= p.disconnect_distance)
-            drop = busy[passed | ~known]
+        state = self.state[ids]
+        kernels = compiled()
+        if kernels is not None:
+            # Steps 9 and 2-3 below in one compiled loop (the same vehicles, RSUs and order).
+            drop, veh, rsu = kernels.plan_connections(
+                ids, self.state, self.target, m._i, m._f, p.disconnect_distance, p.connect_distance, IDLE, LEAVING
+            )
             if drop.size:
-                comm.close(self.conn[drop], t)
-                self.state[drop] = IDLE
-                self.conn[drop] = -1
-                self.target[drop] = -1
-        # 2-3. Elect the closest approached RSU and connect to it.
-        idle = self.state[ids] == IDLE
-        m = self.map
-        idle_now = np.zeros(self.state.size, bool)
-        idle_now[ids[idle]] = True
-        cand = (m.state != LEAVING) & (m.r <= p.connect_distance) & idle_now[m.owner]
-        if cand.any():
-            o, k, r = m.owner[cand], m.key[cand], m.r[cand]
-            order = np.lexsort((k, r, o))
-            o, k = o[order], k[order]
-            first = np.r_[True, o[1:] != o[:-1]]
-            veh, rsu = o[first], k[first]
-            conns = comm.connect(veh + VEHICLE_BASE, rsu, t)
-            self.connections_opened += conns.size
-            self.state[veh] = OPENING
-            self.target[veh] = rsu
-            self.conn[veh] = conns
+                self._leave(drop, comm, t)
+            if veh.size:
+                self._connect(veh, rsu, comm, t)
+            if drop.size or veh.size:
+                state = self.state[ids]
+        else:
+            # 9. Leave: the target is behind (leaving) and far enough, or no longer heard.
+            busy = state != IDLE
+            if busy.any():
+                veh = ids[busy]
+                rows = m.find(veh, self.target[veh])
+                known = rows >= 0
+                drop = ~known
+                if known.any():  # the map may be empty: every beacon lost or expired
+                    r = rows[known]
+                    drop[known] = (m.state[r] == LEAVING) & (m.r[r] >= p.disconnect_distance)
+                if drop.any():
+                    self._leave(veh[drop], comm, t)
+                    state = self.state[ids]
+            # 2-3. Elect the closest approached RSU and connect to it. The map holds records of the
+            # vehicles present only (observe), so a record's owner is idle by its state alone.
+            if len(m):
+                owner = m.owner
+                cand = (m.state != LEAVING) & (m.r <= p.connect_distance) & (self.state[owner] == IDLE)
+                if cand.any():
+                    o, k, r = owner[cand], m.key[cand], m.r[cand]
+                    order = np.lexsort((k, r, o))
+                    o, k = o[order], k[order]
+                    first = np.empty(o.size, bool)
+                    first[0] = True
+                    np.not_equal(o[1:], o[:-1], out=first[1:])
+                    self._connect(o[first], k[first], comm, t)
+                    state = self.state[ids]
         # 4. Reports from open connections that are due.
         # Each vehicle reports on its own clock, every position_send_interval
         # from the moment its connection was established (independent timers,
         # not one synchronised burst per tick).
-        due = ids[(self.state[ids] == OPEN) & (self.next_report[ids] < t + self.tick_length - 1e-9)]
-        if due.size and p.report_phase == "random":
+        end = t + self.tick_length - 1e-9
+        k = ((state == OPEN) & (self.next_report[ids] < end)).nonzero()[0]  # indices into ids
+        if k.size == 0:
+            return
+        due = ids[k]
+        interval = p.position_send_interval
+        nr = self.next_report[due]
+        if p.report_phase == "random" and (nr < t).any():  # a clock on time keeps its time
             # A clock that fell behind (its start was learnt after this tick's reports went out)
             # skips whole intervals and keeps its phase; one not due within this tick waits.
-            nr = self.next_report[due]
-            on_time = (
-                nr + np.maximum(0.0, np.ceil((t - nr) / p.position_send_interval - 1e-9)) * p.position_send_interval
-            )
+            on_time = nr + np.maximum(0.0, np.ceil((t - nr) / interval - 1e-9)) * interval
             self.next_report[due] = on_time
-            due = due[on_time < t + self.tick_length - 1e-9]
-        if due.size:
-            _, k = self._row(due)
-            sent = np.maximum(self.next_report[due], t)
-            comm.send(
-                messages(
-                    due.size,
-                    kind=_REPORT,
-                    src=due + VEHICLE_BASE,
-                    conn=self.conn[due],
-                    size=p.payload_bytes,
-                    sent=sent,
-                    x=self.xy[k, 0],
-                    y=self.xy[k, 1],
-                    stamp=sent,
-                    value=self.edge[k],
-                    speed=self.speed[k],
-                ),
-                t,
-            )
-            # A vehicle behind its schedule (a tick longer than the interval) skips, never bursts.
-            self.next_report[due] = np.maximum(
-                self.next_report[due] + p.position_send_interval, sent + p.position_send_interval - 1e-9
-            )
+            in_tick = on_time < end
+            if not in_tick.all():
+                k, due = k[in_tick], due[in_tick]
+                if due.size == 0:
+                    return
+        sent = np.maximum(self.next_report[due], t)
+        comm.send(
+            messages(
+                due.size,
+                kind=_REPORT,
+                src=due + VEHICLE_BASE,
+                conn=self.conn[due],
+                size=p.payload_bytes,
+                sent=sent,
+                x=self.x[k],
+                y=self.y[k],
+                stamp=sent,
+                value=self.edge[k],
+                speed=self.speed[k],
+            ),
+            t,
+        )
+        # A vehicle behind its schedule (a tick longer than the interval) skips, never bursts.
+        self.next_report[due] = np.maximum(self.next_report[due] + interval, sent + interval - 1e-9)

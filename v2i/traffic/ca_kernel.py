@@ -34,6 +34,22 @@ _EPS = 1e-9
 
 
 @njit(cache=True)
+def _speed(v, a, vmax, gap, dawdles, dawdle):  # pragma: no cover - compiled
+    """Cells per step of one vehicle: ``v + a`` capped by ``vmax`` and ``gap``, less ``a`` if it dawdles, at least 0."""
+    s = v + a
+    if vmax < s:
+        s = vmax
+    if gap < s:
+        s = gap
+    if dawdles:
+        if dawdle:
+            s -= a
+        if s < 0:
+            s = 0
+    return s
+
+
+@njit(cache=True)
 def rule(
     key, lane, v, rp, pool, sig, prot, Lc, lane_off, lane_first, nlanes, lane_edge, vmax, cell_l, dawdle,
     dawdles, a, veh, dt, decel, big,
@@ -102,19 +118,7 @@ def rule(
     # followers: brake to the leader's rear
     for i in range(n - 1):
         if lane[i + 1] == lane[i]:
-            s = v[i] + a
-            vm = vmax[lane[i]]
-            if vm < s:
-                s = vm
-            g = key[i + 1] - key[i] - veh
-            if g < s:
-                s = g
-            if dawdles:
-                if dawdle[i]:
-                    s -= a
-                if s < 0:
-                    s = 0
-            speed[i] = s
+            speed[i] = _speed(v[i], a, vmax[lane[i]], key[i + 1] - key[i] - veh, dawdles, dawdle[i])
     to_end = np.empty(nl, np.int64)
     target = np.full(nl, -1, np.int64)
     arriving = np.empty(nl, np.int64)
@@ -164,17 +168,7 @@ def rule(
                 lg = sci
         if at_dest and ov == 0:
             lg = big
-        s = v[r] + a
-        vm = vmax[ln]
-        if vm < s:
-            s = vm
-        if lg < s:
-            s = lg
-        if dawdles:
-            if dawdle[r]:
-                s -= a
-            if s < 0:
-                s = 0
+        s = _speed(v[r], a, vmax[ln], lg, dawdles, dawdle[r])
         if s > te:
             if at_dest:
                 arriving[n_arr] = j

@@ -59,3 +59,15 @@ def canonical_rows(store) -> list[tuple]:
         result.pop("wall_time_s", None)
         out.append((r["config_key"], r["seed"], r["status"], r["error"], r["config"], r["params"], result))
     return sorted(out, key=lambda t: (t[0], t[1]))
+
+
+def kernels_loaded(_arg=None) -> tuple[bool, int]:
+    """Whether this process has numba imported, and how many statistical-radio kernels it holds compiled."""
+    import sys
+
+    if "numba" not in sys.modules:
+        return False, 0
+    from v2i.comm import statkernels
+
+    n = sum(1 for f in vars(statkernels).values() if getattr(f, "overloads", None))
+    return True, n

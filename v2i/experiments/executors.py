@@ -10,7 +10,8 @@ failed) and ``restart()`` (bring the pool back after such a loss).
 * :class:`LocalPool` is the default: a :class:`~concurrent.futures.ProcessPoolExecutor`
   with ``max_tasks_per_child=1``, so every run gets a fresh process (one
   libsumo per process, no state carried from one run to the next), started
-  by a fork server (cheap: the server has v2i and numpy imported already) or
+  by a fork server (cheap: the server has v2i, numpy and numba imported and
+  the compiled kernels loaded already, :mod:`v2i.experiments.warm`) or
   by spawn where there is no fork server. A worker killed mid-run breaks the
   pool (``BrokenProcessPool`` for every task in flight); the sweep then calls
   :meth:`LocalPool.restart` and resubmits those tasks. The fork server and
@@ -141,6 +142,9 @@ PRELOAD = [
     "v2i.config",
     "v2i.experiments.sweep",
     "v2i.simulation",
+    # last: imports numba and runs a few seconds of simulation, so each worker
+    # starts with the compiled kernels loaded (see v2i.experiments.warm)
+    "v2i.experiments.warm",
 ]
 
 

@@ -75,6 +75,7 @@ class Screen:
         self.rejected: dict[str, int] = dict.fromkeys(REASONS, 0)
         # Connection id -> (vehicle node, RSU node) once established (-1: unknown).
         self._peer = np.full((0, 2), -1, np.int64)
+        self._counts = np.zeros(len(REASONS), np.int64)  # rejections by reason, for the compiled check
 
     def learn(self, events: np.ndarray) -> None:
         """Remember the connections established to RSUs (``events``: :data:`v2i.types.EVENT_DTYPE` rows)."""
@@ -137,6 +138,24 @@ class Screen:
                 self.rejected[reason] += n
                 good &= ~hit
         return rows[good]
+
+    def inbox(self, kernel, msgs: np.ndarray, jx: np.ndarray, jy: np.ndarray, report: int, request: int):
+        """:meth:`accepted` and the selection of an RSU's reports and requests, in one compiled loop.
+
+        ``kernel`` is :func:`v2i.protocols.paper.compiled.rsu_inbox`; ``jx``,
+        ``jy`` (m) the junctions' positions. Returns its columns: the accepted
+        reports (RSU, sender, stamp, position relative to the light, reception
+        time, connection, speed) and requests (RSU, edge, reception time).
+        """
+        counts = self._counts
+        out = kernel(
+            msgs, self._peer, self.limit, _KINDS, _POSITIONED, _TCP, jx, jy, VEHICLE_BASE, report, request, counts
+        )
+        if counts.any():
+            for reason, n in zip(REASONS, counts.tolist()):
+                self.rejected[reason] += n
+            counts[:] = 0
+        return out
 
     def counts(self) -> dict[str, int]:
         """``malformed_rejected.REASON`` -> count, for the reasons that occurred."""

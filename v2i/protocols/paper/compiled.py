@@ -22,16 +22,63 @@ from numba import njit
 
 
 @njit(cache=True)
-def upsert(
-    ints, floats, depth, ck, order, owner, key, t, x, y, heard, conn, speed, r, cos, sin, eps, app, leaving
-):  # pragma: no cover - compiled
-    """The upsert of :class:`~v2i.protocols.paper.dynamic_map.DynamicMap` on its blocks; returns the new blocks.
+def _before(ck, t, i, j):  # pragma: no cover - compiled
+    """Whether entry ``i`` comes strictly before ``j`` in ``np.lexsort((t, ck))`` (nan times last)."""
+    if ck[i] != ck[j]:
+        return ck[i] < ck[j]
+    a, b = t[i], t[j]
+    return a < b or (b != b and a == a)
 
-    ``order`` is the batch's order (by record, then time); ``conn`` and
-    ``speed`` are empty where not given; ``r``, ``cos`` and ``sin`` are each
-    entry's distance and bearing.
+
+@njit(cache=True)
+def lex_order(ck, t):  # pragma: no cover - compiled
+    """``np.lexsort((t, ck))``: the entries by ``ck``, then ``t`` (nan last), ties in their order.
+
+    A stable merge sort with numpy's ordering of floats, so the permutation is lexsort's.
     """
     n = ck.size
+    idx = np.arange(n)
+    if n < 2:
+        return idx
+    buf = np.empty(n, np.int64)
+    width = 1
+    while width < n:
+        for lo in range(0, n, 2 * width):
+            mid = min(lo + width, n)
+            hi = min(lo + 2 * width, n)
+            i, j, k = lo, mid, lo
+            while i < mid and j < hi:
+                if _before(ck, t, idx[j], idx[i]):  # the right run's entry only if strictly before
+                    buf[k] = idx[j]
+                    j += 1
+                else:
+                    buf[k] = idx[i]
+                    i += 1
+                k += 1
+            while i < mid:
+                buf[k] = idx[i]
+                i += 1
+                k += 1
+            while j < hi:
+                buf[k] = idx[j]
+                j += 1
+                k += 1
+        idx, buf = buf, idx
+        width *= 2
+    return idx
+
+
+@njit(cache=True)
+def upsert(ints, floats, depth, owner, key, t, x, y, heard, conn, speed, r, eps, app, leaving):  # pragma: no cover
+    """The upsert of :class:`~v2i.protocols.paper.dynamic_map.DynamicMap` on its blocks; returns the new blocks.
+
+    ``conn`` and ``speed`` are empty where not given; ``r`` is each entry's
+    distance (numpy's ``hypot``). The batch is taken by record, then time
+    (:func:`lex_order`); the bearing is ``x / r``, ``y / r`` where ``r > 0``.
+    """
+    n = owner.size
+    ck = (owner << 32) | key
+    order = lex_order(ck, t)
     table = ints[:, 0]
     m = table.size
     # The records absent from the table, once each, in key order, with their first entry.
@@ -87,7 +134,7 @@ def upsert(
             floats[row, 1] = h
         floats[row, 2], floats[row, 3], floats[row, 4] = x[i], y[i], d
         if d > 0:
-            floats[row, 5], floats[row, 6] = cos[i], sin[i]
+            floats[row, 5], floats[row, 6] = x[i] / d, y[i] / d
         floats[row, 7] = speed[i] if has_speed else np.nan
         if has_conn and conn[i] >= 0:
             ints[row, 3] = conn[i]
@@ -147,3 +194,147 @@ def plan_connections(ids, state, target, ints, floats, disconnect, connect, idle
             veh[n_veh], rsu[n_veh], best[n_veh] = o, ints[row, 2], r
             n_veh += 1
     return drop[:n_drop], veh[:n_veh], rsu[:n_veh]
+
+
+@njit(cache=True)
+def vehicle_inbox(msgs, at, vx, vy, base, beacon, elected):  # pragma: no cover - compiled
+    """What :meth:`VehicleApp.receive <v2i.protocols.paper.vehicle.VehicleApp.receive>` reads of a delivery.
+
+    ``msgs`` are :data:`~v2i.types.MESSAGE_DTYPE` rows; ``at`` the index of each
+    trip among the vehicles present (-1: absent), ``vx``, ``vy`` their
+    positions. Returns the beacons heard by vehicles present (trip, RSU,
+    reception time, the RSU's position relative to the vehicle) and the
+    "elected" messages (trip, connection), each in delivery order.
+    """
+    n = msgs.size
+    owner = np.empty(n, np.int64)
+    key = np.empty(n, np.int64)
+    t = np.empty(n)
+    dx = np.empty(n)
+    dy = np.empty(n)
+    e_trip = np.empty(n, np.int64)
+    e_conn = np.empty(n, np.int64)
+    nb = ne = 0
+    for i in range(n):
+        dst = msgs[i]["dst"]
+        if dst < base:
+            continue
+        kind = msgs[i]["kind"]
+        if kind == beacon:
+            trip = dst - base
+            if trip >= at.size:
+                continue
+            k = at[trip]
+            if k < 0:
+                continue
+            owner[nb], key[nb], t[nb] = trip, msgs[i]["src"], msgs[i]["recv"]
+            dx[nb], dy[nb] = msgs[i]["x"] - vx[k], msgs[i]["y"] - vy[k]
+            nb += 1
+        elif kind == elected:
+            e_trip[ne], e_conn[ne] = dst - base, msgs[i]["conn"]
+            ne += 1
+    return owner[:nb], key[:nb], t[:nb], dx[:nb], dy[:nb], e_trip[:ne], e_conn[:ne]
+
+
+@njit(cache=True)
+def vehicle_events(events, state, conn, target, next_report, base, established, opened, idle, draw):  # pragma: no cover
+    """The connection events of :meth:`VehicleApp._events <v2i.protocols.paper.vehicle.VehicleApp._events>`.
+
+    Events of the run's vehicles on their current connection: established
+    ones open it (the report clock starts at the event's time unless
+    ``draw``), the others close it. Returns the trips whose connection opened
+    (in event order), whose report phase the caller draws when ``draw``.
+    """
+    n, n_trips = events.size, state.size
+    trip = np.empty(n, np.int64)
+    cur = np.zeros(n, np.bool_)
+    for i in range(n):  # on the connections as they were before any of these events
+        src = events[i]["src"]
+        if src >= base and src < base + n_trips:
+            trip[i] = src - base
+            cur[i] = conn[trip[i]] == events[i]["conn"]
+    opened_trips = np.empty(n, np.int64)
+    k = 0
+    for i in range(n):
+        if cur[i] and events[i]["event"] == established:
+            state[trip[i]] = opened
+            if not draw:
+                next_report[trip[i]] = events[i]["t"]
+            opened_trips[k] = trip[i]
+            k += 1
+    for i in range(n):
+        if cur[i] and events[i]["event"] != established:
+            v = trip[i]
+            state[v], conn[v], target[v] = idle, -1, -1
+    return opened_trips[:k]
+
+
+@njit(cache=True)
+def rsu_inbox(msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, request, rejected):  # pragma: no cover
+    """What :meth:`IntersectionApp.receive <v2i.protocols.paper.intersection.IntersectionApp.receive>` reads of a delivery.
+
+    The check of :meth:`Screen.accepted <v2i.protocols.screen.Screen.accepted>`
+    on every row addressed to an RSU (``kinds``, ``positioned``, ``tcp``: its
+    membership tables by ``kind + 128``; ``peer``: its connections), each
+    rejected row counted in ``rejected`` under the first reason it breaks.
+    Returns the accepted reports (RSU, sender, stamp, position relative to the
+    light, reception time, connection, speed) and requests (RSU, edge,
+    reception time), in delivery order.
+    """
+    n = msgs.size
+    j_out = np.empty(n, np.int64)
+    src_out = np.empty(n, np.int64)
+    stamp = np.empty(n)
+    dx = np.empty(n)
+    dy = np.empty(n)
+    recv = np.empty(n)
+    conn_out = np.empty(n, np.int64)
+    speed = np.empty(n)
+    q_j = np.empty(n, np.int64)
+    q_edge = np.empty(n, np.int64)
+    q_t = np.empty(n)
+    n_peer = peer.shape[0]
+    nr = nq = 0
+    for i in range(n):
+        dst = msgs[i]["dst"]
+        if dst < 0 or dst >= base:
+            continue
+        kind = np.intp(msgs[i]["kind"]) + 128
+        size = msgs[i]["size"]
+        src, conn = msgs[i]["src"], msgs[i]["conn"]
+        if not kinds[kind]:
+            rejected[0] += 1
+            continue
+        if positioned[kind] and not (
+            np.isfinite(msgs[i]["x"]) and np.isfinite(msgs[i]["y"]) and np.isfinite(msgs[i]["stamp"])
+        ):
+            rejected[1] += 1
+            continue
+        if size < 0 or size > limit:
+            rejected[2] += 1
+            continue
+        if tcp[kind] and not (conn >= 0 and conn < n_peer and peer[conn, 0] == src and peer[conn, 1] == dst):
+            rejected[3] += 1
+            continue
+        k = kind - 128
+        if k == report:
+            j_out[nr], src_out[nr], stamp[nr] = dst, src, msgs[i]["stamp"]
+            dx[nr], dy[nr] = msgs[i]["x"] - jx[dst], msgs[i]["y"] - jy[dst]
+            recv[nr], conn_out[nr], speed[nr] = msgs[i]["recv"], conn, msgs[i]["speed"]
+            nr += 1
+        elif k == request:
+            q_j[nq], q_edge[nq], q_t[nq] = dst, msgs[i]["value"], msgs[i]["recv"]
+            nq += 1
+    return (
+        j_out[:nr],
+        src_out[:nr],
+        stamp[:nr],
+        dx[:nr],
+        dy[:nr],
+        recv[:nr],
+        conn_out[:nr],
+        speed[:nr],
+        q_j[:nq],
+        q_edge[:nq],
+        q_t[:nq],
+    )

@@ -41,7 +41,6 @@ _KEY_BITS = 32
 #: The numpy code gives the same tables; False keeps to it (the tests compare the two).
 USE_COMPILED = True
 _compiled = None
-_FIRST = np.zeros(1, np.intp)
 _NO_INTS = np.zeros(0, np.int64)
 _NO_FLOATS = np.zeros(0)
 
@@ -165,27 +164,16 @@ class DynamicMap:
         n = owner.size
         if n == 0:
             return
-        self.version += 1
 
         def col(a, dtype):
             a = np.ascontiguousarray(a, dtype)  # one compiled signature for every caller
             return a if a.shape == (n,) else np.full(n, a, dtype)
 
         key, t, x, y = col(key, np.int64), col(t, float), col(x, float), col(y, float)
-        ck = (owner << _KEY_BITS) | key
         kernels = compiled()
         if kernels is not None:
-            # The same update as below, in one compiled loop: the order, distances and bearings
-            # are numpy's (computed here), and the loop only compares and assigns.
-            order = np.lexsort((t, ck)) if n > 1 else _FIRST
-            r = np.hypot(x, y)
-            safe = np.where(r > 0, r, 1.0)
-            self._i, self._f = kernels.upsert(
-                self._i,
-                self._f,
-                self.depth,
-                ck,
-                order,
+            self.upsert_columns(
+                kernels,
                 owner,
                 key,
                 t,
@@ -194,14 +182,10 @@ class DynamicMap:
                 t if heard is None else col(heard, float),
                 _NO_INTS if conn is None else col(conn, np.int64),
                 _NO_FLOATS if speed is None else col(speed, float),
-                r,
-                x / safe,
-                y / safe,
-                _EPS,
-                APPROACHING,
-                LEAVING,
             )
             return
+        self.version += 1
+        ck = (owner << _KEY_BITS) | key
         starts = None
         if n > 1:
             order = np.lexsort((t, ck))  # by record, then time (ties: batch order)
@@ -225,6 +209,36 @@ class DynamicMap:
             self._update(ck, owner, key, t, x, y, heard, conn, speed)
         else:
             self._update_repeated(starts, ck, owner, key, t, x, y, heard, conn, speed)
+
+    def upsert_columns(self, kernels, owner, key, t, x, y, heard, conn, speed) -> None:
+        """:meth:`upsert` through the compiled loop, on columns ready for it.
+
+        ``kernels`` is :func:`compiled`'s module; every argument a contiguous
+        array of one row per entry (int64 ``owner``, ``key``, ``conn``, float64
+        the others), ``conn`` and ``speed`` empty where not given. The loop
+        sorts the batch as :meth:`upsert` does and only compares and assigns;
+        the distances are numpy's.
+        """
+        if owner.size == 0:
+            return
+        self.version += 1
+        self._i, self._f = kernels.upsert(
+            self._i,
+            self._f,
+            self.depth,
+            owner,
+            key,
+            t,
+            x,
+            y,
+            heard,
+            conn,
+            speed,
+            np.hypot(x, y),
+            _EPS,
+            APPROACHING,
+            LEAVING,
+        )
 
     def _rows(self, ck, owner, key, heard) -> np.ndarray:
         """Rows of the sorted, distinct keys ``ck``, inserting the absent ones (``fst`` = ``lst`` = ``heard``)."""

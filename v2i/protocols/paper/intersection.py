@@ -25,7 +25,7 @@ from ...params import V2IParams
 from ...scenario import Network
 from ...types import VEHICLE_BASE, Event, Kind, KnownTable, KnownVehicles, messages
 from ..screen import MAX_PAYLOAD_BYTES, Screen, to_rsus
-from .dynamic_map import APPROACHING, DynamicMap
+from .dynamic_map import APPROACHING, DynamicMap, compiled
 
 # Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
 _BEACON, _REPORT, _ELECTED, _REQUEST = int(Kind.BEACON), int(Kind.REPORT), int(Kind.ELECTED), int(Kind.REQUEST)
@@ -126,7 +126,17 @@ class IntersectionApp:
         """Reports update the map; requests are queued for the signal heads; closes drop records."""
         if events.size:
             self.screen.learn(events)
-        if msgs.size:
+        kernels = compiled()
+        if kernels is not None and msgs.size:
+            # The screen's check, the reports' selection and the map update in compiled loops.
+            j, src, stamp, dx, dy, heard, conn, speed, q_j, q_edge, q_t = self.screen.inbox(
+                kernels.rsu_inbox, msgs, self._jx, self._jy, _REPORT, _REQUEST
+            )
+            if j.size:
+                self.map.upsert_columns(kernels, j, src, stamp, dx, dy, heard, conn, speed)
+            if q_j.size:
+                self.requests += zip(q_j.tolist(), q_edge.tolist(), q_t.tolist())
+        elif msgs.size:
             # The rows to RSUs that are well formed (the others are rejected, and counted).
             rows = self.screen.accepted(msgs, to_rsus(msgs))
             if rows.size:

@@ -21,6 +21,9 @@ from ...params import V2IParams
 from ...types import VEHICLE_BASE, Event, Kind, messages
 from .dynamic_map import LEAVING, DynamicMap, compiled
 
+_NO_INTS = np.zeros(0, np.int64)
+_NO_FLOATS = np.zeros(0)
+
 # Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
 _BEACON, _REPORT, _ELECTED, _REQUEST = int(Kind.BEACON), int(Kind.REPORT), int(Kind.ELECTED), int(Kind.REQUEST)
 _ESTABLISHED = int(Event.ESTABLISHED)
@@ -99,6 +102,34 @@ class VehicleApp:
 
     def receive(self, msgs: np.ndarray, events: np.ndarray, comm, t: float) -> None:
         """Handle what arrived for vehicles: beacons, "elected" messages, connection events."""
+        kernels = compiled()
+        if kernels is not None:
+            # The same selection, map update and events, each in one compiled loop.
+            if msgs.size:
+                trip, rsu, heard, dx, dy, e_trip, e_conn = kernels.vehicle_inbox(
+                    msgs, self._at, self.x, self.y, VEHICLE_BASE, _BEACON, _ELECTED
+                )
+                if trip.size:
+                    self.map.upsert_columns(kernels, trip, rsu, heard, dx, dy, heard, _NO_INTS, _NO_FLOATS)
+                if e_trip.size:
+                    self._answer(e_trip, e_conn, comm, t)
+            if events.size:
+                draw = self.p.report_phase == "random"
+                opened = kernels.vehicle_events(
+                    events,
+                    self.state,
+                    self.conn,
+                    self.target,
+                    self.next_report,
+                    VEHICLE_BASE,
+                    _ESTABLISHED,
+                    OPEN,
+                    IDLE,
+                    draw,
+                )
+                if draw and opened.size:
+                    self.next_report[opened] = t + self.rng.uniform(0.0, self.p.position_send_interval, opened.size)
+            return
         if msgs.size:
             # Select on field views and take only the needed columns: a broadcast
             # gives one row per receiver, and copying whole rows is the cost.

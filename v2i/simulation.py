@@ -265,6 +265,14 @@ class Simulation:
         self._native_onsets: dict[int, list[float]] = {k: [] for k in self._native_idx}
         self._native_state: dict[int, str] = {}
         self._intervals = np.array([c.interval for c in self.controllers], float)
+        # (junction index, edge index) -> the phase giving that approach green, for the requests.
+        edge_index = {e.id: k for k, e in enumerate(net.edges)}
+        self._request_phase = {
+            (k, edge_index[eid]): j.phase_of(eid)
+            for k, j in enumerate(net.junctions)
+            for eid in j.incoming
+            if eid in edge_index
+        }
         self.next_decide = np.where(np.isfinite(self._intervals), 0.0, np.inf)
         # A request answers a decision; an open-loop controller (interval inf)
         # never decides, so a request at its junction is not its own.
@@ -516,13 +524,15 @@ class Simulation:
 
     def _apply_requests(self) -> None:
         """Hand the protocol's green requests to the signal heads (of junctions that decide)."""
-        net = self.scenario.network
-        for j, edge, t in self.protocol.take_requests():
-            if self._takes_requests[j]:
-                junction = net.junctions[j]
-                eid = net.edges[edge].id if 0 <= edge < len(net.edges) else None
-                if eid in junction.incoming:
-                    self.heads[j].request(junction.phase_of(eid), t)
+        requests = self.protocol.take_requests()
+        if not requests:
+            return
+        phase_of, takes = self._request_phase, self._takes_requests
+        for j, edge, t in requests:
+            if takes[j]:
+                phase = phase_of.get((j, edge))  # None: not one of the junction's approaches
+                if phase is not None:
+                    self.heads[j].request(phase, t)
 
     def _app_tick(self, tau: float) -> None:
         v2i = self.v2i_active

@@ -345,14 +345,15 @@ def messages(n: int, **fields) -> np.ndarray:
 
     Unset fields: ``dst = conn = -1``, ``recv = speed = nan``, the rest zero.
     """
-    out = np.zeros(n, dtype=MESSAGE_DTYPE)
-    out["dst"] = -1
-    out["conn"] = -1
-    out["recv"] = np.nan
-    out["speed"] = np.nan
+    out = _UNSET.repeat(n)  # the unset row's bytes, n times: one copy, not one pass per default
     for k, val in fields.items():
         out[k] = val
     return out
+
+
+_UNSET = np.zeros(1, dtype=MESSAGE_DTYPE)
+_UNSET["dst"] = _UNSET["conn"] = -1
+_UNSET["recv"] = _UNSET["speed"] = np.nan
 
 
 @attrs.frozen

@@ -338,3 +338,87 @@ def rsu_inbox(msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, r
         q_edge[:nq],
         q_t[:nq],
     )
+
+
+@njit(cache=True)
+def approaches(ints, floats, dirs_score):  # pragma: no cover - compiled
+    """Approach of every row of an RSU map's blocks (:meth:`IntersectionApp._approaches <v2i.protocols.paper.intersection.IntersectionApp._approaches>`).
+
+    ``dirs_score[j]`` holds junction ``j``'s approaches' x and y components
+    and 0 (or -inf: padding); a row's approach is the first of the highest
+    ``x * cos + y * sin + pad`` (numpy's ``argmax``: a nan wins).
+    """
+    m, w = ints.shape[0], dirs_score.shape[2]
+    out = np.empty(m, np.int64)
+    for row in range(m):
+        o = ints[row, 1]
+        c, s = floats[row, 5], floats[row, 6]
+        best = 0
+        top = dirs_score[o, 0, 0] * c + dirs_score[o, 1, 0] * s + dirs_score[o, 2, 0]
+        for a in range(1, w):
+            if top != top:
+                break
+            v = dirs_score[o, 0, a] * c + dirs_score[o, 1, a] * s + dirs_score[o, 2, a]
+            if v > top or v != v:
+                best, top = a, v
+        out[row] = best
+    return out
+
+
+@njit(cache=True)
+def synchronised(ints, floats, n_owners, cutoff):  # pragma: no cover - compiled
+    """Per owner ``0 .. n_owners - 1``: no record last heard before ``cutoff`` (s)."""
+    out = np.ones(n_owners, np.bool_)
+    for row in range(ints.shape[0]):
+        o = ints[row, 1]
+        if floats[row, 1] < cutoff and o >= 0 and o < n_owners:
+            out[o] = False
+    return out
+
+
+@njit(cache=True)
+def due_reports(ids, state, next_report, t, end, interval, catch_up, opened):  # pragma: no cover - compiled
+    """Step 4 of :meth:`VehicleApp.tick <v2i.protocols.paper.vehicle.VehicleApp.tick>`: the reports due within the tick.
+
+    Of the vehicles ``ids`` (trip rows, increasing) with an open connection,
+    those whose report clock falls before ``end`` (s); with ``catch_up`` (the
+    random phases) a clock behind ``t`` first skips whole intervals, and a
+    vehicle then no longer due waits. Returns their indices into ``ids`` and
+    the times the reports are sent, and moves their clocks on by an
+    interval, as the numpy code does (``np.maximum``'s choices, its nan
+    included).
+    """
+    n = ids.size
+    k = np.empty(n, np.int64)
+    nk = 0
+    behind = False
+    for q in range(n):
+        v = ids[q]
+        if state[v] == opened and next_report[v] < end:
+            k[nk] = q
+            nk += 1
+            if next_report[v] < t:
+                behind = True
+    if catch_up and behind:
+        kept = 0
+        for e in range(nk):
+            v = ids[k[e]]
+            nr = next_report[v]
+            c = np.ceil((t - nr) / interval - 1e-9)
+            if 0.0 >= c:  # np.maximum(0.0, c)
+                c = 0.0
+            on_time = nr + c * interval
+            next_report[v] = on_time
+            if on_time < end:
+                k[kept] = k[e]
+                kept += 1
+        nk = kept
+    sent = np.empty(nk)
+    for e in range(nk):
+        v = ids[k[e]]
+        nr = next_report[v]
+        s = nr if (nr >= t or nr != nr) else t  # np.maximum(nr, t)
+        sent[e] = s
+        a, b = nr + interval, s + interval - 1e-9
+        next_report[v] = a if (a >= b or a != a) else b
+    return k[:nk], sent

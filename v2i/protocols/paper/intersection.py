@@ -177,7 +177,10 @@ class IntersectionApp:
         """Approach of every map row: the one whose upstream direction is closest to the row's bearing."""
         m = self.map
         if self._approach_key != m.version:
-            if len(m):
+            kernels = compiled()
+            if kernels is not None:
+                self._approach = kernels.approaches(m._i, m._f, self._dirs_score)
+            elif len(m):
                 d = self._dirs_score[m.owner]  # (rows, [x, y, padding], approaches)
                 score = d[:, 0] * m.cos[:, None] + d[:, 1] * m.sin[:, None] + d[:, 2]
                 self._approach = score.argmax(axis=1)
@@ -190,7 +193,12 @@ class IntersectionApp:
         """Per junction of the network: whether its map is synchronised at ``t``."""
         key = (t, self.map.version)
         if self._sync_key != key:
-            self._sync = self.map.synchronised(self._junctions, t, self.p.map_timeout)
+            kernels = compiled()
+            if kernels is not None:  # the map's rule (DynamicMap.synchronised), for every junction in one loop
+                m = self.map
+                self._sync = kernels.synchronised(m._i, m._f, self._junctions.size, t - self.p.map_timeout - 1e-9)
+            else:
+                self._sync = self.map.synchronised(self._junctions, t, self.p.map_timeout)
             self._sync_key = key
         return self._sync
 

@@ -231,7 +231,6 @@ class VehicleApp:
         ids = self.ids
         if ids.size == 0:
             return
-        state = self.state[ids]
         kernels = compiled()
         if kernels is not None:
             # Steps 9 and 2-3 below in one compiled loop (the same vehicles, RSUs and order).
@@ -242,9 +241,38 @@ class VehicleApp:
                 self._leave(drop, comm, t)
             if veh.size:
                 self._connect(veh, rsu, comm, t)
-            if drop.size or veh.size:
-                state = self.state[ids]
+            # 4. The reports due, their times and the clocks moved on in one compiled loop.
+            k, sent = kernels.due_reports(
+                ids,
+                self.state,
+                self.next_report,
+                t,
+                t + self.tick_length - 1e-9,
+                p.position_send_interval,
+                p.report_phase == "random",
+                OPEN,
+            )
+            if k.size:
+                due = ids[k]
+                comm.send(
+                    messages(
+                        due.size,
+                        kind=_REPORT,
+                        src=due + VEHICLE_BASE,
+                        conn=self.conn[due],
+                        size=p.payload_bytes,
+                        sent=sent,
+                        x=self.x[k],
+                        y=self.y[k],
+                        stamp=sent,
+                        value=self.edge[k],
+                        speed=self.speed[k],
+                    ),
+                    t,
+                )
+            return
         else:
+            state = self.state[ids]
             # 9. Leave: the target is behind (leaving) and far enough, or no longer heard.
             busy = state != IDLE
             if busy.any():

@@ -345,15 +345,16 @@ def messages(n: int, **fields) -> np.ndarray:
 
     Unset fields: ``dst = conn = -1``, ``recv = speed = nan``, the rest zero.
     """
-    out = _UNSET.repeat(n)  # the unset row's bytes, n times: one copy, not one pass per default
+    out = UNSET.repeat(n)  # the unset row's bytes, n times: one copy, not one pass per default
     for k, val in fields.items():
         out[k] = val
     return out
 
 
-_UNSET = np.zeros(1, dtype=MESSAGE_DTYPE)
-_UNSET["dst"] = _UNSET["conn"] = -1
-_UNSET["recv"] = _UNSET["speed"] = np.nan
+#: One message with every field unset (:func:`messages`' defaults), to copy from.
+UNSET = np.zeros(1, dtype=MESSAGE_DTYPE)
+UNSET["dst"] = UNSET["conn"] = -1
+UNSET["recv"] = UNSET["speed"] = np.nan
 
 
 @attrs.frozen

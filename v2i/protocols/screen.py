@@ -94,6 +94,19 @@ class Screen:
         self._peer[est["conn"], 0] = est["src"]
         self._peer[est["conn"], 1] = est["dst"]
 
+    def learn_compiled(self, kernel, events: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`learn` in one compiled loop (``kernel``: :func:`v2i.protocols.paper.compiled.rsu_events`).
+
+        Returns the (RSU, vehicle node) of the other events at RSUs (closes, failures), in order.
+        """
+        top, down_j, down_v = kernel(events, self._peer, VEHICLE_BASE, _ESTABLISHED)
+        if top:  # grown as learn grows it, then written
+            grown = np.full((max(top, 2 * self._peer.shape[0]), 2), -1, np.int64)
+            grown[: self._peer.shape[0]] = self._peer
+            self._peer = grown
+            top, down_j, down_v = kernel(events, self._peer, VEHICLE_BASE, _ESTABLISHED)
+        return down_j, down_v
+
     def keep(self, msgs: np.ndarray) -> np.ndarray:
         """Boolean mask of the rows of ``msgs`` to read (False: a malformed message to an RSU, counted)."""
         ok = np.ones(msgs.size, bool)

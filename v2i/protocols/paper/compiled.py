@@ -197,43 +197,57 @@ def plan_connections(ids, state, target, ints, floats, disconnect, connect, idle
 
 
 @njit(cache=True)
-def vehicle_inbox(msgs, at, vx, vy, base, beacon, elected):  # pragma: no cover - compiled
+def vehicle_inbox(
+    msgs, at, vx, vy, edge, state, conns, base, beacon, elected, request, opened, payload, t, unset
+):  # pragma: no cover - compiled
     """What :meth:`VehicleApp.receive <v2i.protocols.paper.vehicle.VehicleApp.receive>` reads of a delivery.
 
     ``msgs`` are :data:`~v2i.types.MESSAGE_DTYPE` rows; ``at`` the index of each
-    trip among the vehicles present (-1: absent), ``vx``, ``vy`` their
-    positions. Returns the beacons heard by vehicles present (trip, RSU,
-    reception time, the RSU's position relative to the vehicle) and the
-    "elected" messages (trip, connection), each in delivery order.
+    trip among the vehicles present (-1: absent), ``vx``, ``vy``, ``edge``
+    their positions and edges; ``state`` and ``conns`` the trips' connection
+    states and ids. Returns the beacons heard by vehicles present (trip, RSU,
+    reception time, the RSU's position relative to the vehicle), in delivery
+    order, and the answers to the "elected" messages (step 8: a request for
+    green on the vehicle's edge, from a vehicle present, elected over its open
+    connection), as message rows built from ``unset`` (:func:`v2i.types.messages`'
+    unset row) at ``t`` (s).
     """
     n = msgs.size
     owner = np.empty(n, np.int64)
     key = np.empty(n, np.int64)
-    t = np.empty(n)
+    heard = np.empty(n)
     dx = np.empty(n)
     dy = np.empty(n)
-    e_trip = np.empty(n, np.int64)
-    e_conn = np.empty(n, np.int64)
+    e_row = np.empty(n, np.int64)
     nb = ne = 0
     for i in range(n):
         dst = msgs[i]["dst"]
         if dst < base:
             continue
         kind = msgs[i]["kind"]
+        trip = dst - base
+        if trip >= at.size:
+            continue
+        k = at[trip]
         if kind == beacon:
-            trip = dst - base
-            if trip >= at.size:
-                continue
-            k = at[trip]
             if k < 0:
                 continue
-            owner[nb], key[nb], t[nb] = trip, msgs[i]["src"], msgs[i]["recv"]
+            owner[nb], key[nb], heard[nb] = trip, msgs[i]["src"], msgs[i]["recv"]
             dx[nb], dy[nb] = msgs[i]["x"] - vx[k], msgs[i]["y"] - vy[k]
             nb += 1
-        elif kind == elected:
-            e_trip[ne], e_conn[ne] = dst - base, msgs[i]["conn"]
+        elif kind == elected and k >= 0 and state[trip] == opened and conns[trip] == msgs[i]["conn"]:
+            e_row[ne] = i
             ne += 1
-    return owner[:nb], key[:nb], t[:nb], dx[:nb], dy[:nb], e_trip[:ne], e_conn[:ne]
+    answers = np.empty(ne, dtype=unset.dtype)
+    for q in range(ne):
+        i = e_row[q]
+        trip = msgs[i]["dst"] - base
+        k = at[trip]
+        answers[q] = unset[0]
+        a = answers[q]
+        a["kind"], a["src"], a["conn"], a["size"] = request, trip + base, msgs[i]["conn"], payload
+        a["sent"], a["x"], a["y"], a["stamp"], a["value"] = t, vx[k], vy[k], t, edge[k]
+    return owner[:nb], key[:nb], heard[:nb], dx[:nb], dy[:nb], answers
 
 
 @njit(cache=True)
@@ -377,16 +391,35 @@ def synchronised(ints, floats, n_owners, cutoff):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def due_reports(ids, state, next_report, t, end, interval, catch_up, opened):  # pragma: no cover - compiled
+def due_reports(
+    ids,
+    state,
+    next_report,
+    t,
+    end,
+    interval,
+    catch_up,
+    opened,
+    conns,
+    vx,
+    vy,
+    edge,
+    speed,
+    base,
+    payload,
+    report,
+    unset,
+):  # pragma: no cover - compiled
     """Step 4 of :meth:`VehicleApp.tick <v2i.protocols.paper.vehicle.VehicleApp.tick>`: the reports due within the tick.
 
     Of the vehicles ``ids`` (trip rows, increasing) with an open connection,
     those whose report clock falls before ``end`` (s); with ``catch_up`` (the
     random phases) a clock behind ``t`` first skips whole intervals, and a
-    vehicle then no longer due waits. Returns their indices into ``ids`` and
-    the times the reports are sent, and moves their clocks on by an
-    interval, as the numpy code does (``np.maximum``'s choices, its nan
-    included).
+    vehicle then no longer due waits. Returns the reports (message rows built
+    from ``unset``, each sent at its clock or ``t``, with the position, edge
+    and speed of ``vx``, ``vy``, ``edge``, ``speed``: one entry per ``ids``),
+    and moves their clocks on by an interval, as the numpy code does
+    (``np.maximum``'s choices, its nan included).
     """
     n = ids.size
     k = np.empty(n, np.int64)
@@ -413,12 +446,79 @@ def due_reports(ids, state, next_report, t, end, interval, catch_up, opened):  #
                 k[kept] = k[e]
                 kept += 1
         nk = kept
-    sent = np.empty(nk)
+    out = np.empty(nk, dtype=unset.dtype)
     for e in range(nk):
-        v = ids[k[e]]
+        q = k[e]
+        v = ids[q]
         nr = next_report[v]
         s = nr if (nr >= t or nr != nr) else t  # np.maximum(nr, t)
-        sent[e] = s
         a, b = nr + interval, s + interval - 1e-9
         next_report[v] = a if (a >= b or a != a) else b
-    return k[:nk], sent
+        out[e] = unset[0]
+        r = out[e]
+        r["kind"], r["src"], r["conn"], r["size"], r["sent"] = report, v + base, conns[v], payload, s
+        r["x"], r["y"], r["stamp"], r["value"], r["speed"] = vx[q], vy[q], s, edge[q], speed[q]
+    return out
+
+
+@njit(cache=True)
+def rsu_events(events, peer, base, established):  # pragma: no cover - compiled
+    """The connection events an RSU side reads: :meth:`Screen.learn <v2i.protocols.screen.Screen.learn>` and the closes.
+
+    Writes each connection established to an RSU into ``peer`` (connection
+    id -> vehicle node, RSU node) and returns 0 with the (RSU, vehicle) of
+    every other event at an RSU, in event order; where ``peer`` is too small
+    it writes nothing and returns the rows it needs.
+    """
+    n = events.size
+    top = 0
+    for i in range(n):
+        dst = events[i]["dst"]
+        if events[i]["event"] == established and dst >= 0 and dst < base:
+            top = max(top, events[i]["conn"] + 1)
+    down_j = np.empty(n, np.int64)
+    down_v = np.empty(n, np.int64)
+    if top > peer.shape[0]:
+        return top, down_j[:0], down_v[:0]
+    nd = 0
+    for i in range(n):
+        dst = events[i]["dst"]
+        if events[i]["event"] == established:
+            c = events[i]["conn"]
+            if dst >= 0 and dst < base and c >= 0:
+                peer[c, 0], peer[c, 1] = events[i]["src"], dst
+        elif dst < base:
+            down_j[nd], down_v[nd] = dst, events[i]["src"]
+            nd += 1
+    return 0, down_j[:nd], down_v[:nd]
+
+
+@njit(cache=True)
+def drop_records(ints, floats, owner, key):  # pragma: no cover - compiled
+    """The blocks without the records ``(owner, key)`` that exist; returns them and whether any went."""
+    m = ints.shape[0]
+    gone = np.zeros(m, np.bool_)
+    k = 0
+    for q in range(owner.size):
+        c = (owner[q] << 32) | key[q]
+        lo, hi = 0, m
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if ints[mid, 0] < c:
+                lo = mid + 1
+            else:
+                hi = mid
+        if lo < m and ints[lo, 0] == c and not gone[lo]:
+            gone[lo] = True
+            k += 1
+    if k == 0:
+        return ints, floats, False
+    ints2 = np.empty((m - k, ints.shape[1]), np.int64)
+    floats2 = np.empty((m - k, floats.shape[1]))
+    row = 0
+    for i in range(m):
+        if not gone[i]:
+            ints2[row] = ints[i]
+            floats2[row] = floats[i]
+            row += 1
+    return ints2, floats2, True

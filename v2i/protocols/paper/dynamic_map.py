@@ -389,6 +389,13 @@ class DynamicMap:
             mask[rows] = True
             self.remove_rows(mask)
 
+    def remove_columns(self, kernels, owner: np.ndarray, key: np.ndarray) -> None:
+        """:meth:`remove` through the compiled loop (``owner``, ``key``: int64 arrays)."""
+        if len(self):
+            self._i, self._f, gone = kernels.drop_records(self._i, self._f, owner, key)
+            if gone:
+                self.version += 1
+
     def remove_owners(self, owners: np.ndarray) -> None:
         """Drop every record of the given owners."""
         if len(self) and np.size(owners):

@@ -124,19 +124,13 @@ class IntersectionApp:
 
     def receive(self, msgs: np.ndarray, events: np.ndarray) -> None:
         """Reports update the map; requests are queued for the signal heads; closes drop records."""
+        kernels = compiled()
+        if kernels is not None:
+            self._receive_compiled(kernels, msgs, events)
+            return
         if events.size:
             self.screen.learn(events)
-        kernels = compiled()
-        if kernels is not None and msgs.size:
-            # The screen's check, the reports' selection and the map update in compiled loops.
-            j, src, stamp, dx, dy, heard, conn, speed, q_j, q_edge, q_t = self.screen.inbox(
-                kernels.rsu_inbox, msgs, self._jx, self._jy, _REPORT, _REQUEST
-            )
-            if j.size:
-                self.map.upsert_columns(kernels, j, src, stamp, dx, dy, heard, conn, speed)
-            if q_j.size:
-                self.requests += zip(q_j.tolist(), q_edge.tolist(), q_t.tolist())
-        elif msgs.size:
+        if msgs.size:
             # The rows to RSUs that are well formed (the others are rejected, and counted).
             rows = self.screen.accepted(msgs, to_rsus(msgs))
             if rows.size:
@@ -163,6 +157,23 @@ class IntersectionApp:
             down = events[(events["dst"] < VEHICLE_BASE) & (events["event"] != _ESTABLISHED)]
             if down.size:
                 self.map.remove(down["dst"], down["src"])
+
+    def _receive_compiled(self, kernels, msgs: np.ndarray, events: np.ndarray) -> None:
+        """:meth:`receive` through the compiled loops (the same maps, requests and counts)."""
+        down_j = None
+        if events.size:
+            down_j, down_v = self.screen.learn_compiled(kernels.rsu_events, events)
+        if msgs.size:
+            # The screen's check, the reports' selection and the map update in compiled loops.
+            j, src, stamp, dx, dy, heard, conn, speed, q_j, q_edge, q_t = self.screen.inbox(
+                kernels.rsu_inbox, msgs, self._jx, self._jy, _REPORT, _REQUEST
+            )
+            if j.size:
+                self.map.upsert_columns(kernels, j, src, stamp, dx, dy, heard, conn, speed)
+            if q_j.size:
+                self.requests += zip(q_j.tolist(), q_edge.tolist(), q_t.tolist())
+        if down_j is not None and down_j.size:
+            self.map.remove_columns(kernels, down_j, down_v)
 
     def take_requests(self) -> list[tuple[int, int, float]]:
         """Green requests since the last call: (junction index, incoming edge index, time in s)."""

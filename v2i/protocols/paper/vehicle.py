@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...params import V2IParams
-from ...types import VEHICLE_BASE, Event, Kind, messages
+from ...types import UNSET, VEHICLE_BASE, Event, Kind, messages
 from .dynamic_map import LEAVING, DynamicMap, compiled
 
 _NO_INTS = np.zeros(0, np.int64)
@@ -106,13 +106,27 @@ class VehicleApp:
         if kernels is not None:
             # The same selection, map update and events, each in one compiled loop.
             if msgs.size:
-                trip, rsu, heard, dx, dy, e_trip, e_conn = kernels.vehicle_inbox(
-                    msgs, self._at, self.x, self.y, VEHICLE_BASE, _BEACON, _ELECTED
+                trip, rsu, heard, dx, dy, answers = kernels.vehicle_inbox(
+                    msgs,
+                    self._at,
+                    self.x,
+                    self.y,
+                    self.edge,
+                    self.state,
+                    self.conn,
+                    VEHICLE_BASE,
+                    _BEACON,
+                    _ELECTED,
+                    _REQUEST,
+                    OPEN,
+                    self.p.payload_bytes,
+                    t,
+                    UNSET,
                 )
                 if trip.size:
                     self.map.upsert_columns(kernels, trip, rsu, heard, dx, dy, heard, _NO_INTS, _NO_FLOATS)
-                if e_trip.size:
-                    self._answer(e_trip, e_conn, comm, t)
+                if answers.size:  # 8. (as _answer)
+                    comm.send(answers, t)
             if events.size:
                 draw = self.p.report_phase == "random"
                 opened = kernels.vehicle_events(
@@ -242,7 +256,7 @@ class VehicleApp:
             if veh.size:
                 self._connect(veh, rsu, comm, t)
             # 4. The reports due, their times and the clocks moved on in one compiled loop.
-            k, sent = kernels.due_reports(
+            reports = kernels.due_reports(
                 ids,
                 self.state,
                 self.next_report,
@@ -251,25 +265,18 @@ class VehicleApp:
                 p.position_send_interval,
                 p.report_phase == "random",
                 OPEN,
+                self.conn,
+                self.x,
+                self.y,
+                self.edge,
+                self.speed,
+                VEHICLE_BASE,
+                p.payload_bytes,
+                _REPORT,
+                UNSET,
             )
-            if k.size:
-                due = ids[k]
-                comm.send(
-                    messages(
-                        due.size,
-                        kind=_REPORT,
-                        src=due + VEHICLE_BASE,
-                        conn=self.conn[due],
-                        size=p.payload_bytes,
-                        sent=sent,
-                        x=self.x[k],
-                        y=self.y[k],
-                        stamp=sent,
-                        value=self.edge[k],
-                        speed=self.speed[k],
-                    ),
-                    t,
-                )
+            if reports.size:
+                comm.send(reports, t)
             return
         else:
             state = self.state[ids]

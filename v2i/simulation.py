@@ -356,6 +356,7 @@ class Simulation:
             "detectors",
         )
         self._batch_groups = self._batch_decision_groups()
+        self._batch_controllers: dict[bytes, list] = {}
 
     def _batch_decision_groups(self) -> list[tuple[Callable, np.ndarray]]:
         """Junctions whose controller class offers ``decide_batch``, grouped by class.
@@ -548,22 +549,22 @@ class Simulation:
         due = (self.next_decide <= tau + _EPS).nonzero()[0]
         if due.size:
             elect_j, elect_v = self._decide_due(due, tau)
-            if elect_j:  # one batch of elections for all junctions, carried out by the protocol
-                self.protocol.elected(self._link, np.array(elect_j), np.array(elect_v), tau)
+            if elect_j.size:  # one batch of elections for all junctions, carried out by the protocol
+                self.protocol.elected(self._link, elect_j, elect_v, tau)
                 self._apply_requests()
             self.next_decide[due] += self._intervals[due]
             if v2i:
                 self._pump(tau)
             self._advance_heads(tau)
 
-    def _decide_due(self, due: np.ndarray, tau: float) -> tuple[list[int], list[int]]:
+    def _decide_due(self, due: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
         """Decisions of the junctions ``due`` at ``tau``; returns the elections to carry out (junctions, vehicles).
 
         Junctions whose controller class offers ``decide_batch`` are decided in
         one call per class; the others through each controller's ``decide``.
         """
-        elect_j: list[int] = []
-        elect_v: list[int] = []
+        elect_j: list = []  # junction indices, or arrays of them (a batch's), in decision order
+        elect_v: list = []
         rest = due
         if self._batch_groups:
             table = self.protocol.table(tau)
@@ -572,7 +573,12 @@ class Simulation:
                 if sel.size == 0:
                     continue
                 rest = rest[~mask[rest]]
-                elect, phase = decide_batch([self.controllers[j] for j in sel.tolist()], sel, table, tau)
+                # The same junctions decide together at every interval: their controllers' list is kept.
+                key = sel.tobytes()
+                controllers = self._batch_controllers.get(key)
+                if controllers is None:
+                    controllers = self._batch_controllers[key] = [self.controllers[j] for j in sel.tolist()]
+                elect, phase = decide_batch(controllers, sel, table, tau)
                 if self._trace is not None:  # each election is a record
                     for j, v, ph in zip(sel.tolist(), elect.tolist(), phase.tolist()):
                         self._take(j, v if v >= 0 else None, ph if ph >= 0 else None, tau, elect_j, elect_v)
@@ -580,17 +586,24 @@ class Simulation:
                 # What _take does, for all at once: a batch runs on the v2i source, so an election
                 # goes to the protocol; a phase without one goes to the head.
                 won = elect >= 0
-                if won.any():
-                    self.elections += int(np.count_nonzero(won))
-                    elect_j += sel[won].tolist()
-                    elect_v += elect[won].tolist()
-                for j, ph in zip(sel[~won & (phase >= 0)].tolist(), phase[~won & (phase >= 0)].tolist()):
-                    self.heads[j].request(ph, tau)
+                n_won = np.count_nonzero(won)
+                if n_won:
+                    self.elections += n_won
+                    elect_j.append(sel[won])
+                    elect_v.append(elect[won])
+                if n_won < sel.size:
+                    other = ~won & (phase >= 0)
+                    for j, ph in zip(sel[other].tolist(), phase[other].tolist()):
+                        self.heads[j].request(ph, tau)
         for j in rest.tolist():
             decision = self.controllers[j].decide(self._view(j, tau), tau)
             if decision is not None:
                 self._take(j, decision.elect, decision.phase, tau, elect_j, elect_v)
-        return elect_j, elect_v
+        if len(elect_j) == 1 and isinstance(elect_j[0], np.ndarray):
+            return elect_j[0], elect_v[0]
+        if not elect_j:
+            return _NO_ELECTIONS, _NO_ELECTIONS
+        return _column(elect_j), _column(elect_v)
 
     def _view(self, j: int, tau: float) -> JunctionView:
         h = self.heads[j]
@@ -777,6 +790,14 @@ class Simulation:
             # Settings the traffic backend chose that the run description does not show (SUMO's vehicle type).
             traffic_extra=dict(getattr(self.traffic, "describe", dict)()),
         )
+
+
+_NO_ELECTIONS = np.zeros(0, np.int64)
+
+
+def _column(parts: list) -> np.ndarray:
+    """The int64 column of ``parts`` (ints, or arrays of them), in order."""
+    return np.concatenate([np.atleast_1d(np.asarray(p, np.int64)) for p in parts])
 
 
 def _name(part) -> str:

@@ -513,6 +513,14 @@ def drop_records(ints, floats, owner, key):  # pragma: no cover - compiled
             k += 1
     if k == 0:
         return ints, floats, False
+    ints2, floats2 = _without(ints, floats, gone, k)
+    return ints2, floats2, True
+
+
+@njit(cache=True)
+def _without(ints, floats, gone, k):  # pragma: no cover - compiled
+    """The blocks without the ``k`` rows where ``gone``."""
+    m = ints.shape[0]
     ints2 = np.empty((m - k, ints.shape[1]), np.int64)
     floats2 = np.empty((m - k, floats.shape[1]))
     row = 0
@@ -521,4 +529,84 @@ def drop_records(ints, floats, owner, key):  # pragma: no cover - compiled
             ints2[row] = ints[i]
             floats2[row] = floats[i]
             row += 1
+    return ints2, floats2
+
+
+@njit(cache=True)
+def expire(ints, floats, cutoff):  # pragma: no cover - compiled
+    """The blocks without the records last heard before ``cutoff`` (s); returns them and whether any went."""
+    m = ints.shape[0]
+    gone = np.zeros(m, np.bool_)
+    k = 0
+    for i in range(m):
+        if floats[i, 1] < cutoff:
+            gone[i] = True
+            k += 1
+    if k == 0:
+        return ints, floats, False
+    ints2, floats2 = _without(ints, floats, gone, k)
     return ints2, floats2, True
+
+
+@njit(cache=True)
+def elected_messages(ints, junctions, vehicles, t, payload, kind, unset):  # pragma: no cover - compiled
+    """The "elected" messages of :meth:`IntersectionApp.send_elected <v2i.protocols.paper.intersection.IntersectionApp.send_elected>`.
+
+    One row (built from ``unset``) per ``(junctions[i], vehicles[i])`` (RSU,
+    vehicle node) with a record in the map's integer block ``ints`` and a
+    connection in it, in order.
+    """
+    n, m = junctions.size, ints.shape[0]
+    row_of = np.empty(n, np.int64)
+    k = 0
+    for q in range(n):
+        c = (junctions[q] << 32) | vehicles[q]
+        lo, hi = 0, m
+        while lo < hi:
+            mid = (lo + hi) // 2
+            if ints[mid, 0] < c:
+                lo = mid + 1
+            else:
+                hi = mid
+        row_of[q] = lo if (lo < m and ints[lo, 0] == c and ints[lo, 3] >= 0) else -1
+        if row_of[q] >= 0:
+            k += 1
+    out = np.empty(k, dtype=unset.dtype)
+    e = 0
+    for q in range(n):
+        if row_of[q] < 0:
+            continue
+        out[e] = unset[0]
+        r = out[e]
+        r["kind"], r["src"], r["dst"], r["conn"] = kind, junctions[q], vehicles[q], ints[row_of[q], 3]
+        r["size"], r["sent"], r["stamp"] = payload, t, t
+        e += 1
+    return out
+
+
+@njit(cache=True)
+def beacons(next_beacon, rsus, xy, t, end, interval, payload, kind, unset):  # pragma: no cover - compiled
+    """The RSUs' advertisements due before ``end`` (s), as message rows; their clocks move on by ``interval``.
+
+    As :meth:`IntersectionApp.tick <v2i.protocols.paper.intersection.IntersectionApp.tick>`:
+    each sent at its clock or ``t``, whichever is later (``np.maximum``'s choices).
+    """
+    k = 0
+    for q in range(rsus.size):
+        if next_beacon[q] < end:
+            k += 1
+    out = np.empty(k, dtype=unset.dtype)
+    e = 0
+    for q in range(rsus.size):
+        nb = next_beacon[q]
+        if not nb < end:
+            continue
+        s = nb if (nb >= t or nb != nb) else t
+        a, b = nb + interval, s + interval - 1e-9
+        next_beacon[q] = a if (a >= b or a != a) else b
+        out[e] = unset[0]
+        r = out[e]
+        r["kind"], r["src"], r["size"], r["sent"] = kind, rsus[q], payload, s
+        r["x"], r["y"], r["stamp"] = xy[q, 0], xy[q, 1], s
+        e += 1
+    return out

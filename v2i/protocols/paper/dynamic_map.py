@@ -404,7 +404,13 @@ class DynamicMap:
     def expire(self, t: float, map_length: float) -> None:
         """Drop records not heard within ``map_length`` seconds before ``t``."""
         if len(self):
-            self.remove_rows(self._f[:, 1] < t - map_length - 1e-9)
+            kernels = compiled()
+            if kernels is not None:
+                self._i, self._f, gone = kernels.expire(self._i, self._f, t - map_length - 1e-9)
+                if gone:
+                    self.version += 1
+            else:
+                self.remove_rows(self._f[:, 1] < t - map_length - 1e-9)
 
     def synchronised(self, owners: np.ndarray, t: float, map_timeout: float) -> np.ndarray:
         """Per owner: every record was heard within ``map_timeout`` (True if it has none)."""

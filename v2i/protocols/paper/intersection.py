@@ -23,7 +23,7 @@ import numpy as np
 
 from ...params import V2IParams
 from ...scenario import Network
-from ...types import VEHICLE_BASE, Event, Kind, KnownTable, KnownVehicles, messages
+from ...types import UNSET, VEHICLE_BASE, Event, Kind, KnownTable, KnownVehicles, messages
 from ..screen import MAX_PAYLOAD_BYTES, Screen, to_rsus
 from .dynamic_map import APPROACHING, DynamicMap, compiled
 
@@ -100,6 +100,23 @@ class IntersectionApp:
     # -- protocol --------------------------------------------------------------
     def tick(self, comm, t: float) -> None:
         """Beacons when due, and expiry of the maps."""
+        kernels = compiled()
+        if kernels is not None:  # the same beacons and clocks in one compiled loop
+            out = kernels.beacons(
+                self.next_beacon,
+                self.rsus,
+                self.xy,
+                t,
+                t + self.tick_length - 1e-9,
+                self.p.beacon_interval,
+                self.p.payload_bytes,
+                _BEACON,
+                UNSET,
+            )
+            if out.size:
+                comm.broadcast(out, t)
+            self.map.expire(t, self.p.map_length)
+            return
         due = (self.next_beacon < t + self.tick_length - 1e-9).nonzero()[0]
         if due.size:
             sent = np.maximum(self.next_beacon[due], t)
@@ -287,6 +304,12 @@ class IntersectionApp:
             return 0
         junctions = np.asarray(junctions, np.int64)
         vehicles = np.asarray(vehicles, np.int64) + VEHICLE_BASE
+        kernels = compiled()
+        if kernels is not None:  # the same rows, found and built in one compiled loop
+            out = kernels.elected_messages(m._i, junctions, vehicles, t, self.p.payload_bytes, _ELECTED, UNSET)
+            if out.size:
+                comm.send(out, t)
+            return int(out.size)
         rows = m.find(junctions, vehicles)
         conn = m.conn[rows]  # rows -1 (absent) are masked below
         ok = (rows >= 0) & (conn >= 0)

@@ -1,17 +1,28 @@
-"""The dynamic map's upsert as one compiled loop (numba), where numba is loaded already.
+"""The paper protocol's per-instant work as compiled loops (numba), where numba is loaded already.
 
-:meth:`DynamicMap.upsert <v2i.protocols.paper.dynamic_map.DynamicMap.upsert>`
-is written in numpy: a batch of some fifty positions costs it some eighty
-array operations, most of the per-message cost of the protocol layer.
-:func:`upsert` does the same with one call: it takes the batch in the order
-the numpy code sorts it (computed by numpy), merges the new records into the
-table as that code does, and applies each entry to its record in turn with
-the same comparisons and assignments (distances and bearings computed by
-numpy), so the table it leaves is the same to the bit.
+Written in numpy, each step of an application instant is some ten to eighty
+small array operations, so the protocol layer's cost was their call
+overhead, not their work. Each function here does one such step in one call,
+with the numpy code's comparisons, assignments and arithmetic in its order
+(additions, products and quotients only; the distances come from numpy's
+``hypot``), so what it leaves is the same to the bit:
+
+* :func:`upsert` (with :func:`lex_order`, numpy's ``lexsort``) the dynamic
+  map's upsert, :func:`expire` and :func:`drop_records` its deletions;
+* :func:`vehicle_inbox` and :func:`vehicle_events` what a vehicle reads of a
+  delivery (beacons, "elected" messages and its answers, connection events);
+  :func:`plan_connections` and :func:`due_reports` its tick;
+* :func:`rsu_inbox` (the RSU screen's check and the reports and requests it
+  lets through) and :func:`rsu_events` what an RSU reads; :func:`beacons`,
+  :func:`elected_messages`, :func:`approaches` and :func:`synchronised` its
+  tick, its elections and its table.
+
+The loops that send build their message rows themselves, from the unset row
+of :func:`v2i.types.messages`.
 
 Importing numba costs about a second of CPU in a fresh process, more than
-the kernel saves on a small run; the map uses this module only where numba
-is loaded already (by the comm model: :mod:`v2i.comm.neighbours`,
+the kernels save on a small run; the protocol uses this module only where
+numba is loaded already (by the comm model: :mod:`v2i.comm.neighbours`,
 :mod:`v2i.comm.hidden`), see :func:`v2i.protocols.paper.dynamic_map.compiled`.
 """
 

@@ -392,7 +392,7 @@ def approaches(ints, floats, dirs_score):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def synchronised(ints, floats, n_owners, cutoff):  # pragma: no cover - compiled
-    """Per owner ``0 .. n_owners - 1``: no record last heard before ``cutoff`` (s)."""
+    """Per owner, ``0`` to ``n_owners - 1``: whether no record was last heard before ``cutoff`` (s)."""
     out = np.ones(n_owners, np.bool_)
     for row in range(ints.shape[0]):
         o = ints[row, 1]

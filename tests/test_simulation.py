@@ -155,3 +155,76 @@ def test_batched_election_gives_the_same_run_as_per_junction_decisions(scenario,
     (a, ta), (b, tb) = run(True), run(False)
     assert a == b and ta == tb
     assert '"election"' in ta
+
+
+class _Recording:
+    """A real traffic backend that records what the Simulation asks of ``vehicles`` (columns, equipped rows only)."""
+
+    def __init__(self, backend):
+        self._backend = backend
+        self.asked = set()
+
+    def __getattr__(self, name):
+        return getattr(self._backend, name)
+
+    def vehicles(self, columns=None, *, equipped_only=False):
+        self.asked.add((columns, equipped_only))
+        return self._backend.vehicles(columns, equipped_only=equipped_only)
+
+
+@pytest.mark.parametrize(
+    "settings, asked",
+    [
+        (dict(controller="maxpressure"), {(frozenset({"edge"}), False)}),  # counts over whole edges
+        (
+            dict(controller="maxpressure", controller_options={"queue": "halting"}),
+            {(frozenset({"edge", "speed"}), False)},
+        ),
+        (dict(controller="maxpressure", controller_options={"far": 150.0}), {(frozenset({"edge", "pos"}), False)}),
+        (dict(controller="gapout"), {(frozenset({"edge", "pos"}), False)}),  # loops and counts, no speed
+        (dict(controller="sotl"), {(frozenset({"edge", "pos"}), False)}),
+        (dict(controller="maxpressure", source="perfect"), {(None, False)}),
+        (dict(controller="election", comm="ideal"), {(None, True)}),  # the radio: equipped vehicles only
+        (dict(controller="election", comm="ideal", trace=io.StringIO()), {(None, False)}),  # the samples: all
+        (dict(controller="fixed"), set()),  # open loop: nothing read
+    ],
+)
+def test_the_run_asks_the_backend_for_what_it_reads(settings, asked):
+    from v2i.scenarios import manhattan_grid
+    from v2i.traffic import make_backend
+
+    traffic = _Recording(make_backend("ca"))
+    Simulation(manhattan_grid(penetration=0.5, duration=20), traffic=traffic, seed=1, **settings).run()
+    assert traffic.asked == asked
+
+
+def test_a_backend_without_the_read_arguments_is_asked_for_everything():
+    r = Simulation(single_junction(duration=30), traffic=FreeFlowTraffic(), controller="maxpressure").run()
+    assert r.inserted > 0
+
+
+@pytest.mark.parametrize("traffic", ["ca", "sumo"])
+def test_reading_only_what_the_controllers_read_changes_no_result(traffic):
+    """Max-pressure and gap-out on detectors as they declare their reads, and as subclasses that read everything."""
+    from v2i.control.gapout import GapOut
+    from v2i.control.maxpressure import MaxPressure
+    from v2i.scenarios import manhattan_grid
+
+    class ReadsAllMaxPressure(MaxPressure):  # a subclass may read more: it is given everything
+        pass
+
+    class ReadsAllGapOut(GapOut):
+        pass
+
+    def run(controller):
+        buf = io.StringIO()
+        sc = manhattan_grid(penetration=0.0, duration=120)
+        r = Simulation(sc, traffic=traffic, controller=controller, seed=3, trace=buf).run()
+        untraced = Simulation(sc, traffic=traffic, controller=controller, seed=3).run()
+        assert _comparable(untraced) == _comparable(r)
+        d = _comparable(r)
+        del d["controller"]  # the name, a class for the subclasses
+        return d, buf.getvalue().replace(r.controller, "?")
+
+    assert run("maxpressure") == run(ReadsAllMaxPressure)
+    assert run("gapout") == run(ReadsAllGapOut)

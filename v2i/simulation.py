@@ -23,7 +23,9 @@ time.
 
 from __future__ import annotations
 
+import inspect
 import json
+import math
 import time as _time
 from collections.abc import Callable, Mapping
 from pathlib import Path
@@ -37,7 +39,7 @@ from .control.base import Decision, Zones, program_timing
 from .control.fixed import FixedCycle
 from .control.program import Program
 from .control.signal import SignalHead, approach_colors
-from .control.sources import Observer, PerfectSource
+from .control.sources import Observer, PerfectSource, view_reads
 from .errors import ConfigError, SimulationError, V2IError
 from .faults import FaultInjector
 from .params import READINGS, V2IParams
@@ -48,7 +50,7 @@ from .rng import Streams
 from .scenario import Scenario
 from .scenarios.sumo_picture import state_kind
 from .traffic.base import TrafficBackend
-from .types import VEHICLE_BASE, JunctionView, KnownVehicles
+from .types import VEHICLE_BASE, VEHICLE_COLUMNS, JunctionView, KnownVehicles
 
 _EPS = 1e-9
 
@@ -350,13 +352,47 @@ class Simulation:
         net, sc = self.scenario.network, self.scenario
         self.perfect = PerfectSource(net) if self.source == "perfect" else None
         zones = next((c.zones for c in self.controllers if getattr(c, "zones", None) is not None), Zones())
-        self.observer = Observer(net, self.source, zones, len(self.trips), sc.step_length)
-        self._needs_states = (self.v2i_active and bool(self.trips.equipped.any())) or self.source in (
-            "perfect",
-            "detectors",
-        )
+        # What the deciding controllers read of the source's aggregates: only that is computed and read.
+        fields = view_reads(c for c, dt in zip(self.controllers, self._intervals.tolist()) if math.isfinite(dt))
+        self.observer = Observer(net, self.source, zones, len(self.trips), sc.step_length, fields=fields)
+        self._read_columns, self._read_equipped = self._vehicle_read()
+        self._needs_states = self._read_columns is None or bool(self._read_columns)
+        # A backend written before vehicles() took what the run reads is asked for everything.
+        try:
+            params = inspect.signature(self.traffic.vehicles).parameters
+        except (TypeError, ValueError):  # a builtin without a signature
+            params = {}
+        self._read_kwargs = "columns" in params and "equipped_only" in params
         self._batch_groups = self._batch_decision_groups()
         self._batch_controllers: dict[bytes, list] = {}
+
+    def _vehicle_read(self) -> tuple[frozenset[str] | None, bool]:
+        """What the run reads of the vehicles after each step: (columns, only the equipped vehicles' rows).
+
+        Columns are those of :data:`~v2i.traffic.base.VEHICLE_COLUMNS` (None:
+        all; empty: no read at all). The V2I protocol gets the equipped
+        vehicles (the columns it declares in a ``reads`` attribute, all if
+        it declares none) and the radio their positions; the information
+        source, the attackers and the trace read every vehicle.
+        """
+        cols: set[str] = set()
+        equipped_only = True
+        if self.v2i_active and bool(self.trips.equipped.any()):
+            reads = getattr(self.protocol, "reads", None)
+            cols |= VEHICLE_COLUMNS if reads is None else (frozenset(reads) | {"x", "y"})
+            if self.security is not None:  # the attackers know every vehicle's true state
+                cols |= VEHICLE_COLUMNS
+                equipped_only = False
+        source = self.observer.columns
+        if source:
+            cols |= source
+            equipped_only = False
+        if self._trace_arg is not None:  # each sample counts the halting vehicles of every approach
+            cols |= VEHICLE_COLUMNS
+            equipped_only = False
+        if not cols:
+            return frozenset(), False
+        return (None if cols >= VEHICLE_COLUMNS else frozenset(cols)), equipped_only
 
     def _batch_decision_groups(self) -> list[tuple[Callable, np.ndarray]]:
         """Junctions whose controller class offers ``decide_batch``, grouped by class.
@@ -403,7 +439,13 @@ class Simulation:
         self._vs = None
         if not self._needs_states:
             return
-        vs = self._vs = self.traffic.vehicles()
+        if self._read_kwargs:
+            vs = self.traffic.vehicles(columns=self._read_columns, equipped_only=self._read_equipped)
+        else:
+            vs = self.traffic.vehicles()
+        # Kept for vehicles() (the trace, the perfect source, a user) only if nothing was left out.
+        full = not self._read_kwargs or (self._read_columns is None and not self._read_equipped)
+        self._vs = vs if full else None
         if self.v2i_active:
             t = self.time
             self.protocol.observe(vs, t)
@@ -417,7 +459,7 @@ class Simulation:
         self.observer.update(vs, self.time)
 
     def vehicles(self):
-        """The vehicles in the network now (read from the traffic backend if not yet this step)."""
+        """The vehicles in the network now, every column (read from the traffic backend if not yet this step)."""
         if self._vs is None:
             self._vs = self.traffic.vehicles()
         return self._vs

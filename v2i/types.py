@@ -83,6 +83,12 @@ class VehicleStates:
         )
 
 
+#: The columns of :class:`VehicleStates` a reader may ask a traffic backend
+#: for (``TrafficBackend.vehicles(columns=...)``); ``id``, ``equipped`` and
+#: ``depart_time`` come with every read.
+VEHICLE_COLUMNS = frozenset({"x", "y", "speed", "edge", "pos"})
+
+
 # -- what a junction knows (sources and protocols -> controllers) -----------------
 
 

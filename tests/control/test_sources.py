@@ -1,3 +1,6 @@
+import math
+
+import attrs
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -5,12 +8,13 @@ from hypothesis import strategies as st
 
 from v2i.cli import main
 from v2i.control.base import Zones
-from v2i.control.sources import DetectorSource, Observer, PerfectSource, summarise, turning_fractions
+from v2i.control.sources import DetectorSource, Observer, PerfectSource, summarise, turning_fractions, view_reads
 from v2i.errors import IncompatibleBackends, UnknownBackend
 from v2i.scenarios import manhattan_grid, single_junction
 from v2i.simulation import Simulation
 from v2i.testing.fakes import FreeFlowTraffic
-from v2i.traffic.base import VehicleStates
+from v2i.traffic.base import VEHICLE_COLUMNS, VehicleStates
+from v2i.types import KnownVehicles
 
 NET = single_junction().network  # edges W2C, S2C (300 m, into C), C2E, C2N (out of C)
 E = NET.edge_index
@@ -65,6 +69,43 @@ def test_passages_count_every_crossing(vehicles, steps):
     # a vehicle seen first past the loop has "entered past it" (as one just inserted there would)
     expected = int(np.sum(end >= 260.0))
     assert d.passages[E["W2C"]] == expected
+
+
+def test_view_reads_trusts_only_a_class_s_own_declaration():
+    from v2i.control.gapout import GapOut
+    from v2i.control.maxpressure import MaxPressure
+    from v2i.control.sotl import SOTL
+
+    j = NET.junctions[0]
+    assert view_reads([MaxPressure(j), SOTL(j)]) == {"count", "out_count", "near"}
+    assert view_reads([MaxPressure(j, queue="halting")]) == {"queue", "out_queue"}
+    assert view_reads([GapOut(j)]) == {"count", "detectors"}
+    assert view_reads([]) == frozenset()
+
+    class Mine(MaxPressure):  # may read what its parent does not
+        pass
+
+    assert view_reads([MaxPressure(j), Mine(j)]) is None
+
+
+def test_detectors_compute_only_what_is_read():
+    vs = states([0, 1, 2], ["W2C", "W2C", "C2E"], [150.0, 280.0, 10.0], speed=[0.0, 5.0, 0.0])
+    inf = Zones(near=40.0, far=math.inf)
+    full = Observer(NET, "detectors", inf, 3, 1.0)
+    counts = Observer(NET, "detectors", inf, 3, 1.0, fields=frozenset({"count", "out_count"}))
+    assert full.columns == {"edge", "pos", "speed"} and counts.columns == {"edge"}
+    unread = attrs.evolve(vs, pos=np.full(3, np.nan), speed=np.full(3, np.nan))  # what a read of edges gives
+    full.update(vs, 1.0)
+    counts.update(unread, 1.0)
+    a, b = full.fields(0, KnownVehicles.empty()), counts.fields(0, KnownVehicles.empty())
+    assert np.array_equal(a["count"], b["count"]) and np.array_equal(a["out_count"], b["out_count"])
+    assert a["count"][NET.junctions[0].incoming.index("W2C")] == 2
+    assert {"near", "queue", "out_queue", "detectors"} <= a.keys() and not {"near", "queue", "detectors"} & b.keys()
+    # a zone ending inside the edge needs the positions; queues need the speeds
+    assert Observer(NET, "detectors", ZONES, 3, 1.0, fields=frozenset({"count"})).columns == {"edge", "pos"}
+    assert Observer(NET, "detectors", inf, 3, 1.0, fields=frozenset({"queue"})).columns == {"edge", "speed"}
+    assert Observer(NET, "perfect", inf, 3, 1.0, fields=frozenset()).columns == VEHICLE_COLUMNS
+    assert Observer(NET, "v2i", inf, 3, 1.0).columns == frozenset()
 
 
 def test_perfect_fields_match_the_vehicles_it_knows():

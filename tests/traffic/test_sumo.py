@@ -10,7 +10,7 @@ from v2i.errors import BackendUnavailable, ConfigError, SimulationError
 from v2i.scenario import TripList
 from v2i.scenarios import manhattan_grid, single_junction
 from v2i.traffic import BACKENDS, make_backend
-from v2i.traffic.base import TrafficBackend
+from v2i.traffic.base import VEHICLE_COLUMNS, TrafficBackend
 from v2i.traffic.sumo import EQUIPPED_TYPE, UNEQUIPPED_TYPE, SumoBackend, SumoVehicleType, _vehicle_getters
 from v2i.traffic.sumo_build import build, cache_root, network_hash
 
@@ -186,10 +186,74 @@ def test_getters_without_libsumo_are_the_domain_methods():
         Vehicle.getSpeed,
         Vehicle.getLaneID,
         Vehicle.getLanePosition,
+        None,  # no lanes' lists: every vehicle's lane is read
     )
     import libsumo
 
     assert _vehicle_getters(libsumo)[1] is libsumo._libsumo.vehicle_getPosition
+    assert _vehicle_getters(libsumo)[5] is libsumo._libsumo.lane_getLastStepVehicleIDs
+
+
+REQUESTS = [
+    frozenset({"edge"}),
+    frozenset({"edge", "pos"}),
+    frozenset({"speed"}),
+    frozenset({"x", "y", "edge", "speed"}),
+    VEHICLE_COLUMNS,
+]
+
+
+def _same_rows(vs, full, cols, equipped_only):
+    rows = full.equipped if equipped_only else np.ones(len(full), bool)
+    assert np.array_equal(vs.id, full.id[rows])
+    for name in ("equipped", "depart_time", *cols):
+        assert np.array_equal(getattr(vs, name), getattr(full, name)[rows]), name
+
+
+def test_partial_reads_are_the_full_reads_columns():
+    """Every request gives the full read's values, by the lanes' lists or by every vehicle's lane."""
+    b, _ = _load(manhattan_grid(penetration=0.5, duration=150))
+    try:
+        b.step(90.0)
+        by_lists = 0
+        for _ in range(15):
+            b.step(2.0)
+            full = b._read(VEHICLE_COLUMNS, False, by_lanes=False)
+            running = b.counts().running
+            assert len(full) == running and (full.edge >= 0).all()
+            by_lists += len(b._lane_ids) <= running
+            for cols in REQUESTS:
+                for eq in (False, True):
+                    for by_lanes in (True, False):
+                        _same_rows(b._read(cols, eq, by_lanes=by_lanes), full, cols, eq)
+        assert by_lists > 0  # the lanes' lists were used
+        # A lane the lists miss (a lane outside the map): every vehicle's lane is read instead.
+        b._lane_ids = b._lane_ids[1:]
+        b._lane_index = b._lane_index[1:]
+        for _ in range(5):
+            b.step(2.0)
+            full = b._read(VEHICLE_COLUMNS, False, by_lanes=False)
+            _same_rows(b._read(frozenset({"edge"}), False), full, {"edge"}, False)
+    finally:
+        b.close()
+
+
+def test_reads_are_kept_for_the_step():
+    b, _ = _load(manhattan_grid(penetration=0.5, duration=60))
+    try:
+        b.step(30.0)
+        edge = b.vehicles(frozenset({"edge"}))
+        assert b.vehicles(frozenset({"edge"})) is edge
+        assert np.isnan(edge.speed).all() and np.isnan(edge.x).all()  # not read
+        eq = b.vehicles(frozenset({"edge"}), equipped_only=True)
+        assert eq is edge  # all rows answer a request for the equipped ones
+        full = b.vehicles()
+        assert full is not edge and not np.isnan(full.speed).any()
+        assert b.vehicles(frozenset({"speed"}), equipped_only=True) is full
+        b.step(1.0)
+        assert b.vehicles(frozenset({"edge"})) is not edge
+    finally:
+        b.close()
 
 
 def test_equipped_vehicles_have_the_equipped_type():

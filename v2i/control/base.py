@@ -104,6 +104,9 @@ class Controller(Protocol):
     timing: SignalTiming
     #: Information sources this controller can read.
     sources: frozenset[str]
+    # Optional: ``reads``, the aggregates of the view among
+    # v2i.control.sources.SOURCE_FIELDS the controller reads (None or absent:
+    # all). The ``detectors`` source computes only those (docs/controllers.md).
 
     def decide(self, view: JunctionView, t: float) -> Decision | None:
         """The decision at ``t`` (s) from the junction's ``view``, or None to keep the light as it runs."""

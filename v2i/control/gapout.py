@@ -82,6 +82,8 @@ class GapOut(ActuatedController):
     Params = GapOutParams
     sources = frozenset({"detectors", "v2i", "perfect"})
     default_source = "detectors"
+    #: The view's aggregates it reads: the loops' gaps and the counts (the detectors compute only those).
+    reads = frozenset({"count", "detectors"})
 
     def extending(self, view: JunctionView) -> np.ndarray:
         """Per approach: whether a vehicle arriving within ``passage_time`` (s) holds the green."""

@@ -115,6 +115,11 @@ class MaxPressure(ActuatedController):
     sources = frozenset({"perfect", "detectors", "v2i"})
     default_source = "detectors"
 
+    @property
+    def reads(self) -> frozenset[str]:
+        """The view's aggregates :func:`pressures` reads (the detectors compute only those)."""
+        return frozenset({"count", "out_count"} if self.p.queue == "vehicles" else {"queue", "out_queue"})
+
     def decide(self, view: JunctionView, t: float) -> Decision | None:
         """The phase of largest pressure at ``t`` (s) if it beats the current phase's, else None (hold)."""
         if view.in_clearance:

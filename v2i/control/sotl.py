@@ -90,6 +90,8 @@ class SOTL(ActuatedController):
     Params = SOTLParams
     sources = frozenset({"detectors", "perfect", "v2i"})
     default_source = "detectors"
+    #: The view's aggregates it reads (the detectors compute only those).
+    reads = frozenset({"count", "near"})
 
     def __init__(self, junction: Junction, params: V2IParams | None = None, **options) -> None:
         super().__init__(junction, params, **options)

@@ -43,7 +43,7 @@ from .. import validate as v
 from ..errors import UnknownBackend
 from ..registry import Registry
 from ..scenario import Junction, Network
-from ..types import DetectorReadings, KnownVehicles, VehicleStates, Zones
+from ..types import VEHICLE_COLUMNS, DetectorReadings, KnownVehicles, VehicleStates, Zones
 
 
 @attrs.frozen
@@ -71,6 +71,28 @@ SOURCES.register("v2i", SourceInfo(identifies=True), help="the RSU's dynamic map
 SOURCES.register("perfect", SourceInfo(identifies=True), help="ground truth: every vehicle on the junction's edges")
 SOURCES.register("detectors", SourceInfo(), help="loops and lane-area detectors: counts, queues, gaps, occupancy")
 SOURCES.register("none", SourceInfo(), help="nothing (open-loop control)")
+
+
+#: The fields of a :class:`~v2i.control.base.JunctionView` an information
+#: source computes from the vehicles, which a controller may list in its
+#: ``reads`` (:func:`view_reads`).
+SOURCE_FIELDS = frozenset({"count", "near", "queue", "out_queue", "out_count", "detectors"})
+
+
+def view_reads(controllers) -> frozenset[str] | None:
+    """The :data:`SOURCE_FIELDS` the ``controllers`` read: the union of their ``reads``, None (all) if one does not say.
+
+    A controller says so with a ``reads`` attribute (a frozenset, or None
+    for all) defined by its own class: a subclass that does not define it
+    again may read more than its parent, so it counts as reading all.
+    """
+    out: set[str] = set()
+    for c in controllers:
+        reads = getattr(c, "reads", None) if "reads" in vars(type(c)) else None
+        if reads is None:
+            return None
+        out |= frozenset(reads) & SOURCE_FIELDS
+    return frozenset(out)
 
 
 class PerfectSource:
@@ -133,24 +155,36 @@ class EdgeCounts:
     ``zones.near``, and the halting ones within ``zones.far``.
     """
 
-    def __init__(self, network: Network, zones: Zones) -> None:
+    def __init__(self, network: Network, zones: Zones, *, near: bool = True, queue: bool = True) -> None:
         self.zones = zones
         self.length = np.array([e.length for e in network.edges])
         n = self.length.size
         self.count = np.zeros(n)
-        self.near = np.zeros(n)
-        self.queue = np.zeros(n)
+        #: None where not asked for (``near``, ``queue`` False).
+        self.near = np.zeros(n) if near else None
+        self.queue = np.zeros(n) if queue else None
+        #: The columns of VehicleStates :meth:`update` reads: the position only where a
+        #: zone ends inside the edge (``far`` finite) or the near count is asked for, the
+        #: speed only for the queues.
+        self.columns = frozenset(
+            {"edge"} | ({"pos"} if near or not math.isinf(zones.far) else set()) | ({"speed"} if queue else set())
+        )
 
     def update(self, vs: VehicleStates) -> None:
         """Count, per edge, the vehicles of ``vs`` within ``zones.far`` and ``zones.near`` (m) of its end, and the halting ones."""
         z, n = self.zones, self.length.size
         on = vs.edge >= 0
         e = vs.edge[on].astype(np.int64)
-        to_end = self.length[e] - vs.pos[on]
-        far = to_end <= z.far
+        if "pos" in self.columns:
+            to_end = self.length[e] - vs.pos[on]
+            far = to_end <= z.far
+        else:  # the zone is the whole edge: every vehicle on it counts, wherever it is
+            far = np.ones(e.size, bool)
         self.count = np.bincount(e[far], minlength=n).astype(float)
-        self.near = np.bincount(e[to_end <= z.near], minlength=n).astype(float)
-        self.queue = np.bincount(e[far & (vs.speed[on] < z.halt_speed)], minlength=n).astype(float)
+        if self.near is not None:
+            self.near = np.bincount(e[to_end <= z.near], minlength=n).astype(float)
+        if self.queue is not None:
+            self.queue = np.bincount(e[far & (vs.speed[on] < z.halt_speed)], minlength=n).astype(float)
 
 
 class DetectorSource:
@@ -177,6 +211,10 @@ class DetectorSource:
         passenger car).
     occupancy_window : float
         s, averaging window of the occupancy.
+    fields : frozenset of str, optional
+        The view fields of :data:`SOURCE_FIELDS` the run's controllers read
+        (None: all); the loops run only if ``detectors`` is among them, the
+        near counts and queues only if asked for.
     """
 
     def __init__(
@@ -188,12 +226,21 @@ class DetectorSource:
         *,
         vehicle_length: float = 5.0,
         occupancy_window: float = 30.0,
+        fields: frozenset[str] | None = None,
     ) -> None:
         v.check("vehicle_length", vehicle_length, v.positive)
         v.check("occupancy_window", occupancy_window, v.positive)
         v.check("step_length", step_length, v.positive)
         self.zones = zones
-        self.edges = EdgeCounts(network, zones)
+        self.loops = fields is None or "detectors" in fields
+        self.edges = EdgeCounts(
+            network,
+            zones,
+            near=fields is None or "near" in fields,
+            queue=fields is None or bool(fields & {"queue", "out_queue"}),
+        )
+        #: The columns of VehicleStates :meth:`update` reads.
+        self.columns = self.edges.columns | ({"pos"} if self.loops else frozenset())
         n = len(network.edges)
         self.loop = np.maximum(self.edges.length - zones.near, 0.0)
         self.vehicle_length = float(vehicle_length)
@@ -210,6 +257,10 @@ class DetectorSource:
 
     def update(self, vs: VehicleStates, t: float) -> None:
         """Take the detector events between the previous states and ``vs`` (at time ``t``, s)."""
+        self.t = t
+        if not self.loops:
+            self.edges.update(vs)
+            return
         n = self.loop.size
         on = vs.edge >= 0
         ids = vs.id[on].astype(np.int64)
@@ -267,17 +318,43 @@ class Observer:
         Rows of the run's Trips.
     step_length : float
         s, traffic step.
+    fields : frozenset of str, optional
+        The fields of :data:`SOURCE_FIELDS` the run's controllers read
+        (:func:`view_reads`; None: all). With the ``detectors`` source only
+        those are computed, and the others are None in the views, so that
+        the traffic backend is asked only for what they need
+        (:attr:`columns`): max-pressure's vehicle counts over whole edges
+        need only each vehicle's edge.
     """
 
-    def __init__(self, network: Network, source: str, zones: Zones, n_vehicles: int, step_length: float) -> None:
+    def __init__(
+        self,
+        network: Network,
+        source: str,
+        zones: Zones,
+        n_vehicles: int,
+        step_length: float,
+        fields: frozenset[str] | None = None,
+    ) -> None:
         self.source = source
         self.zones = zones
         idx = network.edge_index
         self.incoming = [np.array([idx[e] for e in j.incoming], np.int64) for j in network.junctions]
         self.outgoing = [np.array([idx[e] for e in j.outgoing], np.int64) for j in network.junctions]
         self.turning = [turning_fractions(network, j) for j in network.junctions]
-        self.detectors = DetectorSource(network, zones, n_vehicles, step_length) if source == "detectors" else None
+        self.detectors = (
+            DetectorSource(network, zones, n_vehicles, step_length, fields=fields) if source == "detectors" else None
+        )
         self.edges = self.detectors.edges if self.detectors is not None else EdgeCounts(network, zones)
+
+    @property
+    def columns(self) -> frozenset[str]:
+        """The columns of :class:`~v2i.types.VehicleStates` of every vehicle :meth:`update` reads (none: no read)."""
+        if self.source == "perfect":
+            return VEHICLE_COLUMNS
+        if self.detectors is not None:
+            return self.detectors.columns
+        return frozenset()
 
     def update(self, vs: VehicleStates, t: float) -> None:
         """Feed the vehicle states after a traffic step at ``t`` (s) to the run's source (detectors or edge counts)."""
@@ -296,14 +373,12 @@ class Observer:
         common = {"turning": self.turning[junction], "zones": self.zones}
         if self.source in ("perfect", "detectors"):
             ec = self.edges
-            common.update(
-                count=ec.count[inc],
-                near=ec.near[inc],
-                queue=ec.queue[inc],
-                out_queue=ec.queue[out],
-                out_count=ec.count[out],
-            )
-            if self.detectors is not None:
+            common.update(count=ec.count[inc], out_count=ec.count[out])
+            if ec.near is not None:
+                common["near"] = ec.near[inc]
+            if ec.queue is not None:
+                common.update(queue=ec.queue[inc], out_queue=ec.queue[out])
+            if self.detectors is not None and self.detectors.loops:
                 common["detectors"] = self.detectors.readings(inc)
             return common
         common.update(summarise(known, inc.size, self.zones))

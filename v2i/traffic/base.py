@@ -15,7 +15,7 @@ import numpy as np
 from ..scenario import Scenario, Trips
 
 # Vehicle states and colours are read by every layer: they live in v2i.types.
-from ..types import COLORS, GREEN, RED, YELLOW, VehicleStates
+from ..types import COLORS, GREEN, RED, VEHICLE_COLUMNS, YELLOW, VehicleStates
 
 __all__ = [
     "COLORS",
@@ -24,6 +24,7 @@ __all__ = [
     "YELLOW",
     "TrafficBackend",
     "TrafficCounts",
+    "VEHICLE_COLUMNS",
     "TripLog",
     "VehicleStates",
 ]
@@ -84,8 +85,18 @@ class TrafficBackend(Protocol):
         """Advance the traffic by ``dt`` seconds (insertions, moves, arrivals)."""
         ...
 
-    def vehicles(self) -> VehicleStates:
-        """Vehicles in the network now."""
+    def vehicles(self, columns: frozenset[str] | None = None, *, equipped_only: bool = False) -> VehicleStates:
+        """Vehicles in the network now.
+
+        What the caller will read, so that a backend whose reads cost (SUMO)
+        reads only that: ``columns``, a subset of :data:`VEHICLE_COLUMNS`
+        (None: all), and ``equipped_only``, only the equipped vehicles' rows.
+        Both are a floor, not a ceiling: a backend that holds the whole
+        state (the automaton) may return every column and every row, and a
+        column not asked for may hold anything (nan). Callers select rows
+        by ``equipped`` themselves. A backend written before these
+        arguments existed (``vehicles(self)``) is called without them.
+        """
         ...
 
     def set_signal(self, junction: str, state: Mapping[str, str], links: str | None = None) -> None:

@@ -714,8 +714,13 @@ class CellularAutomaton:
         for _ in range(k):
             self._tick_once()
 
-    def vehicles(self) -> VehicleStates:
-        """Vehicles in the network, in lane order (not id order)."""
+    def vehicles(self, columns: frozenset[str] | None = None, *, equipped_only: bool = False) -> VehicleStates:
+        """Vehicles in the network, in lane order (not id order).
+
+        The whole state is at hand, so every column and row is returned
+        whatever ``columns`` and ``equipped_only`` ask for (the
+        :class:`~v2i.traffic.base.TrafficBackend` contract allows it).
+        """
         self._require()
         e = self._lane_edge[self._lane]
         ce = self._cell_e[e]

@@ -402,8 +402,13 @@ class HighwayEnvBackend:
         self._t = t1
         self._insert(t1)
 
-    def vehicles(self) -> VehicleStates:
-        """Vehicles in the network, in lane order (not id order)."""
+    def vehicles(self, columns: frozenset[str] | None = None, *, equipped_only: bool = False) -> VehicleStates:
+        """Vehicles in the network, in lane order (not id order).
+
+        The whole state is at hand, so every column and row is returned
+        whatever ``columns`` and ``equipped_only`` ask for (the
+        :class:`~v2i.traffic.base.TrafficBackend` contract allows it).
+        """
         self._require()
         e = self._lane_edge[self._lane]
         x, y = self._geo.xy(e, self._pos)

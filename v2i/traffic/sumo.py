@@ -63,7 +63,7 @@ from .. import validate as v
 from ..errors import BackendUnavailable, ConfigError, SimulationError
 from ..scenario import Scenario, Trips
 from . import sumo_build
-from .base import COLORS, TrafficCounts, TripLog, VehicleStates
+from .base import COLORS, VEHICLE_COLUMNS, TrafficCounts, TripLog, VehicleStates
 from .sumo_inputs import QUIET_ARGS
 
 #: The backend currently holding libsumo's (single) simulation in this process.
@@ -350,7 +350,8 @@ class SumoBackend:
         self._sumo = None  # libsumo or traci module while running
         self._tmp: Path | None = None
         self._time = 0.0
-        self._cache: VehicleStates | None = None
+        # The reads of this step: (columns, equipped rows only, states).
+        self._cache: list[tuple[frozenset[str], bool, VehicleStates]] = []
 
     def __repr__(self) -> str:
         vtype = "default" if self.vehicle_type == SumoVehicleType() else repr(self.vehicle_type)
@@ -473,6 +474,8 @@ class SumoBackend:
         ).reshape(-1, 4)
         missing = len(lanes)
         self._lane_row = collections.defaultdict(lambda: missing, zip(lanes, itertools.count()))
+        self._lane_ids = list(lanes)
+        self._lane_index = np.arange(len(lanes), dtype=np.intp)
         self._getters = _vehicle_getters(mod)
         # Internal lanes: the vehicle is projected on the first segment of the
         # edge it is heading into (start point, unit direction), within [0, a].
@@ -503,7 +506,7 @@ class SumoBackend:
         self._n_inserted = 0
         self._n_arrived = 0
         self._time = float(mod.simulation.getTime()) - self._begin
-        self._cache = None
+        self._cache = []
         # SUMO's step labelled t moves vehicles over (t - dt, t] and then inserts
         # (labelled t); its first step, labelled 0, only inserts. Run it now, so
         # that after load the state is SUMO's time 0 with the vehicles due at 0
@@ -586,51 +589,112 @@ class SumoBackend:
                 self._arrived[rows] = t
                 self._n_arrived += rows.size
             self._time = t
-        self._cache = None
+        self._cache = []
 
-    def vehicles(self) -> VehicleStates:
-        """Vehicles in the network now (read once per step, on demand)."""
-        if self._cache is not None:
-            return self._cache
+    def vehicles(self, columns: frozenset[str] | None = None, *, equipped_only: bool = False) -> VehicleStates:
+        """Vehicles in the network now, read from SUMO on demand, at most once per step and request.
+
+        Parameters
+        ----------
+        columns : frozenset of str, optional
+            The columns of :data:`~v2i.traffic.base.VEHICLE_COLUMNS` the
+            caller reads (None: all). Only those are read from SUMO; the
+            others hold nan (``edge``: -1). ``id``, ``equipped`` and
+            ``depart_time`` are always filled.
+        equipped_only : bool
+            Only the equipped vehicles' rows are needed: the others are not
+            read (and not returned).
+
+        Every vehicle's lane comes from SUMO's list of the vehicles of each
+        lane (``lane.getLastStepVehicleIDs``, one call per lane of the net)
+        where the net has fewer lanes than vehicles running, else from one
+        ``vehicle.getLaneID`` per vehicle; the lists are used only when they
+        hold exactly the vehicles running (no teleporting or parked vehicle,
+        no lane outside the map), so both give the same states. Positions
+        are read only where asked for, or where a vehicle on a junction's
+        internal lane needs its position to place it on its next edge.
+        """
+        cols = VEHICLE_COLUMNS if columns is None else VEHICLE_COLUMNS & frozenset(columns)
+        for have, only, vs in self._cache:
+            if cols <= have and (only <= equipped_only):
+                return vs
         self._running()
-        id_list, position, speed_of, lane_of, lane_pos = self._getters
-        names = id_list()
+        vs = self._read(cols, equipped_only)
+        self._cache.append((cols, equipped_only, vs))
+        return vs
+
+    def _read(self, cols: frozenset[str], equipped_only: bool, by_lanes: bool = True) -> VehicleStates:
+        """One read of ``cols`` (all vehicles, or only the equipped ones) into columns sorted by id."""
+        id_list, position, speed_of, lane_of, lane_pos, lane_vehicles = self._getters
+        want_xy = "x" in cols or "y" in cols
+        want_pos = "pos" in cols
+        want_lane = want_pos or "edge" in cols
+        running = self._n_inserted - self._n_arrived
+        names = rows = None
+        if by_lanes and want_lane and lane_vehicles is not None and 0 < len(self._lane_ids) <= running:
+            # One call per lane gives every vehicle's lane; used only if it accounts for every vehicle.
+            lists = list(map(lane_vehicles, self._lane_ids))
+            counts = np.fromiter(map(len, lists), np.intp, len(lists))
+            if int(counts.sum()) == running:
+                names = list(itertools.chain.from_iterable(lists))
+                rows = np.repeat(self._lane_index, counts)
+        if names is None:
+            names = id_list()
         n = len(names)
         if n == 0:
-            self._cache = VehicleStates.empty()
-            return self._cache
-        # One getter call per vehicle and variable (map over the ids, no Python
-        # frame per call), each variable straight into its column.
-        table = np.empty((n, 8))
-        table[:, 0:2] = np.fromiter(itertools.chain.from_iterable(map(position, names)), float, 2 * n).reshape(n, 2)
-        table[:, 2] = np.fromiter(map(speed_of, names), float, n)
-        table[:, 3] = np.fromiter(map(lane_pos, names), float, n)
-        rows = np.fromiter(map(self._lane_row.__getitem__, map(lane_of, names)), np.intp, n)
-        table[:, 4:8] = self._lane_table[rows]
+            return VehicleStates.empty()
         ids = np.fromiter(map(int, names), np.int64, n)
-        xy = table[:, 0:2]
-        speed = table[:, 2]
-        edge = table[:, 4].astype(np.int32)
-        pos = table[:, 5] + table[:, 6] * table[:, 3]
-        inner = table[:, 7]
-        on_int = (inner >= 0) & (edge >= 0)
-        if on_int.any():
-            e = edge[on_int]
-            rel = xy[on_int] - self._edge_p0[e]
-            along = np.einsum("ij,ij->i", rel, self._edge_u[e]) * self._edge_scale[e]
-            pos[on_int] = np.clip(along, 0.0, inner[on_int])
+        if equipped_only:
+            keep = self.trips.equipped[ids]
+            if not keep.all():
+                names = list(itertools.compress(names, keep.tolist()))
+                ids = ids[keep]
+                rows = None if rows is None else rows[keep]
+                n = len(names)
+                if n == 0:
+                    return VehicleStates.empty()
+        if want_lane and rows is None:
+            rows = np.fromiter(map(self._lane_row.__getitem__, map(lane_of, names)), np.intp, n)
+        nan = np.full(n, np.nan)
+        x, y, speed, pos = nan, nan, nan, nan
+        edge = np.full(n, -1, np.int32)
+        if want_xy:
+            xy = np.fromiter(itertools.chain.from_iterable(map(position, names)), float, 2 * n).reshape(n, 2)
+            x, y = xy[:, 0], xy[:, 1]
+        if "speed" in cols:
+            speed = np.fromiter(map(speed_of, names), float, n)
+        if want_lane:
+            lane = self._lane_table[rows]
+            edge = lane[:, 0].astype(np.int32)
+        if want_pos:
+            pos = lane[:, 1] + lane[:, 2] * np.fromiter(map(lane_pos, names), float, n)
+            inner = lane[:, 3]
+            k = np.flatnonzero((inner >= 0) & (edge >= 0))  # on a junction's internal lane
+            if k.size:
+                if want_xy:
+                    at = np.column_stack([x[k], y[k]])
+                else:
+                    sub = list(map(names.__getitem__, k.tolist()))
+                    at = np.fromiter(itertools.chain.from_iterable(map(position, sub)), float, 2 * k.size)
+                    at = at.reshape(-1, 2)
+                e = edge[k]
+                along = np.einsum("ij,ij->i", at - self._edge_p0[e], self._edge_u[e]) * self._edge_scale[e]
+                pos[k] = np.clip(along, 0.0, inner[k])
         order = np.argsort(ids, kind="stable")
-        self._cache = VehicleStates(
-            id=ids[order],
-            x=xy[order, 0],
-            y=xy[order, 1],
+        ids = ids[order]
+        if rows is not None and ids.size > 1 and not (ids[1:] > ids[:-1]).all():
+            # A vehicle in two lanes' lists (never seen): read it the per-vehicle way.
+            return self._read(cols, equipped_only, by_lanes=False)
+        return VehicleStates(
+            id=ids,
+            x=x[order],
+            y=y[order],
             speed=speed[order],
             edge=edge[order],
             pos=pos[order],
-            equipped=self.trips.equipped[ids[order]],
-            depart_time=self._inserted[ids[order]],
+            equipped=self.trips.equipped[ids],
+            depart_time=self._inserted[ids],
         )
-        return self._cache
 
     def set_signal(self, junction: str, state: Mapping[str, str], links: str | None = None) -> None:
         """Show ``state`` (incoming edge -> ``G``/``y``/``r``) at ``junction``.
@@ -697,20 +761,25 @@ class SumoBackend:
 
 
 def _vehicle_getters(mod) -> tuple:
-    """``getIDList``, ``getPosition``, ``getSpeed``, ``getLaneID`` and ``getLanePosition`` of ``mod``'s vehicles.
+    """``getIDList``, ``getPosition``, ``getSpeed``, ``getLaneID``, ``getLanePosition`` and the lanes' vehicle lists.
 
     With libsumo, the functions of its compiled module ``libsumo._libsumo``
     (``vehicle_getPosition`` ...), which ``libsumo.vehicle.getPosition`` and
     the others only call through (``libsumo/libsumo.py``, SWIG's wrapper,
     SUMO 1.x): the same values without a Python frame per call, about a
-    third of the cost of reading a vehicle. TraCI (the GUI) has only the
-    domain's methods.
+    third of the cost of reading a vehicle; the last is
+    ``lane_getLastStepVehicleIDs``. TraCI (the GUI) has only the domains'
+    methods, and reads every vehicle's lane itself (None for the last).
     """
     raw = getattr(mod, "_libsumo", None)
     names = ("getIDList", "getPosition", "getSpeed", "getLaneID", "getLanePosition")
-    if raw is not None and all(hasattr(raw, f"vehicle_{f}") for f in names):
-        return tuple(getattr(raw, f"vehicle_{f}") for f in names)
-    return tuple(getattr(mod.vehicle, f) for f in names)
+    if (
+        raw is not None
+        and all(hasattr(raw, f"vehicle_{f}") for f in names)
+        and hasattr(raw, "lane_getLastStepVehicleIDs")
+    ):
+        return (*(getattr(raw, f"vehicle_{f}") for f in names), raw.lane_getLastStepVehicleIDs)
+    return (*(getattr(mod.vehicle, f) for f in names), None)
 
 
 def _reset_routing_average(mod, exe: str, net_file, edge: str, tmp: Path) -> None:

@@ -70,7 +70,7 @@ def bare_libsumo(seed: int, duration: float, penetration: float, read: str | Non
         # SumoBackend runs SUMO's steps labelled 0 .. duration: the same count here
         tc = libsumo.constants
         sub = (tc.VAR_POSITION, tc.VAR_SPEED, tc.VAR_LANE_ID, tc.VAR_LANEPOSITION)
-        id_list, position, speed, lane, lane_pos = _vehicle_getters(libsumo)
+        id_list, position, speed, lane, lane_pos, _ = _vehicle_getters(libsumo)
         while libsumo.simulation.getTime() <= duration + 1e-9:
             libsumo.simulationStep()
             if read == "subscriptions":

@@ -352,8 +352,13 @@ class Simulation:
         net, sc = self.scenario.network, self.scenario
         self.perfect = PerfectSource(net) if self.source == "perfect" else None
         zones = next((c.zones for c in self.controllers if getattr(c, "zones", None) is not None), Zones())
-        # What the deciding controllers read of the source's aggregates: only that is computed and read.
-        fields = view_reads(c for c, dt in zip(self.controllers, self._intervals.tolist()) if math.isfinite(dt))
+        # What the controllers read of the source's aggregates: only that is computed and read. A
+        # controller that never decides but reads the source (an agent's, through view()) counts.
+        fields = view_reads(
+            c
+            for c, dt in zip(self.controllers, self._intervals.tolist())
+            if math.isfinite(dt) or self.source in getattr(c, "sources", ())
+        )
         self.observer = Observer(net, self.source, zones, len(self.trips), sc.step_length, fields=fields)
         self._read_columns, self._read_equipped = self._vehicle_read()
         self._needs_states = self._read_columns is None or bool(self._read_columns)

@@ -605,6 +605,8 @@ class SumoBackend:
             Only the equipped vehicles' rows are needed: the others are not
             read (and not returned).
 
+        Notes
+        -----
         Every vehicle's lane comes from SUMO's list of the vehicles of each
         lane (``lane.getLastStepVehicleIDs``, one call per lane of the net)
         where the net has fewer lanes than vehicles running, else from one

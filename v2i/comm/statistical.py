@@ -54,7 +54,7 @@ from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
 from .propagation import PropagationParams
-from .pending import BROADCAST, SEND, UNICAST, PendingRows, RowPool, join, split
+from .pending import BROADCAST, SEND, UNICAST, PendingRows, RowPool, join
 from .radio import RadioModel, check_time, connect_args, position_args
 
 #: dB below the sensitivity beyond which the mean power is ignored as a candidate:
@@ -69,6 +69,8 @@ MIN_RECEPTION = 1e-9
 HIDDEN_MARGIN_DB = 6.0
 
 _EMPTY = Delivered.empty()
+_NO_INT = np.zeros(0, np.int64)
+_NO_MSG = np.zeros(0, MESSAGE_DTYPE)
 
 
 class _Kernels:
@@ -130,38 +132,6 @@ def pairs_within(xy: np.ndarray, r: float, compiled: bool = True) -> np.ndarray:
     d = xy[i] - xy[j]
     near = d[:, 0] * d[:, 0] + d[:, 1] * d[:, 1] <= r * r
     return np.column_stack([i[near], j[near]])
-
-
-class _Unicasts:
-    """The unicast frames of one flush, kind by kind, as the sender, receiver and airtime columns of one draw.
-
-    ``spans[kind]`` is the ``[a, b)`` range of the kind's frames; ``acks``
-    the ranges of TCP ACKs, each sent only if the data frame just before it
-    (the same length, right before) arrived.
-    """
-
-    def __init__(self) -> None:
-        self.senders: list[np.ndarray] = []
-        self.receivers: list[np.ndarray] = []
-        self.airtimes: list[np.ndarray] = []
-        self.spans: dict[str, tuple[int, int]] = {}
-        self.acks: list[tuple[int, int]] = []
-        self._n = 0
-
-    def add(self, kind: str, senders, receivers, airtimes, ack_after: int | None = None) -> None:
-        n = sum(s.size for s in senders)
-        self.senders += senders
-        self.receivers += receivers
-        self.airtimes += airtimes
-        self.spans[kind] = (self._n, self._n + n)
-        if ack_after:
-            self.acks.append((self._n + ack_after, self._n + n))
-        self._n += n
-
-    def join(self) -> None:
-        self.s_idx = np.concatenate(self.senders)
-        self.r_idx = np.concatenate(self.receivers)
-        self.air = np.concatenate(self.airtimes)
 
 
 class Statistical80211p(RadioModel):
@@ -797,118 +767,85 @@ class Statistical80211p(RadioModel):
         bc = cols("bc", 2)
         if bc is not None:
             self._draw_broadcasts(*bc)
-        batch = _Unicasts()
-        hs = self._handshake_frames(batch, cols("hs", 3))
-        seg = self._segment_frames(batch, cols("seg", 6))
-        uc = self._datagram_frames(batch, cols("uc", 2))
-        if not batch.senders:
+        hs, seg, uc = cols("hs", 3), cols("seg", 6), cols("uc", 2)
+        if hs is None and seg is None and uc is None:
             return
-        delivered, reached, arrival, tries, clashes, sent = self._draw_unicasts(batch)
-        self._count_link(batch.s_idx, batch.r_idx, tries, delivered, clashes, sent)
-        if hs is not None:
-            h_conn, h_at, h_tries, hs_ok = hs
-            a, b = batch.spans["hs"]
-            nh = (b - a) // 2
-            good = np.zeros(h_conn.size, bool)
-            dly = np.zeros(h_conn.size)
-            good[hs_ok] = reached[a : a + nh] & reached[a + nh : b]
-            dly[hs_ok] = arrival[a : a + nh] + arrival[a + nh : b]
-            self._handshake_done(h_conn, h_at, h_tries, good, dly)
-        if seg is not None:
-            a, b = batch.spans["seg"]
-            ns = (b - a) // 2
-            self._segments_done(
-                *seg, reached[a : a + ns], arrival[a : a + ns], reached[a + ns : b], arrival[a + ns : b]
-            )
-        if uc is not None:
-            u_msg, u_at, u_ok = uc
-            a, b = batch.spans["uc"]
-            got = reached[a:b]
-            self._stats.dropped += (b - a) - int(got.sum())
-            keep = np.flatnonzero(u_ok)[got]
-            out = u_msg[keep]
-            out["recv"] = u_at[keep] + arrival[a:b][got]
-            self._udp.add(msg=out)
-
-    def _handshake_frames(self, batch: _Unicasts, hs):
-        """Add a SYN and a SYN-ACK per handshake whose two ends are present; return the columns and that mask."""
-        if hs is None:
-            return None
-        h_conn, h_at, h_tries = hs
-        hs_ok, hs_s = self._index(self.conns.src[h_conn])
-        d_ok, hs_d = self._index(self.conns.dst[h_conn])
-        hs_ok &= d_ok
-        hs_s, hs_d = hs_s[hs_ok], hs_d[hs_ok]
-        batch.add("hs", [hs_s, hs_d], [hs_d, hs_s], [np.full(2 * hs_s.size, self.t_tcp_ack)])
-        self._stats.extra["frames"] += h_conn.size - hs_s.size  # a lone SYN to a node that is not there
-        return h_conn, h_at, h_tries, hs_ok
-
-    def _segment_frames(self, batch: _Unicasts, seg):
-        """Add a data frame and its TCP ACK per segment of a live connection between present nodes."""
-        if seg is None:
-            return None
-        g_msg, g_cd, g_seq, g_at, g_tries, g_arr = seg
-        g_ok, g_s = self._index(g_msg["src"])
-        d_ok, g_d = self._index(g_msg["dst"])
-        g_ok &= d_ok & ~self._broken[g_cd // 2]
-        so, do = g_s[g_ok], g_d[g_ok]
-        batch.add(
-            "seg",
-            [so, do],
-            [do, so],
-            [self._air["tcp"][g_msg["size"][g_ok]], np.full(so.size, self.t_tcp_ack)],
-            ack_after=so.size,
+        st = self._stats
+        cn = self.conns
+        # The frames of every unicast exchange, kind by kind (see statkernels.unicast_frames).
+        s_idx, r_idx, air, hs_ok, g_ok, u_ok, nh, ng, nu = sk.unicast_frames(
+            self.nodes.ids,
+            hs[0] if hs is not None else _NO_INT,
+            cn.src,
+            cn.dst,
+            seg[0] if seg is not None else _NO_MSG,
+            seg[1] if seg is not None else _NO_INT,
+            self._broken,
+            uc[0] if uc is not None else _NO_MSG,
+            self._air["tcp"],
+            self._air["udp"],
+            self.t_tcp_ack,
         )
-        return g_msg, g_cd, g_seq, g_at, g_tries, g_arr, g_ok
-
-    def _datagram_frames(self, batch: _Unicasts, uc):
-        """Add a frame per unicast datagram between present nodes (the others are dropped)."""
-        if uc is None:
-            return None
-        u_msg, u_at = uc
-        u_ok, u_s = self._index(u_msg["src"])
-        d_ok, u_d = self._index(u_msg["dst"])
-        u_ok &= d_ok
-        self._stats.dropped += int((~u_ok).sum())
-        if not u_ok.any():
-            return None
-        batch.add("uc", [u_s[u_ok]], [u_d[u_ok]], [self._air["udp"][u_msg["size"][u_ok]]])
-        return u_msg, u_at, u_ok
-
-    def _draw_unicasts(self, batch: _Unicasts):
-        """:meth:`_links` on the whole batch, and which frames were sent (a TCP ACK only for a segment that arrived)."""
-        batch.join()
-        if batch.s_idx.size:
-            delivered, _, tries, clashes, reached, arrival = self._links(batch.s_idx, batch.r_idx, batch.air)
+        if hs is not None:
+            st.extra["frames"] += hs[0].size - nh  # a lone SYN to a node that is not there
+        if uc is not None:
+            st.dropped += uc[0].size - nu
+            if not nu:
+                uc = None
+                if hs is None and seg is None:
+                    return
+        if s_idx.size:
+            delivered, _, tries, clashes, reached, arrival = self._links(s_idx, r_idx, air)
         else:
             delivered = reached = np.zeros(0, bool)
             arrival = np.zeros(0)
             tries = clashes = np.zeros(0, np.int64)
-        sent = np.ones(batch.s_idx.size, bool)
-        for a, b in batch.acks:
-            sent[a:b] = reached[2 * a - b : a]
-        return delivered, reached, arrival, tries, clashes, sent
+        # A TCP ACK is sent only for a data frame that reached the peer.
+        sent = np.ones(s_idx.size, bool)
+        a = 2 * nh
+        if ng:
+            sent[a + ng : a + 2 * ng] = reached[a : a + ng]
+        self._count_link(s_idx, r_idx, tries, delivered, clashes, sent)
+        if hs is not None:
+            self._handshake_done(*hs, hs_ok, reached, arrival)
+        if seg is not None:
+            self._segments_done(
+                *seg,
+                g_ok,
+                reached[a : a + ng],
+                arrival[a : a + ng],
+                reached[a + ng : a + 2 * ng],
+                arrival[a + ng : a + 2 * ng],
+            )
+        if uc is not None:
+            u_msg, u_at = uc
+            a += 2 * ng
+            got = reached[a : a + nu]
+            st.dropped += nu - int(got.sum())
+            keep = np.flatnonzero(u_ok)[got]
+            out = u_msg[keep]
+            out["recv"] = u_at[keep] + arrival[a : a + nu][got]
+            self._udp.add(msg=out)
 
-    def _handshake_done(self, conns, at, tries, good, delay) -> None:
-        """Outcome of SYN + SYN-ACK exchanges: established, or the SYN retransmitted or given up."""
-        self._ev.add(
-            conn=conns[good], event=np.full(int(good.sum()), Event.ESTABLISHED, np.int8), t=at[good] + delay[good]
+    def _handshake_done(self, conns, at, tries, ok, reached, arrival) -> None:
+        """Outcome of SYN + SYN-ACK exchanges: established, or the SYN retransmitted or given up.
+
+        ``ok``: the handshakes whose frames were drawn (their SYNs first in
+        ``reached``, ``arrival``, then their SYN-ACKs).
+        """
+        tp = self.tcp_params
+        # SYN retransmitted after 1, 2, 4, ... s (RFC 6298 (2.1) initial RTO, doubled).
+        est_c, est_t, fail_c, fail_t, re_c, re_t, re_k = sk.handshake_outcome(
+            conns, at, tries, ok, reached, arrival, float(tp.initial_rto_s), float(tp.max_rto_s), int(tp.syn_retries)
         )
-        again = ~good
-        if again.any():
-            # SYN retransmitted after 1, 2, 4, ... s (RFC 6298 (2.1) initial RTO, doubled).
-            c, a, tr = conns[again], at[again], tries[again]
-            nxt = tr + 1
-            wait = tcpm.backed_off(np.full(nxt.size, self.tcp_params.initial_rto_s), tr, self.tcp_params)
-            give_up = nxt > self.tcp_params.syn_retries
-            if give_up.any():
-                self._ev.add(
-                    conn=c[give_up],
-                    event=np.full(int(give_up.sum()), Event.FAILED, np.int8),
-                    t=a[give_up] + wait[give_up],
-                )
-            stay = ~give_up
-            self._hs.add(conn=c[stay], due=a[stay] + wait[stay], tries=nxt[stay])
+        if fail_c.size:
+            est_c, est_t = np.concatenate((est_c, fail_c)), np.concatenate((est_t, fail_t))
+            kind = np.full(est_c.size, Event.FAILED, np.int8)
+            kind[: est_c.size - fail_c.size] = Event.ESTABLISHED
+        else:
+            kind = np.full(est_c.size, Event.ESTABLISHED, np.int8)
+        self._ev.add(conn=est_c, event=kind, t=est_t)
+        self._hs.add(conn=re_c, due=re_t, tries=re_k)
 
     def _segments_done(self, msgs, cd, seq, at, tries, arrived, ok, rd, ad, ra, aa) -> None:
         """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission.
@@ -987,11 +924,18 @@ class Statistical80211p(RadioModel):
     def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
         """Queue the rows of ``msgs`` handed over after ``t``; return those handed over now."""
         self._due(t)
-        if sk.handover_split(msgs["sent"], t) == (0, 0):  # every row handed over now: the usual case
+        sent = msgs["sent"]
+        nan, later = sk.handover_split(sent, t)
+        if not (nan or later):  # every row handed over now: the usual case
             return msgs
-        now, later, tau, invalid = split(msgs, t)
+        now_rows, later_rows, tau, invalid = sk.handover_rows(sent, t)
+        now = msgs[now_rows]
+        if nan:
+            s = now["sent"]
+            s[np.isnan(s)] = t
         self._stats.dropped += invalid
-        self._app.add(op, later, tau)
+        if later_rows.size:
+            self._app.add(op, msgs[later_rows], tau)
         return now
 
     def _due(self, until: float, drain: bool = False) -> None:

@@ -558,3 +558,189 @@ def count_links(s_idx, r_idx, tries, delivered, clashes, sent, frames_now):  # p
             nd += 1
             frames_now[r_idx[x]] += 1.0
     return n, nt, nd, nc
+
+
+@njit(cache=True)
+def _row_of(sorted_ids, v):  # pragma: no cover - compiled
+    """Row of ``v`` in ``sorted_ids`` (binary search), -1 if absent."""
+    lo, hi = 0, sorted_ids.size
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if sorted_ids[mid] < v:
+            lo = mid + 1
+        else:
+            hi = mid
+    if lo < sorted_ids.size and sorted_ids[lo] == v:
+        return lo
+    return -1
+
+
+@njit(cache=True)
+def unicast_frames(ids, h_conn, c_src, c_dst, g_msg, g_cd, broken, u_msg, air_tcp, air_udp, t_ack):  # noqa: PLR0913  # pragma: no cover
+    """The unicast frames of one flush: sender, receiver and airtime rows, kind by kind.
+
+    Per handshake ``h_conn`` whose two ends are among the node ids ``ids``
+    (sorted): a SYN and a SYN-ACK; per segment (rows ``g_msg``, connection
+    directions ``g_cd``) between present nodes of a connection not
+    ``broken``: its data frame and its TCP ACK; per datagram ``u_msg``
+    between present nodes: one frame. The rows are ``[SYN..., SYN-ACK...,
+    data..., TCP ACK..., datagram...]``; airtimes (s) from the per-size
+    tables ``air_tcp``, ``air_udp`` and ``t_ack`` for the TCP ACKs, SYNs and
+    SYN-ACKs. Returns the rows, the masks of the handshakes, segments and
+    datagrams sent, and how many of each.
+    """
+    nh_all, ng_all, nu_all = h_conn.size, g_msg.size, u_msg.size
+    hs_ok = np.zeros(nh_all, np.bool_)
+    g_ok = np.zeros(ng_all, np.bool_)
+    u_ok = np.zeros(nu_all, np.bool_)
+    hs_s = np.empty(nh_all, np.int64)
+    hs_d = np.empty(nh_all, np.int64)
+    g_s = np.empty(ng_all, np.int64)
+    g_d = np.empty(ng_all, np.int64)
+    u_s = np.empty(nu_all, np.int64)
+    u_d = np.empty(nu_all, np.int64)
+    nh = 0
+    for x in range(nh_all):
+        c = h_conn[x]
+        s = _row_of(ids, c_src[c])
+        d = _row_of(ids, c_dst[c])
+        if s >= 0 and d >= 0:
+            hs_ok[x] = True
+            hs_s[nh] = s
+            hs_d[nh] = d
+            nh += 1
+    ng = 0
+    for x in range(ng_all):
+        s = _row_of(ids, g_msg[x]["src"])
+        d = _row_of(ids, g_msg[x]["dst"])
+        if s >= 0 and d >= 0 and not broken[g_cd[x] // 2]:
+            g_ok[x] = True
+            g_s[ng] = s
+            g_d[ng] = d
+            ng += 1
+    nu = 0
+    for x in range(nu_all):
+        s = _row_of(ids, u_msg[x]["src"])
+        d = _row_of(ids, u_msg[x]["dst"])
+        if s >= 0 and d >= 0:
+            u_ok[x] = True
+            u_s[nu] = s
+            u_d[nu] = d
+            nu += 1
+    n = 2 * nh + 2 * ng + nu
+    s_idx = np.empty(n, np.int64)
+    r_idx = np.empty(n, np.int64)
+    air = np.empty(n)
+    for y in range(nh):
+        s_idx[y] = hs_s[y]
+        r_idx[y] = hs_d[y]
+        s_idx[nh + y] = hs_d[y]
+        r_idx[nh + y] = hs_s[y]
+        air[y] = t_ack
+        air[nh + y] = t_ack
+    a = 2 * nh
+    y = 0
+    for x in range(ng_all):
+        if g_ok[x]:
+            s_idx[a + y] = g_s[y]
+            r_idx[a + y] = g_d[y]
+            s_idx[a + ng + y] = g_d[y]
+            r_idx[a + ng + y] = g_s[y]
+            air[a + y] = air_tcp[g_msg[x]["size"]]
+            air[a + ng + y] = t_ack
+            y += 1
+    a += 2 * ng
+    y = 0
+    for x in range(nu_all):
+        if u_ok[x]:
+            s_idx[a + y] = u_s[y]
+            r_idx[a + y] = u_d[y]
+            air[a + y] = air_udp[u_msg[x]["size"]]
+            y += 1
+    return s_idx, r_idx, air, hs_ok, g_ok, u_ok, nh, ng, nu
+
+
+@njit(cache=True)
+def handshake_outcome(conn, at, tries, ok, reached, arrival, initial_rto, max_rto, syn_retries):  # pragma: no cover
+    """Outcome of one SYN + SYN-ACK exchange per handshake (the frames of :func:`unicast_frames`).
+
+    ``ok``: the handshake's frames were sent (rows ``[0, nh)`` SYNs, ``[nh,
+    2 nh)`` SYN-ACKs of ``reached``, ``arrival``, s after ``at``). Returns the
+    handshakes established with their times (s), those given up with theirs
+    (after ``syn_retries`` retransmissions), and the SYN retransmissions:
+    connection, due time (s: the initial RTO doubled per retransmission,
+    capped at ``max_rto``, as :func:`~v2i.comm.tcp.backed_off`) and attempt.
+    """
+    n = conn.size
+    nh = 0
+    for x in range(n):
+        if ok[x]:
+            nh += 1
+    est_c = np.empty(n, np.int64)
+    est_t = np.empty(n)
+    fail_c = np.empty(n, np.int64)
+    fail_t = np.empty(n)
+    re_c = np.empty(n, np.int64)
+    re_t = np.empty(n)
+    re_k = np.empty(n, np.int64)
+    ne = 0
+    nf = 0
+    nr = 0
+    y = 0
+    for x in range(n):
+        good = False
+        if ok[x]:
+            good = reached[y] and reached[nh + y]
+            dly = arrival[y] + arrival[nh + y]
+            y += 1
+        if good:
+            est_c[ne] = conn[x]
+            est_t[ne] = at[x] + dly
+            ne += 1
+            continue
+        tr = tries[x]
+        p = 1.0
+        for _ in range(tr):
+            p *= 2.0
+        wait = initial_rto * p
+        if wait > max_rto:
+            wait = max_rto
+        if tr + 1 > syn_retries:
+            fail_c[nf] = conn[x]
+            fail_t[nf] = at[x] + wait
+            nf += 1
+        else:
+            re_c[nr] = conn[x]
+            re_t[nr] = at[x] + wait
+            re_k[nr] = tr + 1
+            nr += 1
+    return est_c[:ne], est_t[:ne], fail_c[:nf], fail_t[:nf], re_c[:nr], re_t[:nr], re_k[:nr]
+
+
+@njit(cache=True)
+def handover_rows(sent, t):  # pragma: no cover - compiled
+    """Rows of a batch given at ``t`` (s) handed over now, and those handed over later with their times.
+
+    A row is handed over at ``max(t, sent)`` (a nan ``sent``: at ``t``).
+    Returns the rows now, the rows later (finite times only) and their
+    hand-over times (s), and the rows with an infinite ``sent`` (dropped).
+    """
+    n = sent.size
+    now = np.empty(n, np.int64)
+    later = np.empty(n, np.int64)
+    tau = np.empty(n)
+    a = 0
+    b = 0
+    invalid = 0
+    for x in range(n):
+        s = sent[x]
+        if not s > t:  # nan or not later
+            now[a] = x
+            a += 1
+        elif s == np.inf:
+            invalid += 1
+        else:
+            later[b] = x
+            tau[b] = s
+            b += 1
+    return now[:a], later[:b], tau[:b], invalid

@@ -27,22 +27,30 @@ def join(parts: list[np.ndarray], dtype=None) -> np.ndarray:
     """The rows of ``parts`` (arrays of one dtype) in one array, in order.
 
     ``np.concatenate`` promotes a structured dtype field by field for each
-    part (hundreds of us for many small parts), so structured rows are copied
-    into one buffer by slices. One part is returned as it is; no part gives an
-    empty array of ``dtype``.
+    part (hundreds of us for many small parts), so structured rows are joined
+    as opaque records of the same size (the same bytes). One part is returned
+    as it is; no part gives an empty array of ``dtype``.
     """
     if not parts:
         return np.zeros(0, dtype)
     if len(parts) == 1:
         return parts[0]
-    if parts[0].dtype.names is None:
+    dt = parts[0].dtype
+    if dt.names is None:
         return np.concatenate(parts)
-    out = np.empty(sum(p.size for p in parts), parts[0].dtype)
-    i = 0
-    for p in parts:
-        out[i : i + p.size] = p
-        i += p.size
-    return out
+    v = np.dtype((np.void, dt.itemsize))
+    return np.concatenate([p.view(v) for p in parts]).view(dt)
+
+
+def take_rows(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
+    """``rows[idx]`` (an index array, or a boolean mask as long as ``rows``) for structured ``rows``.
+
+    numpy's indexing copies the selected rows of a packed structured dtype
+    field by field (about 80 ns a row of :data:`~v2i.comm.base.MESSAGE_DTYPE`,
+    14 us for 150 rows); ``take`` and ``compress`` copy each row as one
+    block of bytes (the same bytes, about 2 us).
+    """
+    return rows.compress(idx) if idx.dtype == np.bool_ else rows.take(idx)
 
 
 def copy_rows(rows: np.ndarray) -> np.ndarray:
@@ -58,7 +66,7 @@ def copy_rows(rows: np.ndarray) -> np.ndarray:
 
 
 class RowPool:
-    """Column store of queued rows (a dict of arrays), appended in batches, queried by a time column.
+    """Column store of queued rows, appended in batches (parts), queried by a time column.
 
     Parameters
     ----------
@@ -70,31 +78,44 @@ class RowPool:
     """
 
     def __init__(self, key: str, **dtypes) -> None:
-        self._dtypes = {k: np.dtype(dt) for k, dt in dtypes.items()}
-        self._parts: dict[str, list[np.ndarray]] = {k: [] for k in dtypes}
-        # Smallest and largest key of each part: take_due copies or masks only the parts that straddle ``until``.
+        self._names = tuple(dtypes)
+        self._dtypes = tuple(np.dtype(dt) for dt in dtypes.values())
+        # Each part: a tuple of columns (in the order of ``_names``), with its smallest and largest key,
+        # so that take_due copies or masks only the parts that straddle ``until``.
+        self._parts: list[tuple[np.ndarray, ...]] = []
         self._lo: list[float] = []
         self._hi: list[float] = []
         col, _, field = key.partition(".")
-        self._key_col, self._key_field = col, field or None
+        self._key_i, self._key_field = self._names.index(col), field or None
         #: Smallest value of the key column (a time) among the queued rows: lets callers skip the pool.
         self.min_key = math.inf
 
-    def _key_of(self, cols) -> np.ndarray:
-        a = cols[self._key_col]
+    def _key_of(self, cols: tuple) -> np.ndarray:
+        a = cols[self._key_i]
         return a[self._key_field] if self._key_field else a
 
-    def _append(self, cols: dict, key: np.ndarray) -> None:
-        for k in self._dtypes:
-            self._parts[k].append(cols[k])
-        lo, hi = float(key.min()), float(key.max())
+    def put(self, *cols: np.ndarray, lo: float | None = None, hi: float | None = None) -> None:
+        """Append rows given as one array per column, in the pool's column order and dtypes.
+
+        ``lo``, ``hi``: the smallest and largest key of the rows (s), when the
+        caller knows them; no rows is a no-op.
+        """
+        if not cols[0].size:
+            return
+        if lo is None or hi is None:
+            key = self._key_of(cols)
+            lo, hi = float(key.min()), float(key.max())
+        self._parts.append(cols)
         self._lo.append(lo)
         self._hi.append(hi)
-        self.min_key = min(self.min_key, lo)
+        if lo < self.min_key:
+            self.min_key = lo
 
     def add(self, **cols) -> None:
         """Append rows: every column an array of the same length (a scalar is repeated)."""
-        key = self._key_of(cols)
+        key = cols[self._names[self._key_i]]
+        if self._key_field:
+            key = key[self._key_field]
         n = (
             key.size
             if isinstance(key, np.ndarray)
@@ -102,26 +123,30 @@ class RowPool:
         )
         if not n:
             return
-        out = {}
-        for k, dt in self._dtypes.items():
+        out = []
+        for k, dt in zip(self._names, self._dtypes):
             a = cols[k]
             if dt.names is None:
                 if not isinstance(a, np.ndarray) or a.dtype != dt:
                     a = np.asarray(a, dt)
                 if a.ndim == 0:
                     a = np.full(n, a)
-            out[k] = a
-        self._append(out, self._key_of(out))
+            out.append(a)
+        self.put(*out)
+
+    def _columns(self, parts: list[tuple]) -> dict[str, np.ndarray]:
+        if len(parts) == 1:
+            return dict(zip(self._names, parts[0]))
+        return {k: join([p[i] for p in parts], dt) for i, (k, dt) in enumerate(zip(self._names, self._dtypes))}
 
     def take(self) -> dict[str, np.ndarray]:
         """Every queued row, column by column, in the order they were added; the pool is left empty."""
-        out = {}
-        for k, p in self._parts.items():
-            out[k] = join(p, self._dtypes[k])
-            self._parts[k] = []
-        self._lo, self._hi = [], []
+        parts = self._parts
+        self._parts, self._lo, self._hi = [], [], []
         self.min_key = math.inf
-        return out
+        if not parts:
+            return {k: np.zeros(0, dt) for k, dt in zip(self._names, self._dtypes)}
+        return self._columns(parts)
 
     def take_due(self, until: float) -> dict[str, np.ndarray]:
         """The rows whose key is at most ``until`` (s), column by column in the order they were added.
@@ -129,55 +154,45 @@ class RowPool:
         The others stay queued, in their order. Parts wholly due or wholly later are not copied.
         """
         lows, highs = self._lo, self._hi
-        if not lows:
-            return {k: np.zeros(0, dt) for k, dt in self._dtypes.items()}
+        if not lows or self.min_key > until:
+            return {k: np.zeros(0, dt) for k, dt in zip(self._names, self._dtypes)}
         parts = self._parts
-        if highs[0] <= until and len(lows) == 1:  # one part, wholly due: the usual case
-            self._parts = {k: [] for k in parts}
-            self._lo, self._hi = [], []
+        if len(lows) == 1 and highs[0] <= until:  # one part, wholly due: the usual case
+            self._parts, self._lo, self._hi = [], [], []
             self.min_key = math.inf
-            return {k: p[0] for k, p in parts.items()}
-        cols = list(parts)
-        due: dict[str, list[np.ndarray]] = {k: [] for k in cols}
-        rest: dict[str, list[np.ndarray]] = {k: [] for k in cols}
+            return dict(zip(self._names, parts[0]))
+        due: list[tuple] = []
+        rest: list[tuple] = []
         rest_lo: list[float] = []
         rest_hi: list[float] = []
-        for i, (lo, hi) in enumerate(zip(lows, highs)):
+        for p, lo, hi in zip(parts, lows, highs):
             if hi <= until:
-                for k in cols:
-                    due[k].append(parts[k][i])
-                continue
-            if lo > until:
-                for k in cols:
-                    rest[k].append(parts[k][i])
+                due.append(p)
+            elif lo > until:
+                rest.append(p)
                 rest_lo.append(lo)
                 rest_hi.append(hi)
-                continue
-            kp = parts[self._key_col][i]
-            kv = kp[self._key_field] if self._key_field else kp
-            now = kv <= until
-            for k in cols:
-                p = parts[k][i]
-                due[k].append(p[now])
-                rest[k].append(p[~now])
-            later = kv[~now]
-            rest_lo.append(float(later.min()))
-            rest_hi.append(float(later.max()))
-        self._parts = rest
-        self._lo, self._hi = rest_lo, rest_hi
+            else:
+                kv = self._key_of(p)
+                now = kv <= until
+                later = ~now
+                due.append(tuple(take_rows(c, now) if c.dtype.names else c[now] for c in p))
+                rest.append(tuple(take_rows(c, later) if c.dtype.names else c[later] for c in p))
+                kl = kv[later]
+                rest_lo.append(float(kl.min()))
+                rest_hi.append(float(kl.max()))
+        self._parts, self._lo, self._hi = rest, rest_lo, rest_hi
         self.min_key = min(rest_lo, default=math.inf)
-        return {k: join(due[k], self._dtypes[k]) for k in cols}
+        return self._columns(due)
 
     def put_back(self, cols: dict[str, np.ndarray], mask: np.ndarray) -> None:
         """Queue again the rows of ``cols`` (as :meth:`take` gave them) where ``mask`` holds."""
         if mask.any():
-            kept = {k: cols[k][mask] for k in self._dtypes}
-            self._append(kept, self._key_of(kept))
+            self.put(*(take_rows(cols[k], mask) if cols[k].dtype.names else cols[k][mask] for k in self._names))
 
     def size(self) -> int:
         """The number of rows queued."""
-        first = next(iter(self._parts.values()))
-        return sum(p.size for p in first)
+        return sum(p[0].size for p in self._parts)
 
 
 def split(msgs: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, int]:
@@ -220,7 +235,7 @@ class PendingRows:
         """Queue rows ``msgs`` for operation ``op`` (broadcast, unicast, send), to be handed over at ``tau`` (s)."""
         if msgs.size:
             pool = self._pools[op]
-            pool.add(msg=msgs, tau=np.asarray(tau, float))
+            pool.put(msgs, np.asarray(tau, float))
             self.min_tau = min(self.min_tau, pool.min_key)
 
     def take(self, until: float) -> list[tuple[int, np.ndarray, np.ndarray]]:
@@ -239,7 +254,7 @@ class PendingRows:
             mo, to = cols["msg"], cols["tau"]
             if to.size > 1 and (np.diff(to) < 0).any():
                 order = np.argsort(to, kind="stable")
-                mo, to = mo[order], to[order]
+                mo, to = take_rows(mo, order), to[order]
             out.append((op, mo, to))
         self.min_tau = min(p.min_key for p in self._pools)
         return out

@@ -54,7 +54,7 @@ from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
 from .propagation import PropagationParams
-from .pending import BROADCAST, SEND, UNICAST, PendingRows, RowPool, join
+from .pending import BROADCAST, SEND, UNICAST, PendingRows, RowPool, join, take_rows
 from .radio import RadioModel, check_time, connect_args, position_args
 
 #: dB below the sensitivity beyond which the mean power is ignored as a candidate:
@@ -576,7 +576,7 @@ class Statistical80211p(RadioModel):
         self._stats.udp_sent += msgs.size
         ok = self._valid_sizes(msgs, "udp")
         if not ok.all():
-            msgs, at = msgs[ok], at[ok]
+            msgs, at = take_rows(msgs, ok), at[ok]
         if msgs.size:
             self._queue(kind, (msgs, at), float(at[0]))
 
@@ -585,7 +585,7 @@ class Statistical80211p(RadioModel):
         s_ok, s_idx = self._index(msgs["src"])
         lost = int((~s_ok).sum())
         if lost:
-            msgs, s_idx, at = msgs[s_ok], s_idx[s_ok], at[s_ok]
+            msgs, s_idx, at = take_rows(msgs, s_ok), s_idx[s_ok], at[s_ok]
         nm = msgs.size
         if nm == 0:
             self._stats.dropped += lost
@@ -600,11 +600,11 @@ class Statistical80211p(RadioModel):
         ex["frames"] += nm
         ex["mac_attempts"] += nm
         ex["collisions"] += nclash
-        out = msgs[rows]
+        out = take_rows(msgs, rows)
         out["dst"] = self.nodes.ids[rcv]
         out["recv"] = recv
         self._stats.dropped += lost + nm - nheard
-        self._udp.add(msg=out)
+        self._udp.put(out)
 
     def _broadcast_terms(self, s_idx: np.ndarray, air: np.ndarray) -> tuple[np.ndarray, ...]:
         """What a batch of broadcasts from ``s_idx`` with airtimes ``air`` (s) depends on, but its draws.
@@ -727,7 +727,7 @@ class Statistical80211p(RadioModel):
             return
         # Sequence numbers per (connection, direction) in row order: the rows come sorted by
         # hand-over time, so that is the order the application handed them to TCP.
-        msgs = msgs[rows]
+        msgs = take_rows(msgs, rows)
         msgs["dst"] = dst
         at = at[rows]
         n = msgs.size
@@ -823,9 +823,9 @@ class Statistical80211p(RadioModel):
             got = reached[a : a + nu]
             st.dropped += nu - int(got.sum())
             keep = np.flatnonzero(u_ok)[got]
-            out = u_msg[keep]
+            out = take_rows(u_msg, keep)
             out["recv"] = u_at[keep] + arrival[a : a + nu][got]
-            self._udp.add(msg=out)
+            self._udp.put(out)
 
     def _handshake_done(self, conns, at, tries, ok, reached, arrival) -> None:
         """Outcome of SYN + SYN-ACK exchanges: established, or the SYN retransmitted or given up.
@@ -844,8 +844,8 @@ class Statistical80211p(RadioModel):
             kind[: est_c.size - fail_c.size] = Event.ESTABLISHED
         else:
             kind = np.full(est_c.size, Event.ESTABLISHED, np.int8)
-        self._ev.add(conn=est_c, event=kind, t=est_t)
-        self._hs.add(conn=re_c, due=re_t, tries=re_k)
+        self._ev.put(est_c, kind, est_t)
+        self._hs.put(re_c, re_t, re_k)
 
     def _segments_done(self, msgs, cd, seq, at, tries, arrived, ok, rd, ad, ra, aa) -> None:
         """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission.
@@ -871,7 +871,7 @@ class Statistical80211p(RadioModel):
             float(tp.max_rto_s),
         )
         if first.size:
-            self._pool.add(msg=msgs[first], cd=cd[first], seq=seq[first], arr=arr)
+            self._pool.put(take_rows(msgs, first), cd[first], seq[first], arr)
             self._pool_wake = min(self._pool_wake, first_min)
         if lost.size:
             cs = cd[lost]
@@ -885,7 +885,7 @@ class Statistical80211p(RadioModel):
                 self._break_at(np.flatnonzero(broken), float(np.min(due[give_up])))
                 keep = ~give_up
                 lost, cs, due, nxt = lost[keep], cs[keep], due[keep], nxt[keep]
-            self._retx.add(msg=msgs[lost], cd=cs, seq=seq[lost], due=due, tries=nxt, arrived=arrived[lost])
+            self._retx.put(take_rows(msgs, lost), cs, seq[lost], due, nxt, arrived[lost])
         self._stats.dropped += not_ok
 
     def close(self, conns, t) -> None:
@@ -897,7 +897,7 @@ class Statistical80211p(RadioModel):
         conns = conns[self.conns.state[conns] != CLOSED]
         self.conns.state[conns] = CLOSED
         self._stats.extra["frames"] += 4 * conns.size  # FIN/ACK each way
-        self._ev.add(conn=conns, event=np.full(conns.size, Event.CLOSED, np.int8), t=np.full(conns.size, t))
+        self._ev.put(conns, np.full(conns.size, Event.CLOSED, np.int8), np.full(conns.size, t), lo=t, hi=t)
 
     def _break(self, mask: np.ndarray, t: float) -> None:
         n = self.conns.n
@@ -929,13 +929,13 @@ class Statistical80211p(RadioModel):
         if not (nan or later):  # every row handed over now: the usual case
             return msgs
         now_rows, later_rows, tau, invalid = sk.handover_rows(sent, t)
-        now = msgs[now_rows]
+        now = take_rows(msgs, now_rows)
         if nan:
             s = now["sent"]
             s[np.isnan(s)] = t
         self._stats.dropped += invalid
         if later_rows.size:
-            self._app.add(op, msgs[later_rows], tau)
+            self._app.add(op, take_rows(msgs, later_rows), tau)
         return now
 
     def _due(self, until: float, drain: bool = False) -> None:
@@ -977,7 +977,7 @@ class Statistical80211p(RadioModel):
                 self._queue(
                     "seg",
                     (
-                        r["msg"][alive],
+                        take_rows(r["msg"], alive),
                         r["cd"][alive],
                         r["seq"][alive],
                         r["due"][alive],
@@ -1001,7 +1001,7 @@ class Statistical80211p(RadioModel):
             present, _ = self._index(u["dst"])
             if not present.all():
                 self._stats.dropped += int((~present).sum())
-                u = u[present]
+                u = take_rows(u, present)
             self._stats.udp_received += u.size
             parts.append(u)
         # TCP: in-order release (head-of-line blocking).
@@ -1014,7 +1014,7 @@ class Statistical80211p(RadioModel):
             msgs = join(parts)
             recv = msgs["recv"]
             if msgs.size > 1 and (np.diff(recv) < 0).any():
-                msgs = msgs[np.argsort(recv, kind="stable")]
+                msgs = take_rows(msgs, np.argsort(recv, kind="stable"))
         return Delivered(msgs, events)
 
     def _events_due(self, until: float) -> np.ndarray:
@@ -1047,14 +1047,14 @@ class Statistical80211p(RadioModel):
         )
         self._stats.dropped += dead
         if held.size:
-            self._pool.add(msg=pool["msg"][held], cd=p_cd[held], seq=p_seq[held], arr=p_arr[held])
+            self._pool.put(take_rows(pool["msg"], held), p_cd[held], p_seq[held], p_arr[held])
         self._pool_wake = wake
-        out = pool["msg"][rows]
+        out = take_rows(pool["msg"], rows)
         out["recv"] = rel
         present, _ = self._index(out["dst"])
         if not present.all():
             self._stats.dropped += int((~present).sum())
-            out = out[present]
+            out = take_rows(out, present)
         st = self._stats
         st.tcp_delivered += out.size
         st.tcp_delay_sum += float(np.sum(out["recv"] - out["sent"]))

@@ -69,3 +69,27 @@ def test_row_pool_take_due_keeps_the_rest_in_order():
     assert due["conn"].tolist() == [1, 3, 5] and due["t"].tolist() == [1.0, 2.0, 0.5]
     assert pool.min_key == 5.0
     assert pool.take()["conn"].tolist() == [2, 4]
+
+
+def test_take_rows_and_join_copy_the_bytes_of_numpy_indexing():
+    from v2i.comm.pending import take_rows
+
+    rng = np.random.default_rng(3)
+    rows = _rows(50)
+    rows["x"], rows["kind"] = rng.random(50), rng.integers(0, 7, 50)
+    idx = rng.integers(0, 50, 80)
+    mask = rng.random(50) < 0.4
+    assert take_rows(rows, idx).tobytes() == rows[idx].tobytes()
+    assert take_rows(rows, mask).tobytes() == rows[mask].tobytes()
+    assert take_rows(rows, idx).dtype == MESSAGE_DTYPE
+    parts = [rows[:3], rows[10:11], rows[:0], rows[::7]]
+    assert join(parts).tobytes() == np.concatenate(parts).tobytes()
+
+
+def test_row_pool_put_with_known_bounds():
+    pool = RowPool("t", t=float, conn=np.int64)
+    pool.put(np.array([4.0, 2.0]), np.array([1, 2]), lo=2.0, hi=4.0)
+    pool.put(np.zeros(0), np.zeros(0, np.int64))  # no rows: nothing queued
+    pool.put(np.array([1.0]), np.array([3]))  # bounds from the key column
+    assert pool.min_key == 1.0 and pool.size() == 3
+    assert pool.take_due(3.0)["conn"].tolist() == [2, 3] and pool.min_key == 4.0

@@ -289,3 +289,103 @@ def test_free_space_series_is_the_numpy_reception(m):
             acc += term
         neg_y, a = sk.free_space_series(d, k, c, 10.0 ** (shift / 10.0) if shift else 1.0, bool(shift), m)
         assert np.array_equal(np.exp(neg_y) * a, np.exp(-y) * acc)
+
+
+def unicast_frames_numpy(ids, h_conn, c_src, c_dst, g_msg, g_cd, broken, u_msg, air_tcp, air_udp, t_ack):
+    """The frames of one flush as ``Statistical80211p`` built them with numpy (handshakes, segments, datagrams)."""
+    hs_ok, hs_s = sk.index(ids, c_src[h_conn])
+    d_ok, hs_d = sk.index(ids, c_dst[h_conn])
+    hs_ok &= d_ok
+    hs_s, hs_d = hs_s[hs_ok], hs_d[hs_ok]
+    g_ok, g_s = sk.index(ids, g_msg["src"])
+    d_ok, g_d = sk.index(ids, g_msg["dst"])
+    g_ok &= d_ok & ~broken[g_cd // 2]
+    so, do = g_s[g_ok], g_d[g_ok]
+    u_ok, u_s = sk.index(ids, u_msg["src"])
+    d_ok, u_d = sk.index(ids, u_msg["dst"])
+    u_ok &= d_ok
+    s = np.concatenate([hs_s, hs_d, so, do, u_s[u_ok]])
+    r = np.concatenate([hs_d, hs_s, do, so, u_d[u_ok]])
+    air = np.concatenate(
+        [
+            np.full(2 * hs_s.size, t_ack),
+            air_tcp[g_msg["size"][g_ok]],
+            np.full(so.size, t_ack),
+            air_udp[u_msg["size"][u_ok]],
+        ]
+    )
+    return s, r, air, hs_ok, g_ok, u_ok, hs_s.size, so.size, int(u_ok.sum())
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_unicast_frames_are_the_numpy_batch(seed):
+    rng = np.random.default_rng(seed)
+    ids = np.unique(rng.choice(np.arange(40), 25, replace=False))
+    nc = 30
+    c_src, c_dst = rng.integers(0, 45, nc), rng.integers(0, 45, nc)
+    broken = rng.random(nc) < 0.2
+    h_conn = rng.integers(0, nc, rng.integers(0, 12))
+    g_msg = np.zeros(rng.integers(0, 40), MESSAGE_DTYPE)
+    g_msg["src"], g_msg["dst"] = rng.integers(0, 45, g_msg.size), rng.integers(0, 45, g_msg.size)
+    g_msg["size"] = rng.integers(0, 11, g_msg.size)
+    g_cd = rng.integers(0, 2 * nc, g_msg.size)
+    u_msg = np.zeros(rng.integers(0, 10), MESSAGE_DTYPE)
+    u_msg["src"], u_msg["dst"] = rng.integers(0, 45, u_msg.size), rng.integers(0, 45, u_msg.size)
+    u_msg["size"] = rng.integers(0, 11, u_msg.size)
+    air_tcp, air_udp = rng.uniform(1e-4, 1e-3, 11), rng.uniform(1e-4, 1e-3, 11)
+    args = (ids, h_conn, c_src, c_dst, g_msg, g_cd, broken, u_msg, air_tcp, air_udp, 5e-5)
+    for w, g in zip(unicast_frames_numpy(*args), sk.unicast_frames(*args)):
+        if isinstance(w, int):
+            assert w == g
+        else:
+            assert w.dtype == g.dtype and np.array_equal(w, g)
+
+
+def handshake_outcome_numpy(conns, at, tries, ok, reached, arrival, initial_rto, max_rto, syn_retries):
+    """``Statistical80211p._handshake_done`` as numpy did it: established, given up, retransmitted."""
+    nh = int(ok.sum())
+    good = np.zeros(conns.size, bool)
+    delay = np.zeros(conns.size)
+    good[ok] = reached[:nh] & reached[nh : 2 * nh]
+    delay[ok] = arrival[:nh] + arrival[nh : 2 * nh]
+    again = ~good
+    c, a, tr = conns[again], at[again], tries[again]
+    wait = np.minimum(np.full(tr.size, initial_rto) * 2.0 ** np.asarray(tr), max_rto)
+    give_up = tr + 1 > syn_retries
+    stay = ~give_up
+    return (
+        conns[good],
+        at[good] + delay[good],
+        c[give_up],
+        a[give_up] + wait[give_up],
+        c[stay],
+        a[stay] + wait[stay],
+        tr[stay] + 1,
+    )
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_handshake_outcome_is_the_numpy_outcome(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(0, 30))
+    conns = rng.integers(0, 100, n)
+    at, tries = rng.uniform(0, 900, n), rng.integers(0, 7, n)
+    ok = rng.random(n) < 0.7
+    nh = int(ok.sum())
+    reached = rng.random(2 * nh + 5) < 0.8  # frames of other kinds follow the handshakes'
+    arrival = rng.uniform(1e-4, 5e-3, 2 * nh + 5)
+    args = (conns, at, tries, ok, reached, arrival, 1.0, 60.0, 5)
+    for w, g in zip(handshake_outcome_numpy(*args), sk.handshake_outcome(*args)):
+        assert w.dtype == g.dtype and np.array_equal(w, g)
+
+
+def test_handover_rows_is_the_split():
+    from v2i.comm.pending import split
+
+    sent = np.array([np.nan, 1.0, 3.0, np.inf, 2.0, 2.5, -np.inf, np.nan])
+    msgs = np.zeros(sent.size, MESSAGE_DTYPE)
+    msgs["sent"], msgs["src"] = sent, np.arange(sent.size)
+    now_rows, later_rows, tau, invalid = sk.handover_rows(sent, 2.0)
+    now, later, want_tau, want_invalid = split(msgs, 2.0)
+    assert now["src"].tolist() == now_rows.tolist() and later["src"].tolist() == later_rows.tolist()
+    assert np.array_equal(tau, want_tau) and invalid == want_invalid == 1

@@ -949,6 +949,9 @@ class Statistical80211p(RadioModel):
         if self._app.min_tau <= until:
             for op, m, tau in self._app.take(until):
                 (self._broadcast, self._unicast, self._send)[op](m, tau)
+        q = self._q_min
+        if self._hs.min_key > until and self._retx.min_key > until and not (q < until or (drain and q <= until)):
+            return  # nothing due, nothing to draw: most calls
         for _ in range(64):
             again = self._take_retransmissions(until)
             if again or self._q_min < until or (drain and self._q_min <= until):

@@ -19,6 +19,9 @@ import numpy as np
 
 from .base import MESSAGE_DTYPE, handover_times
 
+#: The reductions of ``ndarray.min``/``max`` without their Python wrappers (microseconds per pool part).
+_MIN, _MAX = np.minimum.reduce, np.maximum.reduce
+
 #: Operations a row can wait for.
 BROADCAST, UNICAST, SEND = 0, 1, 2
 
@@ -104,7 +107,7 @@ class RowPool:
             return
         if lo is None or hi is None:
             key = self._key_of(cols)
-            lo, hi = float(key.min()), float(key.max())
+            lo, hi = float(_MIN(key)), float(_MAX(key))
         self._parts.append(cols)
         self._lo.append(lo)
         self._hi.append(hi)
@@ -179,8 +182,8 @@ class RowPool:
                 due.append(tuple(take_rows(c, now) if c.dtype.names else c[now] for c in p))
                 rest.append(tuple(take_rows(c, later) if c.dtype.names else c[later] for c in p))
                 kl = kv[later]
-                rest_lo.append(float(kl.min()))
-                rest_hi.append(float(kl.max()))
+                rest_lo.append(float(_MIN(kl)))
+                rest_hi.append(float(_MAX(kl)))
         self._parts, self._lo, self._hi = rest, rest_lo, rest_hi
         self.min_key = min(rest_lo, default=math.inf)
         return self._columns(due)

@@ -118,6 +118,7 @@ def replay(model0: Statistical80211p, log: list) -> dict:
     total = positions = 0.0
     bad = []
     for k, (name, args, want) in enumerate(log):
+        args = copy.deepcopy(args) if name == "attach" else _copy(args)  # the stream and rows as recorded
         if name == "update_positions":
             # update_positions first draws what was queued (the pipeline's work), then moves the nodes.
             t0 = clock()

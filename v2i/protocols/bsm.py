@@ -42,9 +42,9 @@ from .. import validate as v
 from ..errors import ConfigError
 from ..params import V2IParams
 from ..scenario import Network
-from ..types import VEHICLE_BASE, Delivered, Kind, VehicleStates, messages
+from ..types import UNSET, VEHICLE_BASE, Delivered, Kind, VehicleStates, messages
 from .base import RsuMapViews
-from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap
+from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap, compiled
 from .paper.intersection import IntersectionApp
 from .screen import to_rsus
 
@@ -55,6 +55,7 @@ HEADING_UNIT_DEG = 0.0125
 HEADING_UNAVAILABLE = 28800
 
 _BSM = int(Kind.BSM)
+_NO_INTS = np.zeros(0, np.int64)
 #: m, displacement between two fixes below which the heading is kept (a stopped vehicle).
 _MOVED_M = 0.5
 
@@ -93,6 +94,9 @@ class _BsmRsus(IntersectionApp):
         """
         if rows is None:
             rows = to_rsus(msgs)
+        kernels = compiled()
+        if kernels is not None and not np.isfinite(self.map_distance):
+            return self._hear_compiled(kernels, msgs, rows)
         heard = sel = rows[msgs["kind"][rows] == _BSM]
         if sel.size:
             j, src = msgs["dst"][sel], msgs["src"][sel]
@@ -126,6 +130,26 @@ class _BsmRsus(IntersectionApp):
                 rows = self.map.find(j[ok], src[ok])
                 self.map.state[rows] = np.where(towards, APPROACHING, LEAVING)
                 self.map.version += 1
+        return heard
+
+    def _hear_compiled(self, kernels, msgs: np.ndarray, rows: np.ndarray) -> np.ndarray:
+        """:meth:`hear` with the selection and the maps' upserts compiled (the same maps)."""
+        heard, j, src, x, y, stamp, recv, speed, heading = kernels.bsm_inbox(msgs, rows, self._jx, self._jy, _BSM)
+        if j.size == 0:
+            return heard
+        done = self.passed.find(j, src) >= 0 if len(self.passed) else None
+        if done is not None and done.any():
+            self.passed.upsert(j[done], src[done], recv[done], x[done], y[done])
+            new = ~done
+            j, src, x, y, stamp, recv, speed, heading = (a[new] for a in (j, src, x, y, stamp, recv, speed, heading))
+        self.map.upsert_columns(kernels, j, src, stamp, x, y, recv, _NO_INTS, speed)
+        ok = (heading >= 0) & (heading < HEADING_UNAVAILABLE)
+        if ok.any():  # as hear: the heading says whether the vehicle moves towards the light
+            h = np.radians(heading[ok] * HEADING_UNIT_DEG)
+            towards = np.sin(h) * -x[ok] + np.cos(h) * -y[ok] > 0
+            found = self.map.find(j[ok], src[ok])
+            self.map.state[found] = np.where(towards, APPROACHING, LEAVING)
+            self.map.version += 1
         return heard
 
     def approach_of(self, rows: np.ndarray, t: float) -> np.ndarray:
@@ -222,6 +246,27 @@ class BsmProtocol(RsuMapViews):
         self.rsus.tick(comm, t)
         if self.ids.size == 0:
             return
+        kernels = compiled()
+        if kernels is not None:  # the same BSMs and clocks, built in one compiled loop
+            out = kernels.bsm_broadcasts(
+                self.ids,
+                self.next_bsm,
+                self.xy,
+                self.speed,
+                self.heading,
+                t,
+                t + self.tick_length - 1e-9,
+                self.interval,
+                self.fix_time,
+                self.size_bytes,
+                VEHICLE_BASE,
+                _BSM,
+                UNSET,
+            )
+            if out.size:
+                comm.broadcast(out, t)
+                self._sent += int(out.size)
+            return
         # Every BSM due within this tick, each at its own time; a vehicle behind
         # its schedule (a tick longer than the interval) skips, never bursts.
         end = t + self.tick_length - 1e-9
@@ -256,7 +301,10 @@ class BsmProtocol(RsuMapViews):
         if msgs.size == 0:
             return
         # Malformed messages never reach the maps (docs/faults.md).
-        sel = self.rsus.hear(msgs, self.rsus.screen.accepted(msgs, to_rsus(msgs)))
+        kernels = compiled()
+        screen = self.rsus.screen
+        rows = screen.screened(kernels.screened, msgs) if kernels is not None else screen.accepted(msgs, to_rsus(msgs))
+        sel = self.rsus.hear(msgs, rows)
         if sel.size:
             self._heard += int(sel.size)
             self._delay_sum += float(np.sum(msgs["recv"][sel] - msgs["sent"][sel]))

@@ -170,6 +170,16 @@ class Screen:
             counts[:] = 0
         return out
 
+    def screened(self, kernel, msgs: np.ndarray) -> np.ndarray:
+        """``accepted(msgs, to_rsus(msgs))`` in one compiled loop (``kernel``: :func:`v2i.protocols.paper.compiled.screened`)."""
+        counts = self._counts
+        rows = kernel(msgs, self._peer, self.limit, _KINDS, _POSITIONED, _TCP, VEHICLE_BASE, counts)
+        if counts.any():
+            for reason, n in zip(REASONS, counts.tolist()):
+                self.rejected[reason] += n
+            counts[:] = 0
+        return rows
+
     def counts(self) -> dict[str, int]:
         """``malformed_rejected.REASON`` -> count, for the reasons that occurred."""
         return {f"malformed_rejected.{r}": n for r, n in self.rejected.items() if n}

@@ -217,3 +217,26 @@ def test_a_run_with_the_kernels_is_the_numpy_run(protocol, params, monkeypatch):
     compiled, plain = run(True), run(False)
     assert compiled == plain
     assert compiled[0]["messages_sent"] > 0 and compiled[0]["faults"]["malformed_injected"] > 0
+
+
+def test_the_compiled_screen_accepts_and_counts_as_numpy(kernels):
+    from v2i.protocols.screen import Screen, to_rsus
+
+    v = VEHICLE_BASE + 7
+    m = messages(9, kind=int(Kind.REPORT), src=v, dst=0, conn=3, size=30, x=1.0, y=2.0, stamp=1.0)
+    m["kind"][1] = 42
+    m["x"][2] = np.nan
+    m["size"][3] = 99999
+    m["conn"][4] = 9
+    m["dst"][5] = v  # to a vehicle: not the screen's
+    m["kind"][6] = int(Kind.BSM)
+    m["conn"][6] = -1
+    m["stamp"][7] = np.inf
+    screens = []
+    for _ in range(2):
+        s = Screen()
+        s.learn(_events([(3, int(Event.ESTABLISHED), 1.0, v, 0)]))
+        screens.append(s)
+    a, b = screens
+    assert a.screened(kernels.screened, m).tolist() == b.accepted(m, to_rsus(m)).tolist() == [0, 6, 8]
+    assert a.rejected == b.rejected == {"wrong_type": 1, "non_finite": 2, "oversize": 1, "unknown_conn": 1}

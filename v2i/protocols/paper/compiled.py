@@ -621,3 +621,122 @@ def beacons(next_beacon, rsus, xy, t, end, interval, payload, kind, unset):  # p
         r["x"], r["y"], r["stamp"] = xy[q, 0], xy[q, 1], s
         e += 1
     return out
+
+
+@njit(cache=True)
+def screened(msgs, peer, limit, kinds, positioned, tcp, base, rejected):  # pragma: no cover - compiled
+    """:meth:`Screen.accepted <v2i.protocols.screen.Screen.accepted>` of every row addressed to an RSU.
+
+    Returns the indices of the rows to read (increasing); the others to RSUs
+    are counted in ``rejected`` under the first reason they break (the same
+    checks as :func:`rsu_inbox`).
+    """
+    n = msgs.size
+    rows = np.empty(n, np.int64)
+    n_peer = peer.shape[0]
+    k = 0
+    for i in range(n):
+        dst = msgs[i]["dst"]
+        if dst < 0 or dst >= base:
+            continue
+        kind = np.intp(msgs[i]["kind"]) + 128
+        size = msgs[i]["size"]
+        src, conn = msgs[i]["src"], msgs[i]["conn"]
+        if not kinds[kind]:
+            rejected[0] += 1
+        elif positioned[kind] and not (
+            np.isfinite(msgs[i]["x"]) and np.isfinite(msgs[i]["y"]) and np.isfinite(msgs[i]["stamp"])
+        ):
+            rejected[1] += 1
+        elif size < 0 or size > limit:
+            rejected[2] += 1
+        elif tcp[kind] and not (conn >= 0 and conn < n_peer and peer[conn, 0] == src and peer[conn, 1] == dst):
+            rejected[3] += 1
+        else:
+            rows[k] = i
+            k += 1
+    return rows[:k]
+
+
+@njit(cache=True)
+def bsm_broadcasts(
+    ids, next_bsm, xy, speed, heading, t, end, interval, fix_time, size, base, kind, unset
+):  # pragma: no cover - compiled
+    """The BSMs of :meth:`BsmProtocol.tick <v2i.protocols.bsm.BsmProtocol.tick>` due before ``end`` (s), as message rows.
+
+    Each vehicle ``ids[q]`` (row ``q`` of ``xy`` and ``speed``) sends every
+    ``interval`` from its clock or ``t``, whichever is later; its clock moves
+    past the last one. With none due, nothing moves (as the numpy code).
+    """
+    n = ids.size
+    start = np.empty(n)
+    count = np.empty(n, np.int64)
+    total = 0
+    for q in range(n):
+        nb = next_bsm[ids[q]]
+        s = nb if (nb >= t or nb != nb) else t  # np.maximum
+        c = np.ceil((end - s) / interval)
+        c = c if (c >= 0.0 or c != c) else 0.0
+        start[q], count[q] = s, np.int64(c)
+        total += count[q]
+    out = np.empty(total, dtype=unset.dtype)
+    if total == 0:
+        return out
+    e = 0
+    for q in range(n):
+        v = ids[q]
+        for nth in range(count[q]):
+            out[e] = unset[0]
+            r = out[e]
+            r["kind"], r["src"], r["size"], r["sent"] = kind, v + base, size, start[q] + nth * interval
+            r["x"], r["y"], r["stamp"], r["speed"], r["value"] = xy[q, 0], xy[q, 1], fix_time, speed[q], heading[v]
+            e += 1
+        next_bsm[v] = start[q] + count[q] * interval
+    return out
+
+
+@njit(cache=True)
+def bsm_inbox(msgs, rows, jx, jy, bsm):  # pragma: no cover - compiled
+    """The BSMs of :meth:`_BsmRsus.hear <v2i.protocols.bsm._BsmRsus.hear>` (every distance mapped).
+
+    Of the rows ``rows`` (increasing), those of BSMs (returned, as heard),
+    and of each (RSU, sender) the last one heard (``np.lexsort`` by RSU,
+    sender, reception time), in that order: its RSU, sender, position
+    relative to the light, stamp, reception time, speed and heading.
+    """
+    n = rows.size
+    heard = np.empty(n, np.int64)
+    k = 0
+    for q in range(n):
+        if msgs[rows[q]]["kind"] == bsm:
+            heard[k] = rows[q]
+            k += 1
+    heard = heard[:k]
+    ck = np.empty(k, np.int64)
+    recv = np.empty(k)
+    for q in range(k):
+        ck[q] = (msgs[heard[q]]["dst"] << 32) | msgs[heard[q]]["src"]
+        recv[q] = msgs[heard[q]]["recv"]
+    order = lex_order(ck, recv)
+    m = 0
+    for e in range(k):
+        if e == k - 1 or ck[order[e + 1]] != ck[order[e]]:
+            m += 1
+    j = np.empty(m, np.int64)
+    src = np.empty(m, np.int64)
+    value = np.empty(m, np.int64)
+    x = np.empty(m)
+    y = np.empty(m)
+    stamp = np.empty(m)
+    t = np.empty(m)
+    speed = np.empty(m)
+    w = 0
+    for e in range(k):
+        if e == k - 1 or ck[order[e + 1]] != ck[order[e]]:
+            r = msgs[heard[order[e]]]
+            d = r["dst"]
+            j[w], src[w], value[w] = d, r["src"], r["value"]
+            x[w], y[w] = r["x"] - jx[d], r["y"] - jy[d]
+            stamp[w], t[w], speed[w] = r["stamp"], r["recv"], r["speed"]
+            w += 1
+    return heard, j, src, x, y, stamp, t, speed, value

@@ -15,7 +15,10 @@ with the numpy code's comparisons, assignments and arithmetic in its order
 * :func:`rsu_inbox` (the RSU screen's check and the reports and requests it
   lets through) and :func:`rsu_events` what an RSU reads; :func:`beacons`,
   :func:`elected_messages`, :func:`approaches` and :func:`synchronised` its
-  tick, its elections and its table.
+  tick, its elections and its table;
+* :func:`screened` (the screen alone), :func:`bsm_inbox` and
+  :func:`bsm_broadcasts` the ``bsm`` protocol's RSUs and vehicles (its
+  headings' trigonometry stays numpy).
 
 The loops that send build their message rows themselves, from the unset row
 of :func:`v2i.types.messages`.

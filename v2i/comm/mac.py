@@ -175,10 +175,7 @@ def finite_load_fixed_point(
     """
     n = rate_hz.size
     if compiled:
-        from . import statkernels as kernels  # numba: imported where first needed
-
-        rate_hz = np.ascontiguousarray(rate_hz, float)
-        tau_half = 2.0 / (w + 1.0 + m * w / 2.0)
+        return _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, float(t_busy_s), attempts, iterations, p0)
     k = np.arange(attempts)
     # Mean backoff slots of attempt k (W_k - 1) / 2, as in mean_backoff_slots.
     half_w = (np.minimum(2.0**k * w, 2.0**m * w) - 1.0) / 2.0
@@ -186,10 +183,6 @@ def finite_load_fixed_point(
     def respond(p):
         # A station facing collision probability p: its slot, service time, load and attempt rate.
         # sum_k p**k (W_k - 1) / 2 and sum_k p**k by Horner's rule (no power per station and attempt).
-        if compiled:
-            # The same arithmetic in one loop; the power of Bianchi's eq. 7 stays in numpy.
-            pm = np.minimum(p, 1 - 1e-9)
-            return kernels.respond(p, pm, (2.0 * pm) ** m, rate_hz, half_w, phy.SLOT_S, float(t_busy_s), w, tau_half)
         backoff = np.full(n, half_w[-1])
         tries = np.ones(n)
         for c in half_w[-2::-1]:
@@ -220,6 +213,52 @@ def finite_load_fixed_point(
         if np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
             break
     # A neighbour transmits in the slot: the same event as a collision for i.
+    return {
+        "tau": tau,
+        "collision_probability": p,
+        "busy_probability": p,
+        "mean_slot_s": slot,
+        "rho": rho,
+        "service_time_s": service,
+    }
+
+
+def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, iterations, p0) -> dict:
+    """:func:`finite_load_fixed_point` with the arithmetic of each iteration in compiled loops.
+
+    The same iterations in the same order (:mod:`~v2i.comm.mackernels`):
+    ``log1p``, ``exp`` and eq. 7's power stay numpy calls on whole arrays,
+    and the dot products that decide the damping stay ``np.dot``.
+    """
+    from . import mackernels as mk  # numba: imported where first needed
+
+    n = rate_hz.size
+    rate_hz = np.ascontiguousarray(rate_hz, float)
+    pair_i = np.ascontiguousarray(pair_i, np.int64)
+    pair_j = np.ascontiguousarray(pair_j, np.int64)
+    tau_half = 2.0 / (w + 1.0 + m * w / 2.0)
+    k = np.arange(attempts)
+    half_w = (np.minimum(2.0**k * w, 2.0**m * w) - 1.0) / 2.0
+    slot_s = phy.SLOT_S
+    none = np.zeros(0)
+    p = np.zeros(n) if p0 is None else np.clip(np.asarray(p0, float), 0.0, 1.0)
+    pm, base = mk.clip_p(p)
+    slot, service, rho, tau, neg, _ = mk.respond(p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, none)
+    damped, last = False, None
+    for _ in range(iterations):
+        p_old = p
+        e = np.exp(mk.neighbour_sum(n, pair_i, pair_j, np.log1p(neg)))
+        move, p, pm, base = mk.step(e, p_old, damped)
+        if not damped:
+            if last is not None and (np.dot(move, last) < 0 or np.dot(move, move) > np.dot(last, last)):
+                damped = True
+                move, p, pm, base = mk.step(e, p_old, True)
+            last = move
+        slot, service, rho, tau, neg, moved = mk.respond(
+            p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p_old
+        )
+        if moved < 1e-6:
+            break
     return {
         "tau": tau,
         "collision_probability": p,

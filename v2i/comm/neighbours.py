@@ -15,7 +15,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def _pairs(xy, r):  # pragma: no cover - compiled
+def _pairs_dxy(xy, r):  # pragma: no cover - compiled
+    """The pairs of :func:`pairs_within_compiled` and their coordinate differences ``xy[i] - xy[j]`` (m)."""
     n = xy.shape[0]
     c0 = np.empty(n, np.int64)
     c1 = np.empty(n, np.int64)
@@ -26,26 +27,64 @@ def _pairs(xy, r):  # pragma: no cover - compiled
     c1 -= c1.min()
     w = c1.max() + 3
     key = c0 * w + c1 + 1
-    order = np.argsort(key, kind="mergesort")
-    sk = key[order]
     offs = (0, w - 1, w, w + 1, 1)
-    # First the candidate range of each (cell offset, point), and their total: the output is allocated
-    # once (an array grown and reassigned inside the loop costs a reference count per iteration).
     lo = np.empty((5, n), np.int64)
     hi = np.empty((5, n), np.int64)
     total = 0
-    for kk in range(5):
-        off = offs[kk]
-        for row in range(n):
-            target = sk[row] + off
-            a = row + 1 if kk == 0 else np.searchsorted(sk, target, side="left")
-            b = np.searchsorted(sk, target, side="right")
-            lo[kk, row] = a
-            hi[kk, row] = b
-            if b > a:
-                total += b - a
+    kmax = key.max()
+    if kmax <= 4 * n + 4096:
+        # Few cells (the usual case): a counting sort, which is stable and so gives the permutation of
+        # a stable argsort, and the start of every cell, from which each range is read directly.
+        start = np.zeros(kmax + 2, np.int64)
+        for a in range(n):
+            start[key[a] + 1] += 1
+        for k in range(kmax + 1):
+            start[k + 1] += start[k]
+        fill = start[:-1].copy()
+        order = np.empty(n, np.int64)
+        for a in range(n):
+            order[fill[key[a]]] = a
+            fill[key[a]] += 1
+        sk = key[order]
+        for kk in range(5):
+            off = offs[kk]
+            for row in range(n):
+                target = sk[row] + off
+                if target > kmax:
+                    a, b = n, n
+                else:
+                    a, b = start[target], start[target + 1]
+                if kk == 0:
+                    a = row + 1
+                lo[kk, row] = a
+                hi[kk, row] = b
+                if b > a:
+                    total += b - a
+    else:
+        order = np.argsort(key, kind="mergesort")
+        sk = key[order]
+        # The ranges are those of np.searchsorted (left and right) on the sorted keys; the targets grow
+        # with the row, so two pointers that only move forward find them without a binary search per
+        # point (whose unpredictable branches cost more than the rest of the search).
+        for kk in range(5):
+            off = offs[kk]
+            a = 0
+            b = 0
+            for row in range(n):
+                target = sk[row] + off
+                while a < n and sk[a] < target:
+                    a += 1
+                while b < n and sk[b] <= target:
+                    b += 1
+                first = row + 1 if kk == 0 else a
+                lo[kk, row] = first
+                hi[kk, row] = b
+                if b > first:
+                    total += b - first
     r2 = r * r
     res = np.empty((total, 2), np.int64)
+    dx = np.empty(total)
+    dy = np.empty(total)
     m = 0
     for kk in range(5):
         for row in range(n):
@@ -59,8 +98,15 @@ def _pairs(xy, r):  # pragma: no cover - compiled
                 if d0 * d0 + d1 * d1 <= r2:
                     res[m, 0] = a
                     res[m, 1] = b
+                    dx[m] = d0
+                    dy[m] = d1
                     m += 1
-    return res[:m].copy()
+    return res[:m].copy(), dx[:m].copy(), dy[:m].copy()
+
+
+@njit(cache=True)
+def _pairs(xy, r):  # pragma: no cover - compiled
+    return _pairs_dxy(xy, r)[0]
 
 
 def pairs_within_compiled(xy: np.ndarray, r: float) -> np.ndarray:
@@ -79,6 +125,15 @@ def pairs_within_compiled(xy: np.ndarray, r: float) -> np.ndarray:
         The pairs of :func:`~v2i.comm.statistical.pairs_within`, in its order.
     """
     return _pairs(np.ascontiguousarray(xy, float), float(r))
+
+
+def pairs_within_dxy(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`pairs_within_compiled` and, per pair ``(i, j)``, ``xy[i, 0] - xy[j, 0]`` and ``xy[i, 1] - xy[j, 1]`` (m).
+
+    The differences are those the search compares with ``r``; ``np.hypot``
+    of them is the pair's distance, as computed from the rows.
+    """
+    return _pairs_dxy(np.ascontiguousarray(xy, float), float(r))
 
 
 @njit(cache=True)

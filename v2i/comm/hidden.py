@@ -21,7 +21,12 @@ from numba import njit
 
 @njit(cache=True)
 def _csr(n, i, j, q, c):  # pragma: no cover - compiled
-    """Symmetric CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c``."""
+    """Symmetric CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c``.
+
+    Without a sort: the entries are first grouped by column (in any order
+    within a column), then handed to their rows column by column, so each
+    row receives its columns in ascending order.
+    """
     cnt = np.ones(n + 1, np.int64)
     cnt[n] = 0
     for p in range(i.size):
@@ -30,34 +35,33 @@ def _csr(n, i, j, q, c):  # pragma: no cover - compiled
     ptr = np.zeros(n + 1, np.int64)
     for r in range(n):
         ptr[r + 1] = ptr[r] + cnt[r]
+    # The off-diagonal entries grouped by column (the matrix is symmetric: the same counts as the rows).
     fill = ptr[:n].copy()
+    by_row = np.empty(ptr[n], np.int64)
+    by_q = np.empty(ptr[n])
+    by_c = np.empty(ptr[n])
+    for p in range(i.size):
+        a, b = i[p], j[p]
+        x = fill[b]
+        by_row[x], by_q[x], by_c[x] = a, q[p], c[p]
+        fill[b] = x + 1
+        x = fill[a]
+        by_row[x], by_q[x], by_c[x] = b, q[p], c[p]
+        fill[a] = x + 1
     col = np.empty(ptr[n], np.int64)
     qv = np.empty(ptr[n])
     cv = np.empty(ptr[n])
-    for r in range(n):
-        col[fill[r]] = r
-        qv[fill[r]] = 1.0
-        cv[fill[r]] = 1.0
-        fill[r] += 1
-    for p in range(i.size):
-        a, b = i[p], j[p]
-        col[fill[a]] = b
-        qv[fill[a]] = q[p]
-        cv[fill[a]] = c[p]
-        fill[a] += 1
-        col[fill[b]] = a
-        qv[fill[b]] = q[p]
-        cv[fill[b]] = c[p]
-        fill[b] += 1
-    for r in range(n):  # insertion sort of each (short) row by column
-        lo, hi = ptr[r], ptr[r + 1]
-        for x in range(lo + 1, hi):
-            kc, kq, kv = col[x], qv[x], cv[x]
-            y = x - 1
-            while y >= lo and col[y] > kc:
-                col[y + 1], qv[y + 1], cv[y + 1] = col[y], qv[y], cv[y]
-                y -= 1
-            col[y + 1], qv[y + 1], cv[y + 1] = kc, kq, kv
+    out = ptr[:n].copy()
+    for b in range(n):
+        # Column b: the diagonal of row b, then the rows that hold b.
+        x = out[b]
+        col[x], qv[x], cv[x] = b, 1.0, 1.0
+        out[b] = x + 1
+        for y in range(ptr[b], fill[b]):
+            a = by_row[y]
+            x = out[a]
+            col[x], qv[x], cv[x] = b, by_q[y], by_c[y]
+            out[a] = x + 1
     return ptr, col, qv, cv
 
 

@@ -122,3 +122,20 @@ def step(e, p_old, damped):  # pragma: no cover - compiled
         pm[x] = v
         base[x] = 2.0 * v
     return move, p, pm, base
+
+
+@njit(cache=True)
+def load_stretch(n, pair_i, pair_j, rate, half_busy, x_max):  # pragma: no cover - compiled
+    """Frames/s heard around each station (:func:`neighbour_sum` of ``rate``) and its backoff stretch.
+
+    The stretch is ``1 / (1 - min(load half_busy, x_max))``, ``half_busy``
+    (s) being half a busy period.
+    """
+    load = neighbour_sum(n, pair_i, pair_j, rate)
+    stretch = np.empty(n)
+    for x in range(n):
+        v = load[x] * half_busy
+        if v > x_max:  # np.minimum keeps a nan
+            v = x_max
+        stretch[x] = 1.0 / (1.0 - v)
+    return load, stretch

@@ -174,3 +174,49 @@ def near_candidates(xy: np.ndarray, rows: np.ndarray, r: float) -> tuple[np.ndar
     """
     rw = r * (1 + 1e-9) + 1e-9
     return _near(np.ascontiguousarray(xy, float), np.ascontiguousarray(rows, np.int64), rw * rw)
+
+
+@njit(cache=True)
+def _near_dxy(xy, rows, r2):  # pragma: no cover - compiled
+    """:func:`_near` and the coordinate differences ``xy[rows[k]] - xy[j]`` (m) of each pair."""
+    out_k, out_j = _near(xy, rows, r2)
+    dx = np.empty(out_k.size)
+    dy = np.empty(out_k.size)
+    for m in range(out_k.size):
+        a = rows[out_k[m]]
+        b = out_j[m]
+        dx[m] = xy[a, 0] - xy[b, 0]
+        dy[m] = xy[a, 1] - xy[b, 1]
+    return out_k, out_j, dx, dy
+
+
+@njit(cache=True)
+def _keep_within(k, j, d, r):  # pragma: no cover - compiled
+    """The pairs with ``d <= r``, in their order."""
+    m = 0
+    for x in range(d.size):
+        if d[x] <= r:
+            m += 1
+    ok = np.empty(m, np.int64)
+    oj = np.empty(m, np.int64)
+    od = np.empty(m)
+    m = 0
+    for x in range(d.size):
+        if d[x] <= r:
+            ok[m] = k[x]
+            oj[m] = j[x]
+            od[m] = d[x]
+            m += 1
+    return ok, oj, od
+
+
+def near_within(xy: np.ndarray, rows: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Pairs ``(k, j, d)``: node ``j`` (not ``rows[k]``) at ``d <= r`` (m) from node ``rows[k]``, by ``k`` then ``j``.
+
+    :func:`near_candidates` decided on ``np.hypot`` of the coordinate
+    differences: the pairs, order and distances of the full distance matrix
+    of :meth:`~v2i.comm.nodes.NodePositions.within`, with one numpy call.
+    """
+    rw = r * (1 + 1e-9) + 1e-9
+    k, j, dx, dy = _near_dxy(np.ascontiguousarray(xy, float), np.ascontiguousarray(rows, np.int64), rw * rw)
+    return _keep_within(k, j, np.hypot(dx, dy), float(r))

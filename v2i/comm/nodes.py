@@ -33,7 +33,7 @@ class NodePositions:
         cost of a k-d tree (:class:`scipy.spatial.cKDTree`, built once per
         position update) instead of ``len(rows) x n`` distances. ``compiled``
         scans small queries in one compiled loop
-        (:func:`~v2i.comm.neighbours.near_candidates`, numba) instead of the
+        (:func:`~v2i.comm.neighbours.near_within`, numba) instead of the
         matrix: the same pairs, order and distances.
         """
         rows = np.asarray(rows, np.int64)
@@ -41,14 +41,11 @@ class NodePositions:
             return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0)
         xy = self.xy
         if rows.size * self.ids.size <= DENSE_CELLS and compiled:
-            from .neighbours import near_candidates  # numba: imported where first needed
+            from .neighbours import near_within  # numba: imported where first needed
 
             # The candidates by squared distance (a hair wider), then the matrix's own test on np.hypot:
             # the pairs, order and distances of np.nonzero on the full matrix.
-            k, j = near_candidates(xy, rows, r)
-            d = np.hypot(xy[rows[k], 0] - xy[j, 0], xy[rows[k], 1] - xy[j, 1])
-            keep = d <= r
-            return k[keep], j[keep], d[keep]
+            return near_within(xy, rows, r)
         if rows.size * self.ids.size <= DENSE_CELLS:  # small: the matrix is cheaper than the tree
             d = np.hypot(xy[rows, None, 0] - xy[None, :, 0], xy[rows, None, 1] - xy[None, :, 1])
             near = d <= r
@@ -69,6 +66,12 @@ class NodePositions:
         d = np.hypot(q[k, 0] - self.xy[j, 0], q[k, 1] - self.xy[j, 1])
         keep = (d <= r) & (j != rows[k])
         return k[keep], j[keep], d[keep]
+
+    def set_sorted(self, ids: np.ndarray, xy: np.ndarray) -> None:
+        """Install a node table already sorted by id (RSUs included), with its (n, 2) positions (m)."""
+        self.ids = ids
+        self.xy = xy
+        self._tree = None
 
     def update(self, vehicle_ids: np.ndarray, vehicle_xy: np.ndarray) -> np.ndarray:
         """Replace the vehicles; return the ids of vehicles that are gone."""

@@ -282,24 +282,25 @@ class Statistical80211p(RadioModel):
         # Everything handed over so far is drawn with the positions it was handed over under.
         self._due(t, drain=True)
         old_ids, old_frames, old_p = self.nodes.ids, self._frames_now, self._fp_p
-        gone = self.nodes.update(ids, xy)
+        from .poskernels import broken_by, renumber  # numba: imported where first needed
+
+        # The node table (NodePositions.update) and, per node that stays, its frames counted over the
+        # last interval and its last solution of the fixed point (the warm start of the next).
+        nodes = self.nodes
+        new_ids, new_xy, gone, frames, p0 = renumber(
+            old_ids, nodes.rsu_ids, nodes.rsu_xy, ids, np.ascontiguousarray(xy), old_frames, old_p
+        )
+        nodes.set_sorted(new_ids, new_xy)
+        if old_ids.size == 0 or old_p.size != old_ids.size:
+            p0 = None
         self._is_rsu = self.nodes.ids < VEHICLE_BASE
         if gone.size:
-            n = self.conns.n
-            # np.isin against the sorted ids gone, as one lookup each.
-            hit = self._among(gone, self.conns.src[:n]) | self._among(gone, self.conns.dst[:n])
-            self._break(hit, t)
+            # The live connections with an end gone break (_break of the ends np.isin finds in gone).
+            cn = self.conns
+            self._break_at(broken_by(gone, cn.src, cn.dst, cn.state, self._broken, cn.n, CLOSED), t)
         # Offered frame rate per station over the last interval.
         dt = (t - self._last_update) if self._last_update is not None else 0.0
         n = self.nodes.ids.size
-        if old_ids.size:
-            k = np.minimum(np.searchsorted(old_ids, self.nodes.ids), old_ids.size - 1)
-            keep = old_ids[k] == self.nodes.ids
-            frames = np.where(keep, old_frames[k], 0.0)
-            # Last solution of each station that stays: the warm start of the fixed point.
-            p0 = np.where(keep, old_p[k], 0.0) if old_p.size == old_ids.size else None
-        else:
-            frames, p0 = np.zeros(n), None
         rate = frames / dt if dt > 0 else np.zeros(n)
         self._frames_now = np.zeros(n)
         self._last_update = t
@@ -325,6 +326,8 @@ class Statistical80211p(RadioModel):
             return
         i = np.concatenate([pairs[:, 0], pairs[:, 1]])
         j = np.concatenate([pairs[:, 1], pairs[:, 0]])
+        from . import mackernels as mk  # numba: loaded by the pair search already
+
         fp = mac.finite_load_fixed_point(
             rate,
             i,
@@ -338,14 +341,13 @@ class Statistical80211p(RadioModel):
         )
         p = fp["collision_probability"]
         self._fp_p = p
-        self._fp_load = np.bincount(i, weights=rate[j], minlength=n)  # frames/s heard around each station
-        # Backoff slots are stretched by the neighbours' frames that start while a station counts
-        # down: x = share of time the medium is busy (half an exchange per frame heard), and the
-        # busy periods per unit of idle time, x / (1 - x), each of one time unit: 1 / (1 - x).
-        # Bianchi's mean slot (1 - p) sigma + p T_busy takes p, the collision probability of a
-        # saturated chain, as the chance a slot is busy, which at the V2I loads overstates it.
-        x = np.minimum(self._fp_load * (0.5 * self.t_busy), 0.95)
-        self._fp_stretch = 1.0 / (1.0 - x)
+        # frames/s heard around each station (np.bincount's sums, in its order). Backoff slots are
+        # stretched by the neighbours' frames that start while a station counts down: x = share of
+        # time the medium is busy (half an exchange per frame heard, at most 0.95), and the busy
+        # periods per unit of idle time, x / (1 - x), each of one time unit: 1 / (1 - x). Bianchi's
+        # mean slot (1 - p) sigma + p T_busy takes p, the collision probability of a saturated
+        # chain, as the chance a slot is busy, which at the V2I loads overstates it.
+        self._fp_load, self._fp_stretch = mk.load_stretch(n, i, j, rate, 0.5 * self.t_busy, 0.95)
         active = rate > 0
         self._p_sum += float(p[active].sum())
         self._p_samples += int(active.sum())
@@ -377,10 +379,12 @@ class Statistical80211p(RadioModel):
         n = self.nodes.ids.size
         if n_rsu == 0 or n < 2:
             return
-        pairs = pairs_within(self.nodes.xy, self.hidden_range)
+        from .neighbours import pairs_within_dxy  # numba: imported where first needed
+
+        # The distances from the coordinate differences the search compared (those of the rows).
+        pairs, dx, dy = pairs_within_dxy(self.nodes.xy, self.hidden_range)
         i, j = pairs[:, 0], pairs[:, 1]
-        xy = self.nodes.xy
-        d = np.hypot(xy[i, 0] - xy[j, 0], xy[i, 1] - xy[j, 1])
+        d = np.hypot(dx, dy)
         q = self._reception(i, j, d)  # reciprocal path loss: one value per pair
         c = q if self.cs_dbm == self.sens_dbm else self._reception(i, j, d, self.cs_dbm - self.sens_dbm)
         # The entries of the links drawn are computed when asked for (docs/performance.md): the
@@ -389,11 +393,6 @@ class Statistical80211p(RadioModel):
         from .hidden import HiddenTables
 
         self._hid = HiddenTables(n, n_rsu, i, j, q, c, rate)
-
-    @staticmethod
-    def _among(sorted_ids: np.ndarray, ids: np.ndarray) -> np.ndarray:
-        """Mask of ``ids`` found in the sorted, unique ``sorted_ids`` (``np.isin``)."""
-        return sk.index(sorted_ids, ids)[0]
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, node row) of each of ``ids``; the row is 0 or the last where absent."""
@@ -624,8 +623,10 @@ class Statistical80211p(RadioModel):
             hit = cache.get(key)
             if hit is not None:
                 return hit
+        from . import poskernels as pk  # numba: loaded by the candidate search already
+
         mi, ri, lam, q = self._heard_by(s_idx)
-        hid = 1.0 - np.exp(-lam * self.hidden_window * air[mi])
+        hid = 1.0 - np.exp(pk.hidden_exponent(lam, self.hidden_window, np.ascontiguousarray(air, float), mi))
         terms = (mi, ri, q, hid, self._fp_p[s_idx], self._first_wait(s_idx), self._fp_stretch[s_idx])
         if key is not None:
             cache[key] = terms
@@ -644,14 +645,13 @@ class Statistical80211p(RadioModel):
         """
         n_rsu = self.nodes.rsu_ids.size
         if s_idx.size and int(s_idx.max()) < n_rsu:  # RSU rows come first: their ids are the smallest
+            from . import poskernels as pk  # numba: loaded by the candidate search
+
             if self._rsu_heard is None:
                 rows, ri, lam, q = self._candidates(np.arange(n_rsu))  # rows: sorted RSU row of each candidate
-                self._rsu_heard = (np.searchsorted(rows, np.arange(n_rsu + 1)), ri, lam, q)
+                self._rsu_heard = (pk.row_starts(rows, n_rsu), ri, lam, q)
             ptr, ri, lam, q = self._rsu_heard
-            start, cnt = ptr[s_idx], ptr[s_idx + 1] - ptr[s_idx]
-            mi = np.repeat(np.arange(s_idx.size), cnt)
-            at = np.repeat(start - (np.cumsum(cnt) - cnt), cnt) + np.arange(int(cnt.sum()))
-            return mi, ri[at], lam[at], q[at]
+            return pk.gather_heard(ptr, np.ascontiguousarray(s_idx, np.int64), ri, lam, q)
         return self._candidates(s_idx)
 
     def _candidates(self, s_idx: np.ndarray) -> tuple[np.ndarray, ...]:
@@ -660,8 +660,9 @@ class Statistical80211p(RadioModel):
         si = s_idx[mi]
         lam = self._hidden_rate(si, ri)
         q = self._reception(si, ri, dist)
-        keep = q >= MIN_RECEPTION
-        return mi[keep], ri[keep], lam[keep], q[keep]
+        from .poskernels import keep_heard  # numba: loaded by the candidate search already
+
+        return keep_heard(mi, ri, lam, np.ascontiguousarray(q, float), MIN_RECEPTION)
 
     def unicast(self, msgs, t) -> None:
         """UDP unicast of each row of ``msgs`` to ``msgs['dst']``, handed over at ``max(t, row['sent'])`` (s)."""
@@ -898,11 +899,6 @@ class Statistical80211p(RadioModel):
         self.conns.state[conns] = CLOSED
         self._stats.extra["frames"] += 4 * conns.size  # FIN/ACK each way
         self._ev.put(conns, np.full(conns.size, Event.CLOSED, np.int8), np.full(conns.size, t), lo=t, hi=t)
-
-    def _break(self, mask: np.ndarray, t: float) -> None:
-        n = self.conns.n
-        ids = np.flatnonzero(mask[:n] & (self.conns.state[:n] != CLOSED) & ~self._broken[:n])
-        self._break_at(ids, t)
 
     def _break_at(self, ids: np.ndarray, t: float) -> None:
         ids = ids[~self._broken[ids]]

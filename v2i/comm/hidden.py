@@ -20,8 +20,8 @@ from numba import njit
 
 
 @njit(cache=True)
-def _csr(n, i, j, q, c):  # pragma: no cover - compiled
-    """Symmetric CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c``.
+def _csr(n, i, j, q, c, same):  # pragma: no cover - compiled
+    """Symmetric CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c`` (``same``: ``c`` is ``q``).
 
     Without a sort: the entries are first grouped by column (in any order
     within a column), then handed to their rows column by column, so each
@@ -35,32 +35,35 @@ def _csr(n, i, j, q, c):  # pragma: no cover - compiled
     ptr = np.zeros(n + 1, np.int64)
     for r in range(n):
         ptr[r + 1] = ptr[r] + cnt[r]
-    # The off-diagonal entries grouped by column (the matrix is symmetric: the same counts as the rows).
+    # The off-diagonal entries grouped by column (the matrix is symmetric: the same counts as the rows),
+    # as pair numbers: + p + 1 for the entry (i, j) in column j, - p - 1 for (j, i) in column i.
     fill = ptr[:n].copy()
-    by_row = np.empty(ptr[n], np.int64)
-    by_q = np.empty(ptr[n])
-    by_c = np.empty(ptr[n])
+    by_col = np.empty(ptr[n], np.int64)
     for p in range(i.size):
-        a, b = i[p], j[p]
-        x = fill[b]
-        by_row[x], by_q[x], by_c[x] = a, q[p], c[p]
-        fill[b] = x + 1
-        x = fill[a]
-        by_row[x], by_q[x], by_c[x] = b, q[p], c[p]
-        fill[a] = x + 1
+        by_col[fill[j[p]]] = p + 1
+        fill[j[p]] += 1
+        by_col[fill[i[p]]] = -p - 1
+        fill[i[p]] += 1
     col = np.empty(ptr[n], np.int64)
     qv = np.empty(ptr[n])
-    cv = np.empty(ptr[n])
+    cv = qv if same else np.empty(ptr[n])
     out = ptr[:n].copy()
     for b in range(n):
         # Column b: the diagonal of row b, then the rows that hold b.
         x = out[b]
-        col[x], qv[x], cv[x] = b, 1.0, 1.0
+        col[x] = b
+        qv[x] = 1.0
+        cv[x] = 1.0
         out[b] = x + 1
         for y in range(ptr[b], fill[b]):
-            a = by_row[y]
+            e = by_col[y]
+            p = e - 1 if e > 0 else -e - 1
+            a = i[p] if e > 0 else j[p]
             x = out[a]
-            col[x], qv[x], cv[x] = b, by_q[y], by_c[y]
+            col[x] = b
+            qv[x] = q[p]
+            if not same:
+                cv[x] = c[p]
             out[a] = x + 1
     return ptr, col, qv, cv
 
@@ -121,23 +124,48 @@ def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no c
 
 
 @njit(cache=True)
-def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own):  # pragma: no cover - compiled
-    """Hidden-terminal rate of each link: :func:`_lookup` where an RSU is at one end, else the load difference.
+def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark):  # pragma: no cover
+    """Hidden-terminal rate of each link: :func:`_entry` where an RSU is at one end, else the load difference.
 
     Between vehicles: ``max(load[r] - load[s] - own[s], 0)``; to an RSU
     ``r``: ``lambda(s -> r)``; from an RSU ``s`` to a vehicle: ``lambda(s -> r)``
-    of the outgoing table.
+    of the outgoing table. ``mark`` (one entry per node, -1) holds the
+    position in its row of each neighbour of the RSU at hand, so the common
+    neighbours are found by one pass over the other end's row instead of a
+    merge of the two rows: the same terms, added in the same (ascending)
+    order. It is left as it came (-1 everywhere).
     """
     out = np.empty(s_idx.size)
+    cur = -1  # the RSU whose row is in mark
     for p in range(s_idx.size):
         s, r = s_idx[p], r_idx[p]
         if r < n_rsu:
-            out[p] = _entry(ptr, col, c, q, a_sum[r], s, r, rate)
+            jj, a, left, right, base = r, s, c, q, a_sum[r]
         elif s < n_rsu:
-            out[p] = _entry(ptr, col, q, c, q_rate[r], r, s, rate)
+            jj, a, left, right, base = s, r, q, c, q_rate[r]
         else:
             v = load[r] - load[s] - own[s]
             out[p] = v if v > 0.0 else 0.0
+            continue
+        if jj != cur:
+            if cur >= 0:
+                for y in range(ptr[cur], ptr[cur + 1]):
+                    mark[col[y]] = -1
+            for y in range(ptr[jj], ptr[jj + 1]):
+                mark[col[y]] = y
+            cur = jj
+        acc = 0.0
+        for x in range(ptr[a], ptr[a + 1]):
+            ka = col[x]
+            y = mark[ka]
+            if y >= 0:
+                av = rate[ka] if ka == jj else rate[ka] * right[y]
+                acc += left[x] * av
+        v = base - acc
+        out[p] = v if v > 0.0 else 0.0
+    if cur >= 0:
+        for y in range(ptr[cur], ptr[cur + 1]):
+            mark[col[y]] = -1
     return out
 
 
@@ -163,8 +191,9 @@ class HiddenTables:
         q = np.ascontiguousarray(q, float)
         c = q if c is q else np.ascontiguousarray(c, float)
         self.rate = np.ascontiguousarray(rate, float)
-        self.ptr, self.col, self.q, self.c = _csr(n, i, j, q, c)
+        self.ptr, self.col, self.q, self.c = _csr(n, i, j, q, c, c is q)
         self.a_sum, self.q_rate = _row_sums(n_rsu, self.ptr, self.col, self.q, self.rate)
+        self._mark = np.full(n, -1, np.int64)  # scratch of _link_rates
 
     def to_rsu(self, s_idx: np.ndarray, rsu_idx: np.ndarray) -> np.ndarray:
         """frames/s hidden from sender ``s`` at RSU ``j``: ``sum_k A[k, j] - (C A)[s, j]``, at least 0."""
@@ -199,4 +228,5 @@ class HiddenTables:
             np.ascontiguousarray(r_idx, np.int64),
             load,
             own,
+            self._mark,
         )

@@ -240,25 +240,32 @@ def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, ite
     k = np.arange(attempts)
     half_w = (np.minimum(2.0**k * w, 2.0**m * w) - 1.0) / 2.0
     slot_s = phy.SLOT_S
-    none = np.zeros(0)
     p = np.zeros(n) if p0 is None else np.clip(np.asarray(p0, float), 0.0, 1.0)
     pm, base = mk.clip_p(p)
-    slot, service, rho, tau, neg, _ = mk.respond(p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, none)
-    damped, last = False, None
+    # The kernels write into buffers: the response (slot, service, rho, tau, log1p's argument), and
+    # two of each iterate that outlives an iteration (p and p_old, the move and the last one).
+    out = np.empty((5, n))
+    mk.respond(p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p[:0], out)
+    spare_p, move, last = np.empty(n), np.empty(n), None
+    damped, mm_last = False, 0.0
     for _ in range(iterations):
-        p_old = p
-        e = np.exp(mk.neighbour_sum(n, pair_i, pair_j, np.log1p(neg)))
-        move, p, pm, base = mk.step(e, p_old, damped)
+        p_old, p = p, spare_p
+        e = np.exp(mk.neighbour_sum(n, pair_i, pair_j, np.log1p(out[4])))
+        mk.step(e, p_old, damped, move, p, pm, base)
         if not damped:
-            if last is not None and (np.dot(move, last) < 0 or np.dot(move, move) > np.dot(last, last)):
+            # np.dot(last, last) is the previous iteration's np.dot(move, move): the same call on the same values.
+            mm = np.dot(move, move)
+            if last is not None and (np.dot(move, last) < 0 or mm > mm_last):
                 damped = True
-                move, p, pm, base = mk.step(e, p_old, True)
-            last = move
-        slot, service, rho, tau, neg, moved = mk.respond(
-            p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p_old
-        )
+                mk.step(e, p_old, True, move, p, pm, base)
+            if last is None:
+                last = np.empty(n)
+            last, move, mm_last = move, last, mm
+        moved = mk.respond(p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p_old, out)
+        spare_p = p_old
         if moved < 1e-6:
             break
+    slot, service, rho, tau = out[0], out[1], out[2], out[3]
     return {
         "tau": tau,
         "collision_probability": p,

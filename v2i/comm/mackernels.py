@@ -38,21 +38,17 @@ def clip_p(p):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half, p_old):  # pragma: no cover - compiled
+def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half, p_old, out):  # pragma: no cover - compiled
     """The stations' response to ``p``, the logarithm's argument and how far ``p`` moved.
 
     ``pm`` and ``pw`` are ``min(p, P_CLIP)`` and ``(2 pm)**m`` (numpy's
-    power); ``tau_half`` is the limit of eq. 7 at ``p = 1/2``. Returns the
-    mean slot (s), the service time (s), ``rho``, ``tau``, ``-min(tau,
-    TAU_CLIP)`` (for numpy's ``log1p``) and ``max |p - p_old|`` (nan if a
-    difference is nan, as ``np.max``; 0 when ``p_old`` is empty).
+    power); ``tau_half`` is the limit of eq. 7 at ``p = 1/2``. Writes into
+    the rows of ``out`` (5, n): the mean slot (s), the service time (s),
+    ``rho``, ``tau`` and ``-min(tau, TAU_CLIP)`` (for numpy's ``log1p``);
+    returns ``max |p - p_old|`` (nan if a difference is nan, as ``np.max``;
+    0 when ``p_old`` is empty).
     """
     n = p.size
-    slot = np.empty(n)
-    service = np.empty(n)
-    rho = np.empty(n)
-    tau = np.empty(n)
-    neg = np.empty(n)
     last = half_w.size - 1
     for x in range(n):
         px = p[x]
@@ -73,11 +69,11 @@ def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half, p_old):  # pra
         else:
             bt = 2.0 * q / (q * (w + 1.0) + pm[x] * w * (1.0 - pw[x]))
         t = r * bt
-        slot[x] = s
-        service[x] = sv
-        rho[x] = r
-        tau[x] = t
-        neg[x] = -(TAU_CLIP if t > TAU_CLIP else t)
+        out[0, x] = s
+        out[1, x] = sv
+        out[2, x] = r
+        out[3, x] = t
+        out[4, x] = -(TAU_CLIP if t > TAU_CLIP else t)
     moved = 0.0
     if p_old.size:
         for x in range(n):
@@ -87,7 +83,7 @@ def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half, p_old):  # pra
                 break
             if d > moved:
                 moved = d
-    return slot, service, rho, tau, neg, moved
+    return moved
 
 
 @njit(cache=True)
@@ -100,19 +96,14 @@ def neighbour_sum(n, pair_i, pair_j, v):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def step(e, p_old, damped):  # pragma: no cover - compiled
+def step(e, p_old, damped, move, p, pm, base):  # pragma: no cover - compiled
     """``p_new = 1 - e`` (``e``: numpy's ``exp`` of the sum), the move from ``p_old`` and the next ``p``.
 
-    The next ``p`` is ``p_new``, or ``0.5 p_old + 0.5 p_new`` when
-    ``damped``; also returned: ``min(p, P_CLIP)`` and twice it (see
-    :func:`clip_p`).
+    Written into ``move`` and ``p``: the next ``p`` is ``p_new``, or ``0.5
+    p_old + 0.5 p_new`` when ``damped``; into ``pm`` and ``base``:
+    ``min(p, P_CLIP)`` and twice it (see :func:`clip_p`).
     """
-    n = e.size
-    move = np.empty(n)
-    p = np.empty(n)
-    pm = np.empty(n)
-    base = np.empty(n)
-    for x in range(n):
+    for x in range(e.size):
         pn = 1.0 - e[x]
         move[x] = pn - p_old[x]
         v = 0.5 * p_old[x] + 0.5 * pn if damped else pn
@@ -121,7 +112,6 @@ def step(e, p_old, damped):  # pragma: no cover - compiled
             v = P_CLIP
         pm[x] = v
         base[x] = 2.0 * v
-    return move, p, pm, base
 
 
 @njit(cache=True)

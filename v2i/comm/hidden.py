@@ -124,6 +124,16 @@ def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no c
 
 
 @njit(cache=True)
+def _rsu_end(s, r, n_rsu):  # pragma: no cover - compiled
+    """The RSU end of link ``s -> r`` whose table :func:`_link_rates` reads (-1 between vehicles)."""
+    if r < n_rsu:
+        return r
+    if s < n_rsu:
+        return s
+    return -1
+
+
+@njit(cache=True)
 def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark):  # pragma: no cover
     """Hidden-terminal rate of each link: :func:`_entry` where an RSU is at one end, else the load difference.
 
@@ -148,6 +158,14 @@ def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, 
             out[p] = v if v > 0.0 else 0.0
             continue
         if jj != cur:
+            # Marking the RSU's row pays only for a run of links at the same RSU (the beacons' candidates):
+            # a lone link is a merge of the two rows (_entry: the same terms in the same order).
+            run = 1
+            while run < 4 and p + run < s_idx.size and _rsu_end(s_idx[p + run], r_idx[p + run], n_rsu) == jj:
+                run += 1
+            if run < 4:
+                out[p] = _entry(ptr, col, left, right, base, a, jj, rate)
+                continue
             if cur >= 0:
                 for y in range(ptr[cur], ptr[cur + 1]):
                     mark[col[y]] = -1

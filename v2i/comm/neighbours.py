@@ -109,6 +109,20 @@ def _pairs(xy, r):  # pragma: no cover - compiled
     return _pairs_dxy(xy, r)[0]
 
 
+@njit(cache=True)
+def _directed(xy, r):  # pragma: no cover - compiled
+    pairs = _pairs_dxy(xy, r)[0]
+    k = pairs.shape[0]
+    i = np.empty(2 * k, np.int64)
+    j = np.empty(2 * k, np.int64)
+    for x in range(k):
+        i[x] = pairs[x, 0]
+        j[x] = pairs[x, 1]
+        i[k + x] = pairs[x, 1]
+        j[k + x] = pairs[x, 0]
+    return i, j
+
+
 def pairs_within_compiled(xy: np.ndarray, r: float) -> np.ndarray:
     """Pairs of points at most ``r`` (m) apart, each once as ``(i, j)``; shape (k, 2).
 
@@ -127,13 +141,28 @@ def pairs_within_compiled(xy: np.ndarray, r: float) -> np.ndarray:
     return _pairs(np.ascontiguousarray(xy, float), float(r))
 
 
+def pairs_within_directed(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray]:
+    """Each pair of :func:`pairs_within_compiled` both ways: ``(i, j)`` then ``(j, i)``, as two int64 columns.
+
+    The ``pair_i, pair_j`` of :func:`~v2i.comm.mac.finite_load_fixed_point`
+    (the pairs' first ends then their second ends, and the other way round).
+    """
+    xy = np.ascontiguousarray(xy, float).reshape(-1, 2)
+    if xy.shape[0] < 2 or not r > 0:
+        return np.zeros(0, np.int64), np.zeros(0, np.int64)
+    return _directed(xy, float(r))
+
+
 def pairs_within_dxy(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """:func:`pairs_within_compiled` and, per pair ``(i, j)``, ``xy[i, 0] - xy[j, 0]`` and ``xy[i, 1] - xy[j, 1]`` (m).
 
     The differences are those the search compares with ``r``; ``np.hypot``
     of them is the pair's distance, as computed from the rows.
     """
-    return _pairs_dxy(np.ascontiguousarray(xy, float), float(r))
+    xy = np.ascontiguousarray(xy, float).reshape(-1, 2)
+    if xy.shape[0] < 2 or not r > 0:
+        return np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0)
+    return _pairs_dxy(xy, float(r))
 
 
 @njit(cache=True)

@@ -318,15 +318,16 @@ class Statistical80211p(RadioModel):
             self._fp_stretch = np.ones(n)
             self._fp_load = np.zeros(n)
             return
-        pairs = pairs_within(self.nodes.xy, self.cs_range)
-        if pairs.size == 0:
+        from . import mackernels as mk  # numba: imported where first needed
+        from .neighbours import pairs_within_directed
+
+        # The carrier-sense pairs of pairs_within, each both ways.
+        i, j = pairs_within_directed(self.nodes.xy, self.cs_range)
+        if i.size == 0:
             self._fp_p = np.zeros(n)
             self._fp_stretch = np.ones(n)
             self._fp_load = np.zeros(n)
             return
-        i = np.concatenate([pairs[:, 0], pairs[:, 1]])
-        j = np.concatenate([pairs[:, 1], pairs[:, 0]])
-        from . import mackernels as mk  # numba: loaded by the pair search already
 
         fp = mac.finite_load_fixed_point(
             rate,
@@ -350,7 +351,7 @@ class Statistical80211p(RadioModel):
         self._fp_load, self._fp_stretch = mk.load_stretch(n, i, j, rate, 0.5 * self.t_busy, 0.95)
         active = rate > 0
         self._p_sum += float(p[active].sum())
-        self._p_samples += int(active.sum())
+        self._p_samples += int(np.count_nonzero(active))
         self._hidden_tables(rate)
 
     def _hidden_tables(self, rate: np.ndarray) -> None:

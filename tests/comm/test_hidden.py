@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from scipy import sparse
 
-from v2i.comm.hidden import HiddenTables
+from v2i.comm.hidden import HiddenTables, _csr
 from v2i.comm.statistical import pairs_within
 
 
@@ -66,3 +66,46 @@ def test_no_pairs():
     h = HiddenTables(3, 1, np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0), np.ones(3))
     assert np.array_equal(h.to_rsu(np.array([1, 2]), np.array([0, 0])), [1.0, 1.0])
     assert np.array_equal(h.from_rsu(np.array([0, 0]), np.array([1, 2])), [1.0, 1.0])
+
+
+@pytest.mark.parametrize("same", [True, False])
+def test_csr_rows_ascending(same):
+    rng = np.random.default_rng(11)
+    n = 90
+    pairs = pairs_within(rng.uniform(0, 400, (n, 2)), 120.0)
+    i, j = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
+    q = rng.uniform(0, 1, i.size)
+    c = q if same else rng.uniform(0, 1, i.size)
+    ptr, col, qv, cv = _csr(n, i, j, q, c, same)
+    rows = np.concatenate([i, j, np.arange(n)])
+    cols = np.concatenate([j, i, np.arange(n)])
+    order = np.lexsort((cols, rows))
+    assert np.array_equal(ptr, np.searchsorted(rows[order], np.arange(n + 1)))
+    assert np.array_equal(col, cols[order])
+    assert np.array_equal(qv, np.concatenate([q, q, np.ones(n)])[order])
+    assert np.array_equal(cv, np.concatenate([c, c, np.ones(n)])[order])
+
+
+def test_link_rates_in_runs_of_one_rsu():
+    """The beacons' candidates come RSU by RSU (its row marked once), the unicast frames mixed (merged rows)."""
+    rng = np.random.default_rng(12)
+    n_rsu, n = 6, 250
+    pairs = pairs_within(rng.uniform(0, 600, (n, 2)), 150.0)
+    i, j = pairs[:, 0], pairs[:, 1]
+    q = rng.uniform(0, 1, i.size)
+    c = rng.uniform(0, 1, i.size)
+    rate = rng.exponential(20.0, n)
+    hid_in, hid_out = dense_tables(n, n_rsu, i, j, q, c, rate)
+    h = HiddenTables(n, n_rsu, i, j, q, c, rate)
+    load, own = rng.uniform(0, 50, n), rng.uniform(0, 5, n)
+    for _ in range(3):
+        rsu = np.repeat(rng.integers(0, n_rsu, 8), rng.integers(1, 9, 8))  # runs of 1 to 8 links per RSU
+        other = rng.integers(0, n, rsu.size)
+        out = rng.uniform(size=rsu.size) < 0.5
+        s_idx, r_idx = np.where(out, rsu, other), np.where(out, other, rsu)
+        want = np.maximum(load[r_idx] - load[s_idx] - own[s_idx], 0.0)
+        to, fr = r_idx < n_rsu, (s_idx < n_rsu) & (r_idx >= n_rsu)
+        want[to] = hid_in[s_idx[to], r_idx[to]]
+        want[fr] = hid_out[r_idx[fr], s_idx[fr]]
+        assert np.array_equal(h.link_rates(n_rsu, s_idx, r_idx, load, own), want)
+        assert np.all(h._mark == -1)  # the scratch is left clean for the next call

@@ -245,12 +245,14 @@ def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, ite
     # The kernels write into buffers: the response (slot, service, rho, tau, log1p's argument), and
     # two of each iterate that outlives an iteration (p and p_old, the move and the last one).
     out = np.empty((5, n))
-    mk.respond(p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p[:0], out)
+    pw, lg = np.empty(n), np.empty(n)
+    mk.respond(p, pm, np.power(base, m, out=pw), rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p[:0], out)
     spare_p, move, last = np.empty(n), np.empty(n), None
     damped, mm_last = False, 0.0
     for _ in range(iterations):
         p_old, p = p, spare_p
-        e = np.exp(mk.neighbour_sum(n, pair_i, pair_j, np.log1p(out[4])))
+        s = mk.neighbour_sum(n, pair_i, pair_j, np.log1p(out[4], out=lg))
+        e = np.exp(s, out=s)
         mk.step(e, p_old, damped, move, p, pm, base)
         if not damped:
             # np.dot(last, last) is the previous iteration's np.dot(move, move): the same call on the same values.
@@ -261,7 +263,7 @@ def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, ite
             if last is None:
                 last = np.empty(n)
             last, move, mm_last = move, last, mm
-        moved = mk.respond(p, pm, base**m, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p_old, out)
+        moved = mk.respond(p, pm, np.power(base, m, out=pw), rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p_old, out)
         spare_p = p_old
         if moved < 1e-6:
             break

@@ -1,0 +1,92 @@
+"""The compiled steps of the MAC fixed point give the numpy formulation's iterates, bit for bit."""
+
+import numpy as np
+import pytest
+
+from v2i.comm import mac
+from v2i.comm import mackernels as mk
+from v2i.comm.neighbours import pairs_within_directed
+
+
+def graph(seed, n=150, side=700.0, r=150.0):
+    rng = np.random.default_rng(seed)
+    xy = rng.uniform(0, side, (n, 2))
+    i, j = pairs_within_directed(xy, r)
+    return rng, i, j
+
+
+def test_neighbour_sum_is_bincount():
+    rng, i, j = graph(0)
+    v = np.log1p(-rng.uniform(0, 0.2, 150))
+    assert np.array_equal(mk.neighbour_sum(150, i, j, v), np.bincount(i, weights=v[j], minlength=150))
+    assert np.array_equal(mk.neighbour_sum(4, i[:0], j[:0], v), np.zeros(4))
+
+
+def test_load_stretch_is_numpy():
+    rng, i, j = graph(1)
+    rate = rng.choice([0.0, 1.0, 50.0, 5000.0], 150)
+    load, stretch = mk.load_stretch(150, i, j, rate, 2.1e-4, 0.95)
+    want = np.bincount(i, weights=rate[j], minlength=150)
+    assert np.array_equal(load, want)
+    assert np.array_equal(stretch, 1.0 / (1.0 - np.minimum(want * 2.1e-4, 0.95)))
+
+
+def test_step_and_respond_are_numpy():
+    rng = np.random.default_rng(2)
+    n, w, m = 64, 16, 6
+    p_old = rng.uniform(0, 1, n)
+    p_old[:3] = [0.5, 1.0, 0.0]
+    e = rng.uniform(0, 1, n)
+    e[3] = 1e-12  # p close to 1: clipped
+    for damped in (False, True):
+        move, p, pm, base = (np.empty(n) for _ in range(4))
+        mk.step(e, p_old, damped, move, p, pm, base)
+        p_new = 1.0 - e
+        want = 0.5 * p_old + 0.5 * p_new if damped else p_new
+        assert np.array_equal(move, p_new - p_old) and np.array_equal(p, want)
+        assert np.array_equal(pm, np.minimum(want, 1 - 1e-9)) and np.array_equal(base, 2.0 * pm)
+    half_w = (np.minimum(2.0 ** np.arange(7) * w, 2.0**m * w) - 1.0) / 2.0
+    rate = rng.choice([0.0, 3.0, 3000.0], n)
+    p[:2] = [0.5, 0.5 + 1e-7]  # the limit of eq. 7 and its neighbourhood
+    pm, base = mk.clip_p(p)
+    assert np.array_equal(pm, np.minimum(p, 1 - 1e-9)) and np.array_equal(base, 2.0 * pm)
+    out = np.empty((5, n))
+    moved = mk.respond(p, pm, base**m, rate, half_w, 1.3e-5, 4.2e-4, w, 2.0 / (w + 1.0 + m * w / 2.0), p_old, out)
+    assert moved == np.max(np.abs(p - p_old))
+    backoff, tries = np.full(n, half_w[-1]), np.ones(n)
+    for c in half_w[-2::-1]:
+        backoff = backoff * p + c
+        tries = tries * p + 1.0
+    slot = (1.0 - p) * 1.3e-5 + p * 4.2e-4
+    service = backoff * slot + tries * 4.2e-4
+    rho = np.minimum(1.0, rate * service)
+    tau = rho * mac.bianchi_tau(pm, w, m)
+    for row, want in enumerate((slot, service, rho, tau, -np.minimum(tau, 1 - 1e-12))):
+        assert np.array_equal(out[row], want), row
+    p_nan = p.copy()
+    p_nan[5] = np.nan
+    assert np.isnan(mk.respond(p_nan, pm, base**m, rate, half_w, 1.3e-5, 4.2e-4, w, 0.1, p_old, out))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_compiled_fixed_point_is_numpy(seed):
+    rng, i, j = graph(seed, n=200, side=500.0)
+    # Light to saturated loads: the plain iteration, and the damped one once it turns back.
+    rate = rng.choice([0.0, 2.0, 20.0, 400.0, 4000.0][: 3 + seed % 3], 200)
+    p0 = rng.random(200) * 0.5 if seed % 2 else None
+    kw = dict(w=16, m=6, t_busy_s=4.3e-4, attempts=7, p0=p0)
+    want = mac.finite_load_fixed_point(rate, i, j, **kw)
+    got = mac.finite_load_fixed_point(rate, i, j, compiled=True, **kw)
+    for key in want:
+        assert np.array_equal(want[key], got[key]), key
+    few = mac.finite_load_fixed_point(rate, i, j, compiled=True, iterations=2, **kw)
+    assert np.array_equal(few["tau"], mac.finite_load_fixed_point(rate, i, j, iterations=2, **kw)["tau"])
+
+
+def test_compiled_fixed_point_without_pairs():
+    rate = np.array([0.0, 5.0, 50.0])
+    none = np.zeros(0, np.int64)
+    want = mac.finite_load_fixed_point(rate, none, none, w=16, m=6, t_busy_s=4e-4, attempts=7)
+    got = mac.finite_load_fixed_point(rate, none, none, w=16, m=6, t_busy_s=4e-4, attempts=7, compiled=True)
+    for key in want:
+        assert np.array_equal(want[key], got[key]), key

@@ -159,7 +159,11 @@ def row_starts(rows, n):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def gather_heard(ptr, s_idx, ri, lam, q):  # pragma: no cover - compiled
-    """The candidates of each sender ``s_idx[k]`` (rows ``ptr[s] .. ptr[s + 1]``), message row ``k``, in order."""
+    """The candidates of each sender ``s_idx[k]`` as message row ``k``, in order.
+
+    Sender ``s`` has the candidates from ``ptr[s]`` up to ``ptr[s + 1]``
+    (:func:`row_starts`).
+    """
     total = 0
     for k in range(s_idx.size):
         total += ptr[s_idx[k] + 1] - ptr[s_idx[k]]

@@ -207,12 +207,6 @@ def test_fixed_point_compiled_is_numpy(seed):
     got = mac.finite_load_fixed_point(rate, i, j, compiled=True, **kw)
     for key in want:
         assert np.array_equal(want[key], got[key]), key
-    # p = 1/2 exactly: the limit of eq. 7.
-    half = np.full(3, 0.5)
-    _, _, rho, tau = sk.respond(
-        half, half, (2.0 * half) ** 6, np.ones(3), np.array([7.5, 15.5]), phy.SLOT_S, 1e-3, 16, 2.0 / (17.0 + 48.0)
-    )
-    assert np.array_equal(tau, rho * mac.bianchi_tau(half, 16, 6))
 
 
 def test_index_is_searchsorted():

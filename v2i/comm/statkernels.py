@@ -307,46 +307,6 @@ def send_rows(
 
 
 @njit(cache=True)
-def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half):  # pragma: no cover - compiled
-    """The finite-load MAC's response to collision probabilities ``p`` (:func:`~v2i.comm.mac.finite_load_fixed_point`).
-
-    ``pm`` is ``min(p, 1 - 1e-9)`` and ``pw`` is ``(2 pm)**m``, both from
-    numpy (a power with a non-integer exponent stays there);
-    ``tau_half`` is the limit of Bianchi's eq. 7 at ``p = 1/2``. Returns the
-    mean slot (s), the service time (s), the load ``rho`` and the attempt
-    probability per slot, per station.
-    """
-    n = p.size
-    slot = np.empty(n)
-    service = np.empty(n)
-    rho = np.empty(n)
-    tau = np.empty(n)
-    last = half_w.size - 1
-    for x in range(n):
-        px = p[x]
-        backoff = half_w[last]
-        tries = 1.0
-        for k in range(last - 1, -1, -1):
-            backoff = backoff * px + half_w[k]
-            tries = tries * px + 1.0
-        s = (1.0 - px) * slot_s + px * t_busy
-        sv = backoff * s + tries * t_busy
-        r = rate[x] * sv
-        if r > 1.0:
-            r = 1.0
-        q = 1.0 - 2.0 * pm[x]
-        if abs(q) < 1e-6:
-            bt = tau_half
-        else:
-            bt = 2.0 * q / (q * (w + 1.0) + pm[x] * w * (1.0 - pw[x]))
-        slot[x] = s
-        service[x] = sv
-        rho[x] = r
-        tau[x] = r * bt
-    return slot, service, rho, tau
-
-
-@njit(cache=True)
 def index(sorted_ids, ids):  # pragma: no cover - compiled
     """``(present, row)`` of each of ``ids`` in ``sorted_ids``: ``np.searchsorted`` clipped to the last row."""
     n = sorted_ids.size

@@ -298,6 +298,30 @@ def vehicle_events(events, state, conn, target, next_report, base, established, 
 
 
 @njit(cache=True)
+def _screen_reason(msgs, i, peer, limit, kinds, positioned, tcp):  # pragma: no cover - compiled
+    """The first check of :meth:`Screen.accepted <v2i.protocols.screen.Screen.accepted>` row ``i`` breaks, or -1.
+
+    0: a kind the RSU does not read; 1: a positioned kind with a non-finite
+    position or stamp; 2: a size outside ``[0, limit]``; 3: a TCP kind not
+    on the sender's open connection to that RSU (``peer``).
+    """
+    kind = np.intp(msgs[i]["kind"]) + 128
+    if not kinds[kind]:
+        return 0
+    if positioned[kind] and not (
+        np.isfinite(msgs[i]["x"]) and np.isfinite(msgs[i]["y"]) and np.isfinite(msgs[i]["stamp"])
+    ):
+        return 1
+    size = msgs[i]["size"]
+    if size < 0 or size > limit:
+        return 2
+    src, dst, conn = msgs[i]["src"], msgs[i]["dst"], msgs[i]["conn"]
+    if tcp[kind] and not (conn >= 0 and conn < peer.shape[0] and peer[conn, 0] == src and peer[conn, 1] == dst):
+        return 3
+    return -1
+
+
+@njit(cache=True)
 def rsu_inbox(msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, request, rejected):  # pragma: no cover
     """What :meth:`IntersectionApp.receive <v2i.protocols.paper.intersection.IntersectionApp.receive>` reads of a delivery.
 
@@ -321,30 +345,17 @@ def rsu_inbox(msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, r
     q_j = np.empty(n, np.int64)
     q_edge = np.empty(n, np.int64)
     q_t = np.empty(n)
-    n_peer = peer.shape[0]
     nr = nq = 0
     for i in range(n):
         dst = msgs[i]["dst"]
         if dst < 0 or dst >= base:
             continue
-        kind = np.intp(msgs[i]["kind"]) + 128
-        size = msgs[i]["size"]
+        reason = _screen_reason(msgs, i, peer, limit, kinds, positioned, tcp)
+        if reason >= 0:
+            rejected[reason] += 1
+            continue
+        k = np.intp(msgs[i]["kind"])
         src, conn = msgs[i]["src"], msgs[i]["conn"]
-        if not kinds[kind]:
-            rejected[0] += 1
-            continue
-        if positioned[kind] and not (
-            np.isfinite(msgs[i]["x"]) and np.isfinite(msgs[i]["y"]) and np.isfinite(msgs[i]["stamp"])
-        ):
-            rejected[1] += 1
-            continue
-        if size < 0 or size > limit:
-            rejected[2] += 1
-            continue
-        if tcp[kind] and not (conn >= 0 and conn < n_peer and peer[conn, 0] == src and peer[conn, 1] == dst):
-            rejected[3] += 1
-            continue
-        k = kind - 128
         if k == report:
             j_out[nr], src_out[nr], stamp[nr] = dst, src, msgs[i]["stamp"]
             dx[nr], dy[nr] = msgs[i]["x"] - jx[dst], msgs[i]["y"] - jy[dst]
@@ -636,25 +647,14 @@ def screened(msgs, peer, limit, kinds, positioned, tcp, base, rejected):  # prag
     """
     n = msgs.size
     rows = np.empty(n, np.int64)
-    n_peer = peer.shape[0]
     k = 0
     for i in range(n):
         dst = msgs[i]["dst"]
         if dst < 0 or dst >= base:
             continue
-        kind = np.intp(msgs[i]["kind"]) + 128
-        size = msgs[i]["size"]
-        src, conn = msgs[i]["src"], msgs[i]["conn"]
-        if not kinds[kind]:
-            rejected[0] += 1
-        elif positioned[kind] and not (
-            np.isfinite(msgs[i]["x"]) and np.isfinite(msgs[i]["y"]) and np.isfinite(msgs[i]["stamp"])
-        ):
-            rejected[1] += 1
-        elif size < 0 or size > limit:
-            rejected[2] += 1
-        elif tcp[kind] and not (conn >= 0 and conn < n_peer and peer[conn, 0] == src and peer[conn, 1] == dst):
-            rejected[3] += 1
+        reason = _screen_reason(msgs, i, peer, limit, kinds, positioned, tcp)
+        if reason >= 0:
+            rejected[reason] += 1
         else:
             rows[k] = i
             k += 1

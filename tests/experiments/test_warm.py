@@ -48,6 +48,17 @@ finally:
 """
 
 
+@pytest.mark.parametrize(
+    ("value", "on"), [(None, True), ("1", True), ("0", False), ("False", False), (" off ", False), ("no", False)]
+)
+def test_the_environment_variable_turns_it_off(monkeypatch, value, on):
+    if value is None:
+        monkeypatch.delenv(warm_module.WARM_ENV, raising=False)
+    else:
+        monkeypatch.setenv(warm_module.WARM_ENV, value)
+    assert warm_module.enabled() is on
+
+
 @pytest.mark.skipif(sys.platform != "linux", reason="the fork server is Linux's start method here")
 @pytest.mark.parametrize(("env", "expected"), [("1", True), ("0", False)])
 def test_pool_workers_start_warm_unless_told_not_to(env, expected):

@@ -21,7 +21,7 @@ simulation per process, which a forked worker must own alone.
 
 A warm-up that fails (numba missing, an exception) is skipped, with a
 warning: the workers then load what they need themselves, as before.
-Set ``V2I_WARM_POOL=0`` to skip it.
+Set ``V2I_WARM_POOL=0`` (or ``false``, ``no``, ``off``) to skip it.
 """
 
 from __future__ import annotations
@@ -30,8 +30,15 @@ import os
 import sys
 import warnings
 
-#: Environment variable: ``0`` skips the warm-up.
+#: Environment variable: ``0``, ``false``, ``no`` or ``off`` (any case) skips the warm-up.
 WARM_ENV = "V2I_WARM_POOL"
+_OFF = frozenset({"0", "false", "no", "off"})
+
+
+def enabled() -> bool:
+    """Whether :data:`WARM_ENV` leaves the warm-up on (unset: on)."""
+    return os.environ.get(WARM_ENV, "1").strip().lower() not in _OFF
+
 
 #: Short runs whose kernels every worker should find loaded:
 #: the automaton with the statistical radio, the paper protocol and the
@@ -76,5 +83,5 @@ def warm() -> bool:
 # Only the fork server warms itself on import (it has imported
 # multiprocessing.forkserver to run at all); the sweep's own process and
 # anything else importing this module do nothing.
-if "multiprocessing.forkserver" in sys.modules and os.environ.get(WARM_ENV, "1") != "0":
+if "multiprocessing.forkserver" in sys.modules and enabled():
     warm()

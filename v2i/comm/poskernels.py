@@ -15,6 +15,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from v2i.sortedsearch import lower_bound
+
 
 @njit(cache=True)
 def renumber(old_ids, rsu_ids, rsu_xy, vehicle_ids, vehicle_xy, old_frames, old_p):  # pragma: no cover - compiled
@@ -108,13 +110,7 @@ def broken_by(gone, src, dst, state, broken, n, closed):  # pragma: no cover - c
             continue
         hit = False
         for v in (src[c], dst[c]):
-            lo, hi = 0, gone.size
-            while lo < hi:
-                mid = (lo + hi) >> 1
-                if gone[mid] < v:
-                    lo = mid + 1
-                else:
-                    hi = mid
+            lo = lower_bound(gone, v)
             if lo < gone.size and gone[lo] == v:
                 hit = True
         if hit:

@@ -17,6 +17,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from v2i.sortedsearch import lower_bound
+
 
 @njit(cache=True)
 def first_attempts(u, q, pc, cw1_0):  # pragma: no cover - compiled
@@ -316,13 +318,7 @@ def index(sorted_ids, ids):  # pragma: no cover - compiled
         return ok, rows
     for x in range(ids.size):
         v = ids[x]
-        lo, hi = 0, n
-        while lo < hi:
-            mid = (lo + hi) >> 1
-            if sorted_ids[mid] < v:
-                lo = mid + 1
-            else:
-                hi = mid
+        lo = lower_bound(sorted_ids, v)
         if lo > n - 1:
             lo = n - 1
         rows[x] = lo
@@ -523,13 +519,7 @@ def count_links(s_idx, r_idx, tries, delivered, clashes, sent, frames_now):  # p
 @njit(cache=True)
 def _row_of(sorted_ids, v):  # pragma: no cover - compiled
     """Row of ``v`` in ``sorted_ids`` (binary search), -1 if absent."""
-    lo, hi = 0, sorted_ids.size
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if sorted_ids[mid] < v:
-            lo = mid + 1
-        else:
-            hi = mid
+    lo = lower_bound(sorted_ids, v)
     if lo < sorted_ids.size and sorted_ids[lo] == v:
         return lo
     return -1

@@ -34,6 +34,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from v2i.sortedsearch import lower_bound
+
 
 @njit(cache=True)
 def _before(ck, t, i, j):  # pragma: no cover - compiled
@@ -177,13 +179,7 @@ def plan_connections(ids, state, target, ints, floats, disconnect, connect, idle
         if state[v] == idle:
             continue
         c = (v << 32) | target[v]
-        lo, hi = 0, m  # first row with a key >= c
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if ints[mid, 0] < c:
-                lo = mid + 1
-            else:
-                hi = mid
+        lo = lower_bound(ints[:, 0], c)  # first row with a key >= c
         if lo == m or ints[lo, 0] != c or (ints[lo, 5] == leaving and floats[lo, 4] >= disconnect):
             drop[n_drop] = v
             n_drop += 1
@@ -526,13 +522,7 @@ def drop_records(ints, floats, owner, key):  # pragma: no cover - compiled
     k = 0
     for q in range(owner.size):
         c = (owner[q] << 32) | key[q]
-        lo, hi = 0, m
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if ints[mid, 0] < c:
-                lo = mid + 1
-            else:
-                hi = mid
+        lo = lower_bound(ints[:, 0], c)
         if lo < m and ints[lo, 0] == c and not gone[lo]:
             gone[lo] = True
             k += 1
@@ -586,13 +576,7 @@ def elected_messages(ints, junctions, vehicles, t, payload, kind, unset):  # pra
     k = 0
     for q in range(n):
         c = (junctions[q] << 32) | vehicles[q]
-        lo, hi = 0, m
-        while lo < hi:
-            mid = (lo + hi) // 2
-            if ints[mid, 0] < c:
-                lo = mid + 1
-            else:
-                hi = mid
+        lo = lower_bound(ints[:, 0], c)
         row_of[q] = lo if (lo < m and ints[lo, 0] == c and ints[lo, 3] >= 0) else -1
         if row_of[q] >= 0:
             k += 1

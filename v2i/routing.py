@@ -12,7 +12,9 @@ however many vehicles share it) and ``return_predecessors=True``; the routes
 are then read back from the predecessor matrix: hop by hop in Python for a
 batch of up to :data:`WALK_MAX` vehicles (the usual insertions of a tick),
 for all vehicles at once, one numpy operation per hop, for larger batches.
-Both give the same routes.
+Both give the same routes, and so does ``routes(..., compiled=True)``
+(:mod:`v2i.routekernel`, numba: scipy's search and the walk in one compiled
+call, for callers that have loaded numba already).
 """
 
 from __future__ import annotations
@@ -85,7 +87,7 @@ class EdgeRouter:
         return ok
 
     def routes(
-        self, weights: np.ndarray, origins: np.ndarray, destinations: np.ndarray
+        self, weights: np.ndarray, origins: np.ndarray, destinations: np.ndarray, *, compiled: bool = False
     ) -> tuple[np.ndarray, np.ndarray]:
         """Fastest routes from ``origins[k]`` to ``destinations[k]``.
 
@@ -96,6 +98,10 @@ class EdgeRouter:
         origins, destinations : ndarray of int
             Edge indices, one pair per vehicle; every destination must be
             reachable from its origin (checked at load).
+        compiled : bool
+            Search and walk back with :func:`v2i.routekernel.routes` (numba,
+            imported here) rather than scipy's Dijkstra: the same routes,
+            without scipy's per-call checks and the Python walk.
 
         Returns
         -------
@@ -109,6 +115,10 @@ class EdgeRouter:
         k = origins.size
         if k == 0:
             return np.zeros(0, np.int32), np.zeros(0, np.int64)
+        if compiled:
+            from .routekernel import routes
+
+            return routes(self._indptr, self._indices, np.asarray(weights, dtype=np.float64), origins, destinations)
         g = self.graph(weights)
         if k <= WALK_MAX:
             return self._walk(g, origins, destinations)

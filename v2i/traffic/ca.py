@@ -1195,7 +1195,7 @@ class CellularAutomaton:
         """Routes of the vehicles inserted now: as the route files give them, else the fastest now."""
         if self._has_given:
             return self._routes_with_given(rows, orig, dest, keep)
-        return self._router.routes(self._travel_times(keep), orig, dest)
+        return self._router.routes(self._travel_times(keep), orig, dest, compiled=self._kernel is not None)
 
     def _select_with_rules(self, qi, space, room, keep):
         """The due queue heads that enter now, SUMO's depart attributes applied (:mod:`v2i.traffic.ca_depart`).
@@ -1302,7 +1302,9 @@ class CellularAutomaton:
         routed = np.flatnonzero(~given)
         flat_r = np.zeros(0, np.int32)
         if routed.size:
-            flat_r, lens_r = self._router.routes(self._travel_times(keep), orig[routed], dest[routed])
+            flat_r, lens_r = self._router.routes(
+                self._travel_times(keep), orig[routed], dest[routed], compiled=self._kernel is not None
+            )
             lens[routed] = lens_r
         start = np.cumsum(lens) - lens
         flat = np.empty(int(lens.sum()), np.int32)

@@ -192,3 +192,29 @@ def test_auto_switches_to_the_kernel_when_numba_loads_mid_run(monkeypatch):
         ref.step(1.0)
         assert_same(ref, ca, tick)
     assert ca._kernel is not None
+
+
+def test_insert_kernel_matches_numpy_insertion_with_waiting_heads_and_a_growing_pool(monkeypatch):
+    """The compiled insertion (``ca_kernel.insert``) against ``_insert``'s numpy code, tick by tick:
+    the same vehicles enter (heads wait while their origin's first cells are taken), on the same
+    routes, the pool grown from a few entries in both."""
+    a, b = pair(manhattan_grid(duration=300.0), 4)
+    calls = []
+    real = b._insert_compiled
+    monkeypatch.setattr(b, "_insert_compiled", lambda *args: calls.append(1) or real(*args))
+    size0 = a._pool_n + 3
+    for ca in (a, b):
+        ca._pool = ca._pool[:size0].copy()  # full after the next route, so the pools must grow
+    waited = 0
+    lights = np.random.default_rng(4)
+    for tick in range(200):
+        if tick % 11 == 0:
+            random_lights((a, b), lights)
+        a.step(1.0)
+        b.step(1.0)
+        assert_same(a, b, tick)
+        np.testing.assert_array_equal(a._q_ptr, b._q_ptr)
+        np.testing.assert_array_equal(a._q_head, b._q_head)
+        waited += a.counts().waiting > 0
+    assert calls and waited > 0
+    assert b._pool.size > 4 * size0 and b._pool.size == a._pool.size

@@ -1123,6 +1123,8 @@ class CellularAutomaton:
         qi = due.nonzero()[0]
         placed = None
         simple = self._rules is None and not self._multi and not self._lane_choice
+        if simple and self._kernel is not None and not self._has_given:
+            return self._insert_compiled(t, first_new, keep)
         if simple:  # one lane per edge, lane index = edge index: the room of the due heads' lanes only
             e = self._q_edge[qi]
             f = first_new[e]
@@ -1190,6 +1192,24 @@ class CellularAutomaton:
             "_rp": beg.astype(np.int64),
             "_prev": np.full(k, -1, dtype=np.int32),
         }
+
+    def _insert_compiled(self, t: float, first_new: np.ndarray, keep: np.ndarray | None):
+        """:meth:`_insert` on one-lane edges without depart rules or given routes, as one kernel call."""
+        all_rows = keep is None
+        rows, lanes, keys, speeds, rp, prev, pool, pool_n = self._kernel.insert(
+            t, self._q_head, self._q_edge, self._q_ptr, self._q_end, self._q_dep, self._q_rows, first_new,
+            self._Lc, self._prot, self._veh, self._t_orig, self._t_dest, self._lane_off,
+            self._tt_free, self._lane, self._v, self._q_rows[:0] if all_rows else keep, all_rows,
+            self._lane_edge, self._cell_l, self._dt, self._length, self._vfree, self._nlanes,
+            float(self.jam_speed), float(self.vehicle_length),
+            self._router._indptr, self._router._indices, self._pool, self._pool_n, self._log_in,
+        )  # fmt: skip
+        if rows.size == 0:
+            return None
+        self._pool = pool
+        self._pool_n = pool_n
+        self._inserted += int(rows.size)
+        return {"_vid": rows, "_lane": lanes, "_key": keys, "_v": speeds, "_rp": rp, "_prev": prev}
 
     def _insertion_routes(self, rows, orig, dest, keep):
         """Routes of the vehicles inserted now: as the route files give them, else the fastest now."""

@@ -30,6 +30,8 @@ import math
 import numpy as np
 from numba import njit
 
+from ..routekernel import routes
+
 _EPS = 1e-9
 
 
@@ -299,3 +301,87 @@ def travel_times(tt_free, lane, v, keep, lane_edge, cell_l, dt, length, vfree, n
         vf = vfree[e]
         tt[e] = (length[e] - q) / vf + q / (vbar if vbar < vf else vf)
     return tt
+
+
+@njit(cache=True)
+def insert(
+    t, q_head, q_edge, q_ptr, q_end, q_dep, q_rows, first_new, Lc, prot, veh, t_orig, t_dest, lane_off,
+    tt_free, lane, v, keep, all_rows, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed, vehicle_length,
+    indptr, indices, pool, pool_n, log_in,
+):  # fmt: skip
+    """``CellularAutomaton._insert`` on a network of one-lane edges without depart rules, in one call.
+
+    Every queue whose head is due by ``t`` and whose origin lane has room
+    for a vehicle at its start inserts that head, in queue order: routed
+    on the fastest path given the travel times of the ``keep`` rows (all
+    rows if ``all_rows``; :func:`travel_times`,
+    :func:`v2i.routekernel.routes`), its route appended to ``pool`` with a
+    ``-1`` end marker, its insertion time written to ``log_in``, the queue's
+    head moved on (``q_ptr``, ``q_head`` updated in place).
+
+    Returns
+    -------
+    rows : ndarray of int64
+        Trip rows inserted (empty if none).
+    lanes, keys, speeds, rp, prev : ndarray
+        Their state rows: lane, front cell (key, of ``lane_off``'s type),
+        speed 0, route position in the pool, previous lane -1.
+    pool : ndarray of int32
+        The route pool (a larger copy if it had to grow).
+    pool_n : int
+        Pool entries used.
+    """
+    nq = q_head.size
+    qi = np.empty(nq, np.int64)
+    m = 0
+    due = t + _EPS
+    for q in range(nq):
+        if q_head[q] <= due:
+            e = q_edge[q]
+            f = first_new[e]
+            room = f - (veh - 1) if f >= 0 else Lc[e] - prot[e]
+            if room >= veh:
+                qi[m] = q
+                m += 1
+    rows = np.empty(m, np.int64)
+    orig = np.empty(m, np.int64)
+    dest = np.empty(m, np.int64)
+    for i in range(m):
+        r = q_rows[q_ptr[qi[i]]]
+        rows[i] = r
+        orig[i] = t_orig[r]
+        dest[i] = t_dest[r]
+    lanes = np.empty(m, np.int32)
+    keys = np.empty(m, lane_off.dtype)
+    rp = np.empty(m, np.int64)
+    if m == 0:
+        return rows, lanes, keys, np.zeros(0, lane_off.dtype), rp, np.zeros(0, np.int32), pool, pool_n
+    if all_rows:
+        keep = np.arange(lane.size)
+    tt = travel_times(tt_free, lane, v, keep, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed, vehicle_length)
+    flat, lens = routes(indptr, indices, tt, orig, dest)
+    last = q_dep.size - 1
+    for i in range(m):
+        q = qi[i]
+        p = q_ptr[q] + 1
+        q_ptr[q] = p
+        q_head[q] = q_dep[p if p < last else last] if p < q_end[q] else np.inf
+    need = pool_n + flat.size + m
+    if need > pool.size:
+        grown = np.zeros(max(need, 2 * pool.size), np.int32)
+        grown[:pool_n] = pool[:pool_n]
+        pool = grown
+    s = 0
+    w = pool_n
+    for i in range(m):
+        rp[i] = w
+        for h in range(lens[i]):
+            pool[w] = flat[s + h]
+            w += 1
+        pool[w] = -1
+        w += 1
+        s += lens[i]
+        log_in[rows[i]] = t
+        lanes[i] = orig[i]
+        keys[i] = lane_off[orig[i]] + (veh - 1)
+    return rows, lanes, keys, np.zeros(m, lane_off.dtype), rp, np.full(m, -1, np.int32), pool, w

@@ -122,3 +122,24 @@ def test_bad_power_and_frequency():
         pr.Propagation().mean_rx_dbm(math.nan, np.array([1.0]))
     with pytest.raises(ConfigError, match="frequency_hz"):
         pr.Propagation(frequency_hz=-5.0)
+
+
+@pytest.mark.parametrize("model", ["free_space", "two_ray_ground", "two_ray_interference", "log_distance"])
+def test_range_memo_gives_the_computed_range(model, monkeypatch):
+    """A range found again comes from the memo, equal to the bit to a fresh computation, per parameters and flags."""
+    monkeypatch.setattr(pr, "_RANGES", {})
+    p = pr.Propagation(pr.PropagationParams(model=model))
+    first = p.range_m(20.0, -85.0, tx_is_rsu=True)
+    assert len(pr._RANGES) == 1
+    calls = []
+    real = p.mean_rx_dbm
+    monkeypatch.setattr(p, "mean_rx_dbm", lambda *a, **k: calls.append(1) or real(*a, **k))
+    assert p.range_m(20.0, -85.0, tx_is_rsu=True) == first and not calls  # from the memo
+    other = p.range_m(20.0, -85.0)  # other flags: computed
+    assert calls == [1]
+    monkeypatch.setattr(pr, "_RANGES", {})
+    assert p.range_m(20.0, -85.0, tx_is_rsu=True) == first and p.range_m(20.0, -85.0) == other
+    q = pr.Propagation(pr.PropagationParams(model=model, vehicle_antenna_height_m=3.0))
+    assert q.range_m(20.0, -85.0) == pr.Propagation(q.params).range_m(20.0, -85.0)
+    with pytest.raises(ConfigError):
+        p.range_m(float("nan"), -85.0)

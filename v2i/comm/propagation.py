@@ -172,6 +172,10 @@ class PropagationParams:
             self._m(attr, value)
 
 
+#: Ranges found by :meth:`Propagation.range_m`, by its arguments (bounded: cleared at 256).
+_RANGES: dict[tuple, float] = {}
+
+
 class Propagation:
     """Mean received power and fading for one carrier frequency.
 
@@ -257,10 +261,26 @@ class Propagation:
         """m, the largest distance at which the *mean* power still reaches ``threshold_dbm``.
 
         Found on a 0.05 m grid so that the non-monotonic two-ray
-        interference model is handled (its last crossing counts).
+        interference model is handled (its last crossing counts). The grid's
+        400,000 powers cost a few ms, paid at every radio's set-up: the
+        ranges found are kept per parameters, threshold and antenna flags
+        (a pure function of them), so a process computes each once.
         """
         v.check("threshold_dbm", threshold_dbm, v.finite)
+        try:
+            key = (self.params, self.frequency_hz, float(tx_power_dbm), float(threshold_dbm), float(max_m))
+            key += tuple(sorted((k, bool(f)) for k, f in kw.items() if isinstance(f, (bool, np.bool_))))
+            hash(key)
+        except (TypeError, ValueError):  # unhashable parameters, or not numbers (refused below): no memo
+            key = None
+        if key is not None and len(key) == 5 + len(kw) and key in _RANGES:
+            return _RANGES[key]
         d = np.arange(0.05, max_m, 0.05)
         ok = self.mean_rx_dbm(tx_power_dbm, d, **kw) >= threshold_dbm
         idx = np.flatnonzero(ok)
-        return float(d[idx[-1]]) if idx.size else 0.0
+        got = float(d[idx[-1]]) if idx.size else 0.0
+        if key is not None and len(key) == 5 + len(kw):
+            if len(_RANGES) >= 256:
+                _RANGES.clear()
+            _RANGES[key] = got
+        return got

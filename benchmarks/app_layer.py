@@ -49,7 +49,7 @@ class _Traffic:
     def step(self, dt: float) -> None:
         self.time += dt
 
-    def vehicles(self):
+    def vehicles(self, *args, **kwargs):
         return next(self._states)
 
     def set_signal(self, *args, **kwargs) -> None:
@@ -93,8 +93,8 @@ def record(cfg: RunConfig):
         setattr(comm, name, wrapped)
     read = sim.traffic.vehicles
 
-    def vehicles():
-        v = read()
+    def vehicles(*args, **kwargs):
+        v = read(*args, **kwargs)
         states.append(v)
         return v
 
@@ -161,7 +161,7 @@ def main() -> None:
         "run_cpu_s": run_cpu,
         "app_layer_cpu_s": best,
         "comm_calls": len(log),
-        "elections": elections,
+        "elections": int(elections),
     }
     if a.json:
         print(json.dumps(out))

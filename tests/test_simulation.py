@@ -184,7 +184,9 @@ class _Recording:
         (dict(controller="gapout"), {(frozenset({"edge", "pos"}), False)}),  # loops and counts, no speed
         (dict(controller="sotl"), {(frozenset({"edge", "pos"}), False)}),
         (dict(controller="maxpressure", source="perfect"), {(None, False)}),
-        (dict(controller="election", comm="ideal"), {(None, True)}),  # the radio: equipped vehicles only
+        # the radio and the protocol: the equipped vehicles only, the columns the protocol reads
+        (dict(controller="election", comm="ideal"), {(frozenset({"x", "y", "edge", "speed"}), True)}),
+        (dict(controller="election", comm="ideal", protocol="bsm"), {(frozenset({"x", "y", "speed"}), True)}),
         (dict(controller="election", comm="ideal", trace=io.StringIO()), {(None, False)}),  # the samples: all
         (dict(controller="fixed"), set()),  # open loop: nothing read
     ],
@@ -196,6 +198,47 @@ def test_the_run_asks_the_backend_for_what_it_reads(settings, asked):
     traffic = _Recording(make_backend("ca"))
     Simulation(manhattan_grid(penetration=0.5, duration=20), traffic=traffic, seed=1, **settings).run()
     assert traffic.asked == asked
+
+
+def test_a_protocol_that_does_not_declare_its_reads_gets_every_column():
+    from v2i.protocols.paper.protocol import PaperProtocol
+    from v2i.scenarios import manhattan_grid
+    from v2i.traffic import make_backend
+
+    class MyPaper(PaperProtocol):  # a subclass may read more in its own observe
+        pass
+
+    traffic = _Recording(make_backend("ca"))
+    sc = manhattan_grid(penetration=0.5, duration=20)
+    Simulation(sc, traffic=traffic, seed=1, controller="election", comm="ideal", protocol=MyPaper()).run()
+    assert traffic.asked == {(None, True)}
+
+
+def test_a_protocol_reading_an_unknown_column_is_refused():
+    from v2i.protocols.paper.protocol import PaperProtocol
+
+    class Typo(PaperProtocol):
+        reads = frozenset({"x", "heading"})
+
+    with pytest.raises(ConfigError, match=r"reads unknown vehicle column\(s\) \['heading'\]"):
+        Simulation(single_junction(duration=10), controller="election", comm="ideal", protocol=Typo())
+
+
+@pytest.mark.parametrize("protocol", ["paper", "bsm"])
+def test_reading_only_what_the_protocol_reads_changes_no_result(protocol):
+    """On SUMO, the protocol as it declares its reads, and as a subclass that reads every column."""
+    from v2i.protocols import make_protocol
+    from v2i.scenarios import manhattan_grid
+
+    def run(p):
+        sc = manhattan_grid(penetration=0.8, duration=120)
+        return _comparable(
+            Simulation(sc, traffic="sumo", comm="statistical", controller="election", seed=5, protocol=p).run()
+        )
+
+    builtin = make_protocol(protocol)
+    reads_all = type("ReadsAll", (type(builtin),), {})()  # defines no reads of its own
+    assert run(make_protocol(protocol)) == run(reads_all)
 
 
 def test_a_backend_without_the_read_arguments_is_asked_for_everything():

@@ -376,15 +376,16 @@ class Simulation:
 
         Columns are those of :data:`~v2i.traffic.base.VEHICLE_COLUMNS` (None:
         all; empty: no read at all). The V2I protocol gets the equipped
-        vehicles (the columns it declares in a ``reads`` attribute, all if
-        it declares none) and the radio their positions; the information
-        source, the attackers and the trace read every vehicle.
+        vehicles (the columns it declares in a ``reads`` attribute of its own
+        class, all if it declares none: :func:`protocol_reads`) and the radio
+        their positions; the information source, the attackers and the
+        trace read every vehicle.
         """
         cols: set[str] = set()
         equipped_only = True
         if self.v2i_active and bool(self.trips.equipped.any()):
-            reads = getattr(self.protocol, "reads", None)
-            cols |= VEHICLE_COLUMNS if reads is None else (frozenset(reads) | {"x", "y"})
+            reads = protocol_reads(self.protocol)
+            cols |= VEHICLE_COLUMNS if reads is None else (reads | {"x", "y"})  # the radio places the nodes
             if self.security is not None:  # the attackers know every vehicle's true state
                 cols |= VEHICLE_COLUMNS
                 equipped_only = False
@@ -840,6 +841,33 @@ class Simulation:
 
 
 _NO_ELECTIONS = np.zeros(0, np.int64)
+
+
+def protocol_reads(protocol: Any) -> frozenset[str] | None:
+    """The vehicle columns a V2I protocol reads in ``observe``: its ``reads``, None (all) if it does not say.
+
+    A protocol says so with a ``reads`` attribute (a set of names of
+    :data:`~v2i.traffic.base.VEHICLE_COLUMNS`, or None for all) defined by
+    its own class: a subclass that does not define it again may read more
+    than its parent (its own ``observe``), so it counts as reading all, as a
+    controller's ``reads`` does (:func:`v2i.control.sources.view_reads`).
+
+    Raises
+    ------
+    ConfigError
+        Where ``reads`` names a column that does not exist.
+    """
+    reads = getattr(protocol, "reads", None) if "reads" in vars(type(protocol)) else None
+    if reads is None:
+        return None
+    reads = frozenset(reads)
+    unknown = sorted(reads - VEHICLE_COLUMNS)
+    if unknown:
+        raise ConfigError(
+            f"protocol {_name(protocol)!r} reads unknown vehicle column(s) {unknown} "
+            f"(columns: {', '.join(sorted(VEHICLE_COLUMNS))})"
+        )
+    return reads
 
 
 def _column(parts: list) -> np.ndarray:

@@ -45,6 +45,16 @@ class V2IProtocol(Protocol):
     ----------
     name : str
         Registry name (``"paper"``, ``"bsm"``), recorded in the result.
+
+    Notes
+    -----
+    A protocol may say which columns of :class:`~v2i.types.VehicleStates`
+    its :meth:`observe` reads with a class attribute ``reads`` (a frozenset
+    of ``x``, ``y``, ``speed``, ``edge``, ``pos``): the traffic backend is
+    then asked for those only (and the positions, for the radio), so SUMO
+    reads less; the other columns hold nan (``edge``: -1). A protocol that
+    does not define it, or a subclass that does not define it again, gets
+    every column (:func:`v2i.simulation.protocol_reads`).
     """
 
     name: str

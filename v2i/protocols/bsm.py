@@ -173,6 +173,10 @@ class BsmProtocol(RsuMapViews):
 
     name = "bsm"
     _rsu_side = "rsus"
+    #: The vehicle columns :meth:`observe` reads (the traffic backend reads no other for it):
+    #: the BSM's position, speed and the heading derived from positions; no edge (the RSU maps
+    #: a vehicle's approach from its position).
+    reads = frozenset({"x", "y", "speed"})
 
     def __init__(self, interval: float = 0.1, size_bytes: int = PART_I_BYTES, map_distance: float = math.inf) -> None:
         v.check("interval", interval, v.positive)

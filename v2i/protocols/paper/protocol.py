@@ -36,6 +36,9 @@ class PaperProtocol(RsuMapViews):
 
     name = "paper"
     _rsu_side = "rsu_app"
+    #: The vehicle columns :meth:`observe` reads (the traffic backend reads no other for it):
+    #: positions (and the radio's), edges (the requests for green), speeds (the reports).
+    reads = frozenset({"x", "y", "edge", "speed"})
 
     def __repr__(self) -> str:
         return "PaperProtocol()"

@@ -38,108 +38,105 @@ from v2i.sortedsearch import lower_bound
 
 
 @njit(cache=True)
-def _before(ck, t, i, j):  # pragma: no cover - compiled
-    """Whether entry ``i`` comes strictly before ``j`` in ``np.lexsort((t, ck))`` (nan times last)."""
-    if ck[i] != ck[j]:
-        return ck[i] < ck[j]
-    a, b = t[i], t[j]
-    return a < b or (b != b and a == a)
-
-
-@njit(cache=True)
 def lex_order(ck, t):  # pragma: no cover - compiled
     """``np.lexsort((t, ck))``: the entries by ``ck``, then ``t`` (nan last), ties in their order.
 
-    A stable merge sort with numpy's ordering of floats, so the permutation is lexsort's.
+    A stable sort by ``ck`` (numba's merge sort), then each run of equal
+    ``ck`` (rarely more than one entry) sorted by ``t`` by insertion, which is
+    stable too: the permutation is lexsort's.
     """
+    order = np.argsort(ck, kind="mergesort")
     n = ck.size
-    idx = np.arange(n)
-    if n < 2:
-        return idx
-    buf = np.empty(n, np.int64)
-    width = 1
-    while width < n:
-        for lo in range(0, n, 2 * width):
-            mid = min(lo + width, n)
-            hi = min(lo + 2 * width, n)
-            i, j, k = lo, mid, lo
-            while i < mid and j < hi:
-                if _before(ck, t, idx[j], idx[i]):  # the right run's entry only if strictly before
-                    buf[k] = idx[j]
-                    j += 1
+    lo = 0
+    while lo < n:
+        hi = lo + 1
+        c = ck[order[lo]]
+        while hi < n and ck[order[hi]] == c:
+            hi += 1
+        for i in range(lo + 1, hi):
+            e = order[i]
+            te = t[e]
+            j = i - 1
+            while j >= lo:
+                tp = t[order[j]]
+                if te < tp or (tp != tp and te == te):  # strictly before: nan times last
+                    order[j + 1] = order[j]
+                    j -= 1
                 else:
-                    buf[k] = idx[i]
-                    i += 1
-                k += 1
-            while i < mid:
-                buf[k] = idx[i]
-                i += 1
-                k += 1
-            while j < hi:
-                buf[k] = idx[j]
-                j += 1
-                k += 1
-        idx, buf = buf, idx
-        width *= 2
-    return idx
+                    break
+            order[j + 1] = e
+        lo = hi
+    return order
 
 
 @njit(cache=True)
-def upsert(ints, floats, depth, owner, key, t, x, y, heard, conn, speed, r, eps, app, leaving):  # pragma: no cover
-    """The upsert of :class:`~v2i.protocols.paper.dynamic_map.DynamicMap` on its blocks; returns the new blocks.
+def upsert(
+    ints, floats, m, depth, owner, key, t, x, y, heard, conn, speed, r, eps, app, leaving
+):  # pragma: no cover - compiled
+    """The upsert of :class:`~v2i.protocols.paper.dynamic_map.DynamicMap` on its blocks; returns the blocks and their rows.
 
-    ``conn`` and ``speed`` are empty where not given; ``r`` is each entry's
-    distance (numpy's ``hypot``). The batch is taken by record, then time
-    (:func:`lex_order`); the bearing is ``x / r``, ``y / r`` where ``r > 0``.
+    ``ints`` and ``floats`` are the blocks' buffers, of which the first ``m``
+    rows hold the table; new records are inserted in place (the rows after
+    them moved down), in new buffers of twice the size only where the
+    buffers are full. ``conn`` and ``speed`` are empty where not given; ``r``
+    is each entry's distance (numpy's ``hypot``). The batch is taken by
+    record, then time (:func:`lex_order`); the bearing is ``x / r``, ``y / r``
+    where ``r > 0``.
     """
     n = owner.size
     ck = (owner << 32) | key
     order = lex_order(ck, t)
-    table = ints[:, 0]
-    m = table.size
-    # The records absent from the table, once each, in key order, with their first entry.
+    # The records absent from the table, once each, in key order, with their first entry: the
+    # batch is sorted, so one walk along the table finds them.
     new_pos = np.empty(n, np.int64)
     new_entry = np.empty(n, np.int64)
     k = 0
+    p = 0
     for e in range(n):
         i = order[e]
         if e > 0 and ck[i] == ck[order[e - 1]]:
             continue
-        p = np.searchsorted(table, ck[i])
-        if p < m and table[p] == ck[i]:
+        c = ck[i]
+        while p < m and ints[p, 0] < c:
+            p += 1
+        if p < m and ints[p, 0] == c:
             continue
         new_pos[k] = p
         new_entry[k] = i
         k += 1
     if k:
-        w_i, w_f = ints.shape[1], floats.shape[1]
-        ints2 = np.empty((m + k, w_i), np.int64)
-        floats2 = np.empty((m + k, w_f))
-        src = 0
-        for q in range(k):
-            p, at = new_pos[q], new_pos[q] + q
-            ints2[src + q : at] = ints[src:p]
-            floats2[src + q : at] = floats[src:p]
-            src = p
+        if m + k > ints.shape[0]:  # full: new buffers, the table copied over
+            cap = max(2 * (m + k), 16)
+            grown_i = np.empty((cap, ints.shape[1]), np.int64)
+            grown_f = np.empty((cap, floats.shape[1]))
+            grown_i[:m] = ints[:m]
+            grown_f[:m] = floats[:m]
+            ints, floats = grown_i, grown_f
+        end = m
+        for q in range(k - 1, -1, -1):  # from the last insertion point up, each row moved once
+            p = new_pos[q]
+            for row in range(end - 1, p - 1, -1):
+                ints[row + q + 1] = ints[row]
+                floats[row + q + 1] = floats[row]
+            end = p
+            at = p + q
             i = new_entry[q]
             # A new record (DynamicMap._new_i, _new_f): conn -1, no entry, approaching; heard
             # first and last at its first entry; r = inf until that entry is written.
-            ints2[at, 0], ints2[at, 1], ints2[at, 2] = ck[i], owner[i], key[i]
-            ints2[at, 3], ints2[at, 4], ints2[at, 5] = -1, 0, app
-            floats2[at, :] = np.nan
-            floats2[at, 0] = floats2[at, 1] = heard[i]
-            floats2[at, 2], floats2[at, 3], floats2[at, 4] = 0.0, 0.0, np.inf
-            floats2[at, 5], floats2[at, 6] = 1.0, 0.0
-        ints2[src + k :] = ints[src:]
-        floats2[src + k :] = floats[src:]
-        ints, floats = ints2, floats2
-        table = ints[:, 0]
+            ints[at, 0], ints[at, 1], ints[at, 2] = ck[i], owner[i], key[i]
+            ints[at, 3], ints[at, 4], ints[at, 5] = -1, 0, app
+            floats[at, :] = np.nan
+            floats[at, 0] = floats[at, 1] = heard[i]
+            floats[at, 2], floats[at, 3], floats[at, 4] = 0.0, 0.0, np.inf
+            floats[at, 5], floats[at, 6] = 1.0, 0.0
+        m += k
     has_conn, has_speed = conn.size > 0, speed.size > 0
     row = 0
     for e in range(n):
         i = order[e]
-        if e == 0 or ck[i] != ck[order[e - 1]]:
-            row = np.searchsorted(table, ck[i])
+        c = ck[i]
+        while ints[row, 0] < c:  # every key of the batch is in the table now
+            row += 1
         d = r[i]
         if d < floats[row, 4] - eps:
             ints[row, 5] = app
@@ -159,7 +156,7 @@ def upsert(ints, floats, depth, owner, key, t, x, y, heard, conn, speed, r, eps,
         floats[row, 8 + slot] = t[i]
         floats[row, 8 + depth + slot] = x[i]
         floats[row, 8 + 2 * depth + slot] = y[i]
-    return ints, floats
+    return ints, floats, m
 
 
 @njit(cache=True)
@@ -515,52 +512,45 @@ def rsu_events(events, peer, base, established):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def drop_records(ints, floats, owner, key):  # pragma: no cover - compiled
-    """The blocks without the records ``(owner, key)`` that exist; returns them and whether any went."""
-    m = ints.shape[0]
+def drop_records(ints, floats, m, owner, key):  # pragma: no cover - compiled
+    """Drop the records ``(owner, key)`` that exist from the first ``m`` rows of the blocks, in place; returns the rows left."""
     gone = np.zeros(m, np.bool_)
     k = 0
     for q in range(owner.size):
         c = (owner[q] << 32) | key[q]
-        lo = lower_bound(ints[:, 0], c)
+        lo = lower_bound(ints[:m, 0], c)
         if lo < m and ints[lo, 0] == c and not gone[lo]:
             gone[lo] = True
             k += 1
-    if k == 0:
-        return ints, floats, False
-    ints2, floats2 = _without(ints, floats, gone, k)
-    return ints2, floats2, True
+    if k:
+        _compact(ints, floats, m, gone)
+    return m - k
 
 
 @njit(cache=True)
-def _without(ints, floats, gone, k):  # pragma: no cover - compiled
-    """The blocks without the ``k`` rows where ``gone``."""
-    m = ints.shape[0]
-    ints2 = np.empty((m - k, ints.shape[1]), np.int64)
-    floats2 = np.empty((m - k, floats.shape[1]))
+def _compact(ints, floats, m, gone):  # pragma: no cover - compiled
+    """Move the rows of the first ``m`` not ``gone`` up, in order, in place."""
     row = 0
     for i in range(m):
         if not gone[i]:
-            ints2[row] = ints[i]
-            floats2[row] = floats[i]
+            if row != i:
+                ints[row] = ints[i]
+                floats[row] = floats[i]
             row += 1
-    return ints2, floats2
 
 
 @njit(cache=True)
-def expire(ints, floats, cutoff):  # pragma: no cover - compiled
-    """The blocks without the records last heard before ``cutoff`` (s); returns them and whether any went."""
-    m = ints.shape[0]
+def expire(ints, floats, m, cutoff):  # pragma: no cover - compiled
+    """Drop the records last heard before ``cutoff`` (s) from the first ``m`` rows of the blocks, in place; returns the rows left."""
     gone = np.zeros(m, np.bool_)
     k = 0
     for i in range(m):
         if floats[i, 1] < cutoff:
             gone[i] = True
             k += 1
-    if k == 0:
-        return ints, floats, False
-    ints2, floats2 = _without(ints, floats, gone, k)
-    return ints2, floats2, True
+    if k:
+        _compact(ints, floats, m, gone)
+    return m - k
 
 
 @njit(cache=True)

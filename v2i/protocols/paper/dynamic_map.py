@@ -11,8 +11,10 @@ All maps of one side live in one table sorted by ``(owner, key)``, so an
 update of thousands of records is a handful of numpy operations; its columns
 are views of two blocks (integers, floats), so that inserting or dropping
 records copies two arrays. Where numba is loaded already (by the comm model),
-the upsert runs as one compiled loop (:mod:`v2i.protocols.paper.compiled`)
-that leaves the same table. Each record holds the fields of the RSU map (docs/model.md, "5. The RSU map"): ``conn`` (c),
+the upsert and the deletions run as compiled loops
+(:mod:`v2i.protocols.paper.compiled`) that leave the same table, in place:
+the blocks are the first rows of buffers with room to spare, so that a batch
+of new records moves the rows after them rather than copying the table. Each record holds the fields of the RSU map (docs/model.md, "5. The RSU map"): ``conn`` (c),
 the trajectory ``T`` (a ring buffer of the last :attr:`DynamicMap.depth`
 (time, x, y) entries), ``fst``/``lst`` (first/last time heard), ``r``,
 ``cos``/``sin`` of the direction seen from the origin, and the state ``s``.
@@ -90,8 +92,9 @@ class DynamicMap:
     def __init__(self, depth: int = 11) -> None:
         self.depth = depth
         self._width = len(self._FLOATS) + 3 * depth
-        self._i = np.zeros((0, len(self._INTS)), np.int64)
-        self._f = np.zeros((0, self._width))
+        # The blocks (_i, _f) are the first rows of the buffers (_ibuf, _fbuf); the compiled loops
+        # insert and drop rows in the buffers, the numpy code replaces both (_set).
+        self._set(np.zeros((0, len(self._INTS)), np.int64), np.zeros((0, self._width)))
         # A new record's columns: conn -1, traj_n 0, state approaching; fst, lst set at insertion;
         # r = inf until its first position is written (so that position counts as approaching);
         # bearing (1, 0); speed and trajectory nan.
@@ -121,6 +124,16 @@ class DynamicMap:
 
     def __len__(self) -> int:
         return self._i.shape[0]
+
+    def _set(self, ints: np.ndarray, floats: np.ndarray) -> None:
+        """Make ``ints`` and ``floats`` the blocks, and their buffers (no room to spare)."""
+        self._ibuf = self._i = ints
+        self._fbuf = self._f = floats
+
+    def _set_rows(self, ints: np.ndarray, floats: np.ndarray, m: int) -> None:
+        """Make ``ints`` and ``floats`` the buffers, of which the first ``m`` rows are the blocks."""
+        self._ibuf, self._fbuf = ints, floats
+        self._i, self._f = ints[:m], floats[:m]
 
     @staticmethod
     def _combine(owner: np.ndarray, key: np.ndarray) -> np.ndarray:
@@ -222,9 +235,10 @@ class DynamicMap:
         if owner.size == 0:
             return
         self.version += 1
-        self._i, self._f = kernels.upsert(
-            self._i,
-            self._f,
+        ints, floats, m = kernels.upsert(
+            self._ibuf,
+            self._fbuf,
+            self._i.shape[0],
             self.depth,
             owner,
             key,
@@ -239,6 +253,7 @@ class DynamicMap:
             APPROACHING,
             LEAVING,
         )
+        self._set_rows(ints, floats, m)
 
     def _rows(self, ck, owner, key, heard) -> np.ndarray:
         """Rows of the sorted, distinct keys ``ck``, inserting the absent ones (``fst`` = ``lst`` = ``heard``)."""
@@ -262,7 +277,7 @@ class DynamicMap:
     def _insert(self, pos, add_i, add_f) -> None:
         """Insert rows before the table's rows ``pos`` (increasing)."""
         if len(self) == 0:
-            self._i, self._f = add_i, add_f
+            self._set(add_i, add_f)
             return
         if pos.size > 8:
             n, k = len(self), pos.size
@@ -272,8 +287,7 @@ class DynamicMap:
             shift = np.zeros(n + k, np.int64)
             shift[at] = 1
             src -= shift.cumsum()
-            self._i = self._i.take(src, axis=0, mode="clip")
-            self._f = self._f.take(src, axis=0, mode="clip")
+            self._set(self._i.take(src, axis=0, mode="clip"), self._f.take(src, axis=0, mode="clip"))
             self._i[at] = add_i
             self._f[at] = add_f
             return
@@ -284,8 +298,7 @@ class DynamicMap:
             prev = p
         parts_i.append(self._i[prev:])
         parts_f.append(self._f[prev:])
-        self._i = np.concatenate(parts_i)
-        self._f = np.concatenate(parts_f)
+        self._set(np.concatenate(parts_i), np.concatenate(parts_f))
 
     def _update(self, ck, owner, key, t, x, y, heard, conn, speed) -> None:
         """Upsert of distinct keys, sorted."""
@@ -373,12 +386,18 @@ class DynamicMap:
     def remove_rows(self, mask: np.ndarray) -> None:
         """Drop the records where ``mask`` is True."""
         mask = np.asarray(mask, bool)
-        if not np.count_nonzero(mask):
+        gone = int(np.count_nonzero(mask))
+        if not gone:
             return
         self.version += 1
+        kernels = compiled()
+        if kernels is not None:  # in place, keeping the buffers' room
+            m = len(self)
+            kernels._compact(self._ibuf, self._fbuf, m, mask)
+            self._set_rows(self._ibuf, self._fbuf, m - gone)
+            return
         keep = ~mask
-        self._i = self._i.compress(keep, axis=0)
-        self._f = self._f.compress(keep, axis=0)
+        self._set(self._i.compress(keep, axis=0), self._f.compress(keep, axis=0))
 
     def remove(self, owner, key) -> None:
         """Drop the records (owner, key) that exist."""
@@ -391,10 +410,12 @@ class DynamicMap:
 
     def remove_columns(self, kernels, owner: np.ndarray, key: np.ndarray) -> None:
         """:meth:`remove` through the compiled loop (``owner``, ``key``: int64 arrays)."""
-        if len(self):
-            self._i, self._f, gone = kernels.drop_records(self._i, self._f, owner, key)
-            if gone:
+        m = len(self)
+        if m:
+            left = kernels.drop_records(self._ibuf, self._fbuf, m, owner, key)
+            if left < m:
                 self.version += 1
+                self._set_rows(self._ibuf, self._fbuf, left)
 
     def remove_owners(self, owners: np.ndarray) -> None:
         """Drop every record of the given owners."""
@@ -406,9 +427,11 @@ class DynamicMap:
         if len(self):
             kernels = compiled()
             if kernels is not None:
-                self._i, self._f, gone = kernels.expire(self._i, self._f, t - map_length - 1e-9)
-                if gone:
+                m = len(self)
+                left = kernels.expire(self._ibuf, self._fbuf, m, t - map_length - 1e-9)
+                if left < m:
                     self.version += 1
+                    self._set_rows(self._ibuf, self._fbuf, left)
             else:
                 self.remove_rows(self._f[:, 1] < t - map_length - 1e-9)
 

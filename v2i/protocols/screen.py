@@ -94,19 +94,6 @@ class Screen:
         self._peer[est["conn"], 0] = est["src"]
         self._peer[est["conn"], 1] = est["dst"]
 
-    def learn_compiled(self, kernel, events: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`learn` in one compiled loop (``kernel``: :func:`v2i.protocols.paper.compiled.rsu_events`).
-
-        Returns the (RSU, vehicle node) of the other events at RSUs (closes, failures), in order.
-        """
-        top, down_j, down_v = kernel(events, self._peer, VEHICLE_BASE, _ESTABLISHED)
-        if top:  # grown as learn grows it, then written
-            grown = np.full((max(top, 2 * self._peer.shape[0]), 2), -1, np.int64)
-            grown[: self._peer.shape[0]] = self._peer
-            self._peer = grown
-            top, down_j, down_v = kernel(events, self._peer, VEHICLE_BASE, _ESTABLISHED)
-        return down_j, down_v
-
     def keep(self, msgs: np.ndarray) -> np.ndarray:
         """Boolean mask of the rows of ``msgs`` to read (False: a malformed message to an RSU, counted)."""
         ok = np.ones(msgs.size, bool)
@@ -152,32 +139,18 @@ class Screen:
                 good &= ~hit
         return rows[good]
 
-    def inbox(self, kernel, msgs: np.ndarray, jx: np.ndarray, jy: np.ndarray, report: int, request: int):
-        """:meth:`accepted` and the selection of an RSU's reports and requests, in one compiled loop.
-
-        ``kernel`` is :func:`v2i.protocols.paper.compiled.rsu_inbox`; ``jx``,
-        ``jy`` (m) the junctions' positions. Returns its columns: the accepted
-        reports (RSU, sender, stamp, position relative to the light, reception
-        time, connection, speed) and requests (RSU, edge, reception time).
-        """
+    def count_rejected(self) -> None:
+        """Add what the compiled check counted (its ``_counts``, by reason) to :attr:`rejected`, and reset it."""
         counts = self._counts
-        out = kernel(
-            msgs, self._peer, self.limit, _KINDS, _POSITIONED, _TCP, jx, jy, VEHICLE_BASE, report, request, counts
-        )
         if counts.any():
             for reason, n in zip(REASONS, counts.tolist()):
                 self.rejected[reason] += n
             counts[:] = 0
-        return out
 
     def screened(self, kernel, msgs: np.ndarray) -> np.ndarray:
         """``accepted(msgs, to_rsus(msgs))`` in one compiled loop (``kernel``: :func:`v2i.protocols.paper.compiled.screened`)."""
-        counts = self._counts
-        rows = kernel(msgs, self._peer, self.limit, _KINDS, _POSITIONED, _TCP, VEHICLE_BASE, counts)
-        if counts.any():
-            for reason, n in zip(REASONS, counts.tolist()):
-                self.rejected[reason] += n
-            counts[:] = 0
+        rows = kernel(msgs, self._peer, self.limit, _KINDS, _POSITIONED, _TCP, VEHICLE_BASE, self._counts)
+        self.count_rejected()
         return rows
 
     def counts(self) -> dict[str, int]:
@@ -185,4 +158,9 @@ class Screen:
         return {f"malformed_rejected.{r}": n for r, n in self.rejected.items() if n}
 
 
-__all__ = ["MAX_PAYLOAD_BYTES", "REASONS", "Screen", "to_rsus"]
+def screen_tables() -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The check's membership tables by ``kind + 128`` (kinds an RSU reads, positioned kinds, TCP kinds), for compiled loops."""
+    return _KINDS, _POSITIONED, _TCP
+
+
+__all__ = ["MAX_PAYLOAD_BYTES", "REASONS", "Screen", "screen_tables", "to_rsus"]

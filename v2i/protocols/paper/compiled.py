@@ -9,11 +9,12 @@ with the numpy code's comparisons, assignments and arithmetic in its order
 
 * :func:`upsert` (with :func:`lex_order`, numpy's ``lexsort``) the dynamic
   map's upsert, :func:`expire` and :func:`drop_records` its deletions;
-* :func:`vehicle_inbox` and :func:`vehicle_events` what a vehicle reads of a
-  delivery (beacons, "elected" messages and its answers, connection events);
+* :func:`vehicle_receive` what a vehicle reads of a delivery (beacons,
+  "elected" messages and its answers, connection events);
   :func:`plan_connections` and :func:`due_reports` its tick;
-* :func:`rsu_inbox` (the RSU screen's check and the reports and requests it
-  lets through) and :func:`rsu_events` what an RSU reads; :func:`beacons`,
+* :func:`rsu_receive` what an RSU reads (the connection events, the RSU
+  screen's check and the reports and requests it lets through), and
+  :func:`paper_receive` both sides in one call; :func:`beacons`,
   :func:`elected_messages`, :func:`approaches` and :func:`synchronised` its
   tick, its elections and its table;
 * :func:`screened` (the screen alone), :func:`bsm_inbox` and
@@ -21,7 +22,11 @@ with the numpy code's comparisons, assignments and arithmetic in its order
   headings' trigonometry stays numpy).
 
 The loops that send build their message rows themselves, from the unset row
-of :func:`v2i.types.messages`.
+of :func:`v2i.types.messages`. The loops that read a delivery write what they
+select into the rows of scratch blocks their caller keeps (one integer, one
+float block per side, grown with the deliveries) and return how many they
+wrote: an array handed back from compiled code costs about half a
+microsecond, a view of the scratch a fraction of that.
 
 Importing numba costs about a second of CPU in a fresh process, more than
 the kernels save on a small run; the protocol uses this module only where
@@ -204,27 +209,23 @@ def plan_connections(ids, state, target, ints, floats, disconnect, connect, idle
 
 
 @njit(cache=True)
-def vehicle_inbox(
-    msgs, at, vx, vy, edge, state, conns, base, beacon, elected, request, opened, payload, t, unset
+def _vehicle_inbox(
+    msgs, at, vx, vy, edge, state, conns, base, beacon, elected, request, opened, payload, t, unset, si, sf
 ):  # pragma: no cover - compiled
-    """What :meth:`VehicleApp.receive <v2i.protocols.paper.vehicle.VehicleApp.receive>` reads of a delivery.
+    """What :meth:`VehicleApp.receive <v2i.protocols.paper.vehicle.VehicleApp.receive>` reads of a delivery's messages.
 
     ``msgs`` are :data:`~v2i.types.MESSAGE_DTYPE` rows; ``at`` the index of each
     trip among the vehicles present (-1: absent), ``vx``, ``vy``, ``edge``
     their positions and edges; ``state`` and ``conns`` the trips' connection
-    states and ids. Returns the beacons heard by vehicles present (trip, RSU,
-    reception time, the RSU's position relative to the vehicle), in delivery
-    order, and the answers to the "elected" messages (step 8: a request for
-    green on the vehicle's edge, from a vehicle present, elected over its open
-    connection), as message rows built from ``unset`` (:func:`v2i.types.messages`'
-    unset row) at ``t`` (s).
+    states and ids. Writes the beacons heard by vehicles present, in delivery
+    order, into the scratch rows (``si[0]`` trip, ``si[1]`` RSU, ``sf[0]``
+    reception time, ``sf[1]``, ``sf[2]`` the RSU's position relative to the
+    vehicle) and returns their number, and the answers to the "elected"
+    messages (step 8: a request for green on the vehicle's edge, from a
+    vehicle present, elected over its open connection), as message rows built
+    from ``unset`` (:func:`v2i.types.messages`' unset row) at ``t`` (s).
     """
     n = msgs.size
-    owner = np.empty(n, np.int64)
-    key = np.empty(n, np.int64)
-    heard = np.empty(n)
-    dx = np.empty(n)
-    dy = np.empty(n)
     e_row = np.empty(n, np.int64)
     nb = ne = 0
     for i in range(n):
@@ -239,8 +240,8 @@ def vehicle_inbox(
         if kind == beacon:
             if k < 0:
                 continue
-            owner[nb], key[nb], heard[nb] = trip, msgs[i]["src"], msgs[i]["recv"]
-            dx[nb], dy[nb] = msgs[i]["x"] - vx[k], msgs[i]["y"] - vy[k]
+            si[0, nb], si[1, nb], sf[0, nb] = trip, msgs[i]["src"], msgs[i]["recv"]
+            sf[1, nb], sf[2, nb] = msgs[i]["x"] - vx[k], msgs[i]["y"] - vy[k]
             nb += 1
         elif kind == elected and k >= 0 and state[trip] == opened and conns[trip] == msgs[i]["conn"]:
             e_row[ne] = i
@@ -254,17 +255,20 @@ def vehicle_inbox(
         a = answers[q]
         a["kind"], a["src"], a["conn"], a["size"] = request, trip + base, msgs[i]["conn"], payload
         a["sent"], a["x"], a["y"], a["stamp"], a["value"] = t, vx[k], vy[k], t, edge[k]
-    return owner[:nb], key[:nb], heard[:nb], dx[:nb], dy[:nb], answers
+    return nb, answers
 
 
 @njit(cache=True)
-def vehicle_events(events, state, conn, target, next_report, base, established, opened, idle, draw):  # pragma: no cover
+def _vehicle_events(
+    events, state, conn, target, next_report, base, established, opened, idle, draw, out
+):  # pragma: no cover
     """The connection events of :meth:`VehicleApp._events <v2i.protocols.paper.vehicle.VehicleApp._events>`.
 
     Events of the run's vehicles on their current connection: established
     ones open it (the report clock starts at the event's time unless
-    ``draw``), the others close it. Returns the trips whose connection opened
-    (in event order), whose report phase the caller draws when ``draw``.
+    ``draw``), the others close it. Writes the trips whose connection opened
+    (in event order) into ``out`` and returns their number; the caller draws
+    their report phases when ``draw``.
     """
     n, n_trips = events.size, state.size
     trip = np.empty(n, np.int64)
@@ -274,20 +278,64 @@ def vehicle_events(events, state, conn, target, next_report, base, established, 
         if src >= base and src < base + n_trips:
             trip[i] = src - base
             cur[i] = conn[trip[i]] == events[i]["conn"]
-    opened_trips = np.empty(n, np.int64)
     k = 0
     for i in range(n):
         if cur[i] and events[i]["event"] == established:
             state[trip[i]] = opened
             if not draw:
                 next_report[trip[i]] = events[i]["t"]
-            opened_trips[k] = trip[i]
+            out[k] = trip[i]
             k += 1
     for i in range(n):
         if cur[i] and events[i]["event"] != established:
             v = trip[i]
             state[v], conn[v], target[v] = idle, -1, -1
-    return opened_trips[:k]
+    return k
+
+
+@njit(cache=True)
+def vehicle_receive(
+    msgs,
+    events,
+    at,
+    vx,
+    vy,
+    edge,
+    state,
+    conns,
+    target,
+    next_report,
+    draw,
+    base,
+    beacon,
+    elected,
+    request,
+    established,
+    opened,
+    idle,
+    payload,
+    t,
+    unset,
+    si,
+    sf,
+):  # pragma: no cover - compiled
+    """:func:`_vehicle_inbox` on a delivery's messages, then :func:`_vehicle_events` on its events.
+
+    Returns the beacons heard (in ``si[0:2]``, ``sf[0:3]``), the answers to
+    send, and the trips whose connection opened (in ``si[2]``).
+    """
+    nb = 0
+    answers = np.empty(0, dtype=unset.dtype)
+    if msgs.size:
+        nb, answers = _vehicle_inbox(
+            msgs, at, vx, vy, edge, state, conns, base, beacon, elected, request, opened, payload, t, unset, si, sf
+        )
+    n_open = 0
+    if events.size:
+        n_open = _vehicle_events(
+            events, state, conns, target, next_report, base, established, opened, idle, draw, si[2]
+        )
+    return nb, answers, n_open
 
 
 @njit(cache=True)
@@ -315,29 +363,22 @@ def _screen_reason(msgs, i, peer, limit, kinds, positioned, tcp):  # pragma: no 
 
 
 @njit(cache=True)
-def rsu_inbox(msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, request, rejected):  # pragma: no cover
-    """What :meth:`IntersectionApp.receive <v2i.protocols.paper.intersection.IntersectionApp.receive>` reads of a delivery.
+def _rsu_inbox(
+    msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, request, rejected, si, sf
+):  # pragma: no cover
+    """What :meth:`IntersectionApp.receive <v2i.protocols.paper.intersection.IntersectionApp.receive>` reads of a delivery's messages.
 
     The check of :meth:`Screen.accepted <v2i.protocols.screen.Screen.accepted>`
     on every row addressed to an RSU (``kinds``, ``positioned``, ``tcp``: its
     membership tables by ``kind + 128``; ``peer``: its connections), each
     rejected row counted in ``rejected`` under the first reason it breaks.
-    Returns the accepted reports (RSU, sender, stamp, position relative to the
-    light, reception time, connection, speed) and requests (RSU, edge,
-    reception time), in delivery order.
+    Writes the accepted reports, in delivery order, into the scratch rows
+    (``si[0]`` RSU, ``si[1]`` sender, ``si[2]`` connection; ``sf[0]`` stamp,
+    ``sf[1]``, ``sf[2]`` the position relative to the light, ``sf[3]``
+    reception time, ``sf[4]`` speed) and the requests (``si[3]`` RSU,
+    ``si[4]`` edge, ``sf[5]`` reception time); returns their numbers.
     """
     n = msgs.size
-    j_out = np.empty(n, np.int64)
-    src_out = np.empty(n, np.int64)
-    stamp = np.empty(n)
-    dx = np.empty(n)
-    dy = np.empty(n)
-    recv = np.empty(n)
-    conn_out = np.empty(n, np.int64)
-    speed = np.empty(n)
-    q_j = np.empty(n, np.int64)
-    q_edge = np.empty(n, np.int64)
-    q_t = np.empty(n)
     nr = nq = 0
     for i in range(n):
         dst = msgs[i]["dst"]
@@ -348,28 +389,15 @@ def rsu_inbox(msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, r
             rejected[reason] += 1
             continue
         k = np.intp(msgs[i]["kind"])
-        src, conn = msgs[i]["src"], msgs[i]["conn"]
         if k == report:
-            j_out[nr], src_out[nr], stamp[nr] = dst, src, msgs[i]["stamp"]
-            dx[nr], dy[nr] = msgs[i]["x"] - jx[dst], msgs[i]["y"] - jy[dst]
-            recv[nr], conn_out[nr], speed[nr] = msgs[i]["recv"], conn, msgs[i]["speed"]
+            si[0, nr], si[1, nr], si[2, nr] = dst, msgs[i]["src"], msgs[i]["conn"]
+            sf[0, nr], sf[1, nr], sf[2, nr] = msgs[i]["stamp"], msgs[i]["x"] - jx[dst], msgs[i]["y"] - jy[dst]
+            sf[3, nr], sf[4, nr] = msgs[i]["recv"], msgs[i]["speed"]
             nr += 1
         elif k == request:
-            q_j[nq], q_edge[nq], q_t[nq] = dst, msgs[i]["value"], msgs[i]["recv"]
+            si[3, nq], si[4, nq], sf[5, nq] = dst, msgs[i]["value"], msgs[i]["recv"]
             nq += 1
-    return (
-        j_out[:nr],
-        src_out[:nr],
-        stamp[:nr],
-        dx[:nr],
-        dy[:nr],
-        recv[:nr],
-        conn_out[:nr],
-        speed[:nr],
-        q_j[:nq],
-        q_edge[:nq],
-        q_t[:nq],
-    )
+    return nr, nq
 
 
 @njit(cache=True)
@@ -480,13 +508,13 @@ def due_reports(
 
 
 @njit(cache=True)
-def rsu_events(events, peer, base, established):  # pragma: no cover - compiled
+def _rsu_events(events, peer, base, established, down_j, down_v):  # pragma: no cover - compiled
     """The connection events an RSU side reads: :meth:`Screen.learn <v2i.protocols.screen.Screen.learn>` and the closes.
 
     Writes each connection established to an RSU into ``peer`` (connection
-    id -> vehicle node, RSU node) and returns 0 with the (RSU, vehicle) of
-    every other event at an RSU, in event order; where ``peer`` is too small
-    it writes nothing and returns the rows it needs.
+    id -> vehicle node, RSU node), grown as :meth:`Screen.learn` grows it,
+    and the (RSU, vehicle) of every other event at an RSU, in event order,
+    into ``down_j``, ``down_v``; returns ``peer`` and their number.
     """
     n = events.size
     top = 0
@@ -494,10 +522,10 @@ def rsu_events(events, peer, base, established):  # pragma: no cover - compiled
         dst = events[i]["dst"]
         if events[i]["event"] == established and dst >= 0 and dst < base:
             top = max(top, events[i]["conn"] + 1)
-    down_j = np.empty(n, np.int64)
-    down_v = np.empty(n, np.int64)
     if top > peer.shape[0]:
-        return top, down_j[:0], down_v[:0]
+        grown = np.full((max(top, 2 * peer.shape[0]), 2), -1, np.int64)
+        grown[: peer.shape[0]] = peer
+        peer = grown
     nd = 0
     for i in range(n):
         dst = events[i]["dst"]
@@ -508,7 +536,109 @@ def rsu_events(events, peer, base, established):  # pragma: no cover - compiled
         elif dst < base:
             down_j[nd], down_v[nd] = dst, events[i]["src"]
             nd += 1
-    return 0, down_j[:nd], down_v[:nd]
+    return peer, nd
+
+
+@njit(cache=True)
+def rsu_receive(
+    msgs, events, peer, limit, kinds, positioned, tcp, jx, jy, base, report, request, established, rejected, si, sf
+):  # pragma: no cover - compiled
+    """:func:`_rsu_events` on a delivery's events, then :func:`_rsu_inbox` on its messages.
+
+    Returns the screen's connections (``peer``, grown where needed), the
+    reports and requests (as :func:`_rsu_inbox` writes them) and the closes
+    (``si[5]`` RSU, ``si[6]`` vehicle node): ``peer, nr, nq, nd``.
+    """
+    nd = nr = nq = 0
+    if events.size:
+        peer, nd = _rsu_events(events, peer, base, established, si[5], si[6])
+    if msgs.size:
+        nr, nq = _rsu_inbox(msgs, peer, limit, kinds, positioned, tcp, jx, jy, base, report, request, rejected, si, sf)
+    return peer, nr, nq, nd
+
+
+@njit(cache=True)
+def paper_receive(
+    msgs,
+    events,
+    at,
+    vx,
+    vy,
+    edge,
+    state,
+    conns,
+    target,
+    next_report,
+    draw,
+    v_si,
+    v_sf,
+    peer,
+    limit,
+    kinds,
+    positioned,
+    tcp,
+    jx,
+    jy,
+    rejected,
+    r_si,
+    r_sf,
+    base,
+    beacon,
+    elected,
+    request,
+    report,
+    established,
+    opened,
+    idle,
+    payload,
+    t,
+    unset,
+):  # pragma: no cover - compiled
+    """:func:`vehicle_receive` then :func:`rsu_receive`, in one call: ``nb, answers, n_open, peer, nr, nq, nd``."""
+    nb, answers, n_open = vehicle_receive(
+        msgs,
+        events,
+        at,
+        vx,
+        vy,
+        edge,
+        state,
+        conns,
+        target,
+        next_report,
+        draw,
+        base,
+        beacon,
+        elected,
+        request,
+        established,
+        opened,
+        idle,
+        payload,
+        t,
+        unset,
+        v_si,
+        v_sf,
+    )
+    peer, nr, nq, nd = rsu_receive(
+        msgs,
+        events,
+        peer,
+        limit,
+        kinds,
+        positioned,
+        tcp,
+        jx,
+        jy,
+        base,
+        report,
+        request,
+        established,
+        rejected,
+        r_si,
+        r_sf,
+    )
+    return nb, answers, n_open, peer, nr, nq, nd
 
 
 @njit(cache=True)

@@ -24,7 +24,7 @@ import numpy as np
 from ...params import V2IParams
 from ...scenario import Network
 from ...types import UNSET, VEHICLE_BASE, Event, Kind, KnownTable, KnownVehicles, messages
-from ..screen import MAX_PAYLOAD_BYTES, Screen, to_rsus
+from ..screen import MAX_PAYLOAD_BYTES, Screen, screen_tables, to_rsus
 from .dynamic_map import APPROACHING, DynamicMap, compiled
 
 # Plain ints: comparing arrays with IntEnum members goes through slow enum lookups.
@@ -84,6 +84,17 @@ class IntersectionApp:
         self.requests: list[tuple[int, int, float]] = []  # (junction index, edge index, t)
         #: Rejects malformed messages before they reach the map (docs/faults.md).
         self.screen = Screen(max(MAX_PAYLOAD_BYTES, params.payload_bytes))
+        # What the compiled receive selects of a delivery (reports: RSU, sender, connection; requests:
+        # RSU, edge; closes: RSU, vehicle | reports: stamp, dx, dy, heard, speed; requests: time).
+        self._si = np.zeros((7, 0), np.int64)
+        self._sf = np.zeros((6, 0))
+
+    def scratch(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The blocks the compiled receive writes a delivery of up to ``n`` rows into."""
+        if self._si.shape[1] < n:
+            self._si = np.zeros((7, 2 * n), np.int64)
+            self._sf = np.zeros((6, 2 * n))
+        return self._si, self._sf
 
     @staticmethod
     def _approach_directions(network: Network, junction) -> np.ndarray:
@@ -177,20 +188,38 @@ class IntersectionApp:
 
     def _receive_compiled(self, kernels, msgs: np.ndarray, events: np.ndarray) -> None:
         """:meth:`receive` through the compiled loops (the same maps, requests and counts)."""
-        down_j = None
-        if events.size:
-            down_j, down_v = self.screen.learn_compiled(kernels.rsu_events, events)
-        if msgs.size:
-            # The screen's check, the reports' selection and the map update in compiled loops.
-            j, src, stamp, dx, dy, heard, conn, speed, q_j, q_edge, q_t = self.screen.inbox(
-                kernels.rsu_inbox, msgs, self._jx, self._jy, _REPORT, _REQUEST
+        si, sf = self.scratch(max(msgs.size, events.size))
+        sc = self.screen
+        sc._peer, nr, nq, nd = kernels.rsu_receive(
+            msgs,
+            events,
+            sc._peer,
+            sc.limit,
+            *screen_tables(),
+            self._jx,
+            self._jy,
+            VEHICLE_BASE,
+            _REPORT,
+            _REQUEST,
+            _ESTABLISHED,
+            sc._counts,
+            si,
+            sf,
+        )
+        self.received(kernels, nr, nq, nd)
+
+    def received(self, kernels, nr: int, nq: int, nd: int) -> None:
+        """After the compiled receive: the ``nr`` reports into the map, the ``nq`` requests queued, the ``nd`` closes."""
+        self.screen.count_rejected()
+        si, sf = self._si, self._sf
+        if nr:
+            self.map.upsert_columns(
+                kernels, si[0, :nr], si[1, :nr], sf[0, :nr], sf[1, :nr], sf[2, :nr], sf[3, :nr], si[2, :nr], sf[4, :nr]
             )
-            if j.size:
-                self.map.upsert_columns(kernels, j, src, stamp, dx, dy, heard, conn, speed)
-            if q_j.size:
-                self.requests += zip(q_j.tolist(), q_edge.tolist(), q_t.tolist())
-        if down_j is not None and down_j.size:
-            self.map.remove_columns(kernels, down_j, down_v)
+        if nq:
+            self.requests += zip(si[3, :nq].tolist(), si[4, :nq].tolist(), sf[5, :nq].tolist())
+        if nd:
+            self.map.remove_columns(kernels, si[5, :nd], si[6, :nd])
 
     def take_requests(self) -> list[tuple[int, int, float]]:
         """Green requests since the last call: (junction index, incoming edge index, time in s)."""

@@ -25,10 +25,15 @@ import numpy as np
 
 from ...params import V2IParams
 from ...scenario import Network
-from ...types import Delivered, VehicleStates
+from ...types import UNSET, VEHICLE_BASE, Delivered, Event, Kind, VehicleStates
 from ..base import RsuMapViews
+from ..screen import screen_tables
+from .dynamic_map import compiled
 from .intersection import IntersectionApp
-from .vehicle import VehicleApp
+from .vehicle import IDLE, OPEN, VehicleApp
+
+_BEACON, _REPORT, _ELECTED, _REQUEST = int(Kind.BEACON), int(Kind.REPORT), int(Kind.ELECTED), int(Kind.REQUEST)
+_ESTABLISHED = int(Event.ESTABLISHED)
 
 
 class PaperProtocol(RsuMapViews):
@@ -69,9 +74,59 @@ class PaperProtocol(RsuMapViews):
         self.vehicle_app.tick(comm, t)
 
     def receive(self, delivered: Delivered, comm: Any, t: float) -> None:
-        """Handle what the comm backend delivered by ``t`` (s)."""
-        self.vehicle_app.receive(delivered.messages, delivered.events, comm, t)
-        self.rsu_app.receive(delivered.messages, delivered.events)
+        """Handle what the comm backend delivered by ``t`` (s): the vehicles' side, then the RSUs'."""
+        msgs, events = delivered.messages, delivered.events
+        kernels = compiled()
+        if kernels is None:
+            self.vehicle_app.receive(msgs, events, comm, t)
+            self.rsu_app.receive(msgs, events)
+            return
+        # Both sides' selections in one compiled call (each side's state is its own, so reading
+        # the RSUs' part before the vehicles' map update changes nothing), then each side's updates.
+        va, ra = self.vehicle_app, self.rsu_app
+        n = max(msgs.size, events.size)
+        v_si, v_sf = va.scratch(n)
+        r_si, r_sf = ra.scratch(n)
+        sc = ra.screen
+        kinds, positioned, tcp = screen_tables()
+        nb, answers, n_open, sc._peer, nr, nq, nd = kernels.paper_receive(
+            msgs,
+            events,
+            va._at,
+            va.x,
+            va.y,
+            va.edge,
+            va.state,
+            va.conn,
+            va.target,
+            va.next_report,
+            va.p.report_phase == "random",
+            v_si,
+            v_sf,
+            sc._peer,
+            sc.limit,
+            kinds,
+            positioned,
+            tcp,
+            ra._jx,
+            ra._jy,
+            sc._counts,
+            r_si,
+            r_sf,
+            VEHICLE_BASE,
+            _BEACON,
+            _ELECTED,
+            _REQUEST,
+            _REPORT,
+            _ESTABLISHED,
+            OPEN,
+            IDLE,
+            va.p.payload_bytes,
+            t,
+            UNSET,
+        )
+        va.received(kernels, nb, answers, n_open, comm, t)
+        ra.received(kernels, nr, nq, nd)
 
     def elected(self, comm: Any, junctions: np.ndarray, vehicles: np.ndarray, t: float) -> None:
         """Tell vehicle ``vehicles[i]`` (trip row) it was elected at junction ``junctions[i]`` at ``t`` (s)."""

@@ -65,6 +65,16 @@ class VehicleApp:
         self.speed = np.zeros(0)
         self._at = np.full(n_trips, -1, np.int64)
         self.connections_opened = 0
+        # What the compiled receive selects of a delivery (trip, RSU, opened; heard, dx, dy), grown as needed.
+        self._si = np.zeros((3, 0), np.int64)
+        self._sf = np.zeros((3, 0))
+
+    def scratch(self, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """The blocks the compiled receive writes a delivery of up to ``n`` rows into."""
+        if self._si.shape[1] < n:
+            self._si = np.zeros((3, 2 * n), np.int64)
+            self._sf = np.zeros((3, 2 * n))
+        return self._si, self._sf
 
     @property
     def xy(self) -> np.ndarray:
@@ -104,45 +114,12 @@ class VehicleApp:
         """Handle what arrived for vehicles: beacons, "elected" messages, connection events."""
         kernels = compiled()
         if kernels is not None:
-            # The same selection, map update and events, each in one compiled loop.
-            if msgs.size:
-                trip, rsu, heard, dx, dy, answers = kernels.vehicle_inbox(
-                    msgs,
-                    self._at,
-                    self.x,
-                    self.y,
-                    self.edge,
-                    self.state,
-                    self.conn,
-                    VEHICLE_BASE,
-                    _BEACON,
-                    _ELECTED,
-                    _REQUEST,
-                    OPEN,
-                    self.p.payload_bytes,
-                    t,
-                    UNSET,
-                )
-                if trip.size:
-                    self.map.upsert_columns(kernels, trip, rsu, heard, dx, dy, heard, _NO_INTS, _NO_FLOATS)
-                if answers.size:  # 8. (as _answer)
-                    comm.send(answers, t)
-            if events.size:
-                draw = self.p.report_phase == "random"
-                opened = kernels.vehicle_events(
-                    events,
-                    self.state,
-                    self.conn,
-                    self.target,
-                    self.next_report,
-                    VEHICLE_BASE,
-                    _ESTABLISHED,
-                    OPEN,
-                    IDLE,
-                    draw,
-                )
-                if draw and opened.size:
-                    self.next_report[opened] = t + self.rng.uniform(0.0, self.p.position_send_interval, opened.size)
+            # The same selection and events in one compiled loop, then the map update.
+            si, sf = self.scratch(max(msgs.size, events.size))
+            nb, answers, n_open = kernels.vehicle_receive(
+                msgs, events, *self.receive_state(), *self.receive_constants(t), si, sf
+            )
+            self.received(kernels, nb, answers, n_open, comm, t)
             return
         if msgs.size:
             # Select on field views and take only the needed columns: a broadcast
@@ -168,6 +145,37 @@ class VehicleApp:
                 self._answer(dst[sel] - VEHICLE_BASE, msgs["conn"][sel], comm, t)
         if events.size:
             self._events(events, t)
+
+    def receive_state(self) -> tuple:
+        """The arrays :func:`~v2i.protocols.paper.compiled.vehicle_receive` reads and writes, in its order."""
+        return (
+            self._at,
+            self.x,
+            self.y,
+            self.edge,
+            self.state,
+            self.conn,
+            self.target,
+            self.next_report,
+            self.p.report_phase == "random",
+        )
+
+    def receive_constants(self, t: float) -> tuple:
+        """The constants of :func:`~v2i.protocols.paper.compiled.vehicle_receive` at ``t`` (s), in its order."""
+        return (VEHICLE_BASE, _BEACON, _ELECTED, _REQUEST, _ESTABLISHED, OPEN, IDLE, self.p.payload_bytes, t, UNSET)
+
+    def received(self, kernels, nb: int, answers: np.ndarray, n_open: int, comm, t: float) -> None:
+        """After the compiled receive: the ``nb`` beacons into the map, the answers sent, the report phases drawn."""
+        si, sf = self._si, self._sf
+        if nb:
+            heard = sf[0, :nb]
+            self.map.upsert_columns(
+                kernels, si[0, :nb], si[1, :nb], heard, sf[1, :nb], sf[2, :nb], heard, _NO_INTS, _NO_FLOATS
+            )
+        if answers.size:  # 8. (as _answer)
+            comm.send(answers, t)
+        if n_open and self.p.report_phase == "random":
+            self.next_report[si[2, :n_open]] = t + self.rng.uniform(0.0, self.p.position_send_interval, n_open)
 
     def _answer(self, trip: np.ndarray, conn: np.ndarray, comm, t: float) -> None:
         """8. A vehicle elected over its open connection requests green for its current edge."""

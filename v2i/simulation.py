@@ -369,7 +369,7 @@ class Simulation:
             params = {}
         self._read_kwargs = "columns" in params and "equipped_only" in params
         self._batch_groups = self._batch_decision_groups()
-        self._batch_controllers: dict[bytes, list] = {}
+        self._decide_plans: dict[bytes, tuple[list, list[int]]] = {}
 
     def _vehicle_read(self) -> tuple[frozenset[str] | None, bool]:
         """What the run reads of the vehicles after each step: (columns, only the equipped vehicles' rows).
@@ -613,19 +613,10 @@ class Simulation:
         """
         elect_j: list = []  # junction indices, or arrays of them (a batch's), in decision order
         elect_v: list = []
-        rest = due
-        if self._batch_groups:
+        groups, rest = self._decide_plan(due)
+        if groups:
             table = self.protocol.table(tau)
-            for decide_batch, mask in self._batch_groups:
-                sel = due[mask[due]]
-                if sel.size == 0:
-                    continue
-                rest = rest[~mask[rest]]
-                # The same junctions decide together at every interval: their controllers' list is kept.
-                key = sel.tobytes()
-                controllers = self._batch_controllers.get(key)
-                if controllers is None:
-                    controllers = self._batch_controllers[key] = [self.controllers[j] for j in sel.tolist()]
+            for decide_batch, sel, controllers in groups:
                 elect, phase = decide_batch(controllers, sel, table, tau)
                 if self._trace is not None:  # each election is a record
                     for j, v, ph in zip(sel.tolist(), elect.tolist(), phase.tolist()):
@@ -643,7 +634,7 @@ class Simulation:
                     other = ~won & (phase >= 0)
                     for j, ph in zip(sel[other].tolist(), phase[other].tolist()):
                         self.heads[j].request(ph, tau)
-        for j in rest.tolist():
+        for j in rest:
             decision = self.controllers[j].decide(self._view(j, tau), tau)
             if decision is not None:
                 self._take(j, decision.elect, decision.phase, tau, elect_j, elect_v)
@@ -652,6 +643,26 @@ class Simulation:
         if not elect_j:
             return _NO_ELECTIONS, _NO_ELECTIONS
         return _column(elect_j), _column(elect_v)
+
+    def _decide_plan(self, due: np.ndarray) -> tuple[list, list[int]]:
+        """The batches of the junctions ``due`` (a class's ``decide_batch``, its junctions, their controllers) and the rest.
+
+        The same junctions decide together at every interval, so the plan of
+        each set of due junctions is kept (a few sets in a run; at most 64).
+        """
+        key = due.tobytes()
+        plan = self._decide_plans.get(key)
+        if plan is None:
+            groups, rest = [], due
+            for decide_batch, mask in self._batch_groups:
+                sel = due[mask[due]]
+                if sel.size:
+                    rest = rest[~mask[rest]]
+                    groups.append((decide_batch, sel, [self.controllers[j] for j in sel.tolist()]))
+            if len(self._decide_plans) >= 64:
+                self._decide_plans.clear()
+            plan = self._decide_plans[key] = (groups, rest.tolist())
+        return plan
 
     def _view(self, j: int, tau: float) -> JunctionView:
         h = self.heads[j]

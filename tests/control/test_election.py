@@ -307,3 +307,31 @@ def test_compiled_batch_election_gives_the_numpy_answers(rows, phases, deciding,
         finally:
             election.USE_COMPILED = True
     assert all(np.array_equal(a, b) for a, b in zip(*answers))
+
+
+@settings(deadline=None)  # the first example compiles the kernel (or loads it from numba's cache)
+@given(
+    st.floats(0.0, 1e5, allow_nan=False),
+    st.lists(st.tuples(st.sampled_from([22.5, 30.0, 45.0, 0.1, 1 / 3]), st.integers(1, 4)), min_size=4, max_size=4),
+    st.lists(st.booleans(), min_size=4, max_size=4),
+)
+def test_the_compiled_program_clock_is_numpys(t, clocks, sync):
+    """The priority phases and synchronisation the compiled batch computes are decide_batch's numpy ones."""
+    import numba  # noqa: F401
+
+    from v2i.control import compiled, election
+
+    period = np.array([c[0] for c in clocks])
+    n_phases = np.array([c[1] for c in clocks], np.int64)
+    junctions = np.arange(4, dtype=np.int64)
+    owner = np.array([0, 1, 2, 3], np.int64)
+    approach = np.zeros(4, np.int64)
+    rows = (owner, approach, np.full(4, 150.0), np.ones(4, bool), np.arange(4, dtype=np.int64))
+    # Approach 0's phase is each junction's priority phase in numpy, and its vehicle is beyond d_min:
+    # elected where it leads the priority phase, never as a challenger.
+    prio = np.floor(t / period + 1e-9).astype(np.int64) % n_phases
+    phase_of = np.full((4, 2), 1, np.int64)
+    phase_of[:, 0] = prio
+    want = election.elect_batch(*rows, junctions, phase_of, prio, np.array(sync), 100.0, 2.0)
+    got = compiled.elect_on_program(*rows, junctions, phase_of, period, n_phases, t, np.array(sync), 100.0, 2.0)
+    assert all(np.array_equal(a, b) for a, b in zip(want, got))

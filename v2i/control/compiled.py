@@ -65,3 +65,37 @@ def elect_batch(
         if w >= 0 and synchronised[q] and multi:
             winner[q], phase[q] = w, ph
     return winner, phase
+
+
+@njit(cache=True)
+def elect_on_program(
+    owner,
+    approach,
+    distance,
+    approaching,
+    vehicle,
+    junctions,
+    phase_of,
+    period,
+    n_phases,
+    t,
+    synchronised,
+    d_min,
+    alpha,
+):  # pragma: no cover - compiled
+    """:func:`elect_batch` on the program's priority clock at ``t`` (s), from the maps' synchronisation of every junction.
+
+    Junction ``junctions[q]``'s priority phase is ``floor(t / period[q] +
+    1e-9) mod n_phases[q]`` and its synchronisation ``synchronised[junctions[q]]``,
+    as :meth:`Election.decide_batch <v2i.control.election.Election.decide_batch>`
+    computes them in numpy (a quotient, a sum and a floor: the same to the bit).
+    """
+    k = junctions.size
+    priority = np.empty(k, np.int64)
+    sync = np.empty(k, np.bool_)
+    for q in range(k):
+        priority[q] = np.int64(np.floor(t / period[q] + 1e-9)) % n_phases[q]
+        sync[q] = synchronised[junctions[q]]
+    return elect_batch(
+        owner, approach, distance, approaching, vehicle, junctions, phase_of, priority, sync, d_min, alpha
+    )

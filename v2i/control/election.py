@@ -29,6 +29,22 @@ from .base import Decision, JunctionView, SignalTiming
 #: Run :func:`elect_batch` as one compiled loop (:mod:`v2i.control.compiled`) where numba is
 #: loaded already; False keeps to numpy (the same answers; the tests compare the two).
 USE_COMPILED = True
+_compiled = None
+
+
+def _kernels():
+    """:mod:`v2i.control.compiled` where numba is loaded already (by the comm model) and ``USE_COMPILED``, else None.
+
+    Importing numba would cost more than the loop saves on a small run.
+    """
+    global _compiled
+    if not USE_COMPILED or "numba" not in sys.modules:
+        return None
+    if _compiled is None:
+        from . import compiled
+
+        _compiled = compiled
+    return _compiled
 
 
 def elect(p, v, d_p: float, d_v: float, d_min: float, alpha: float):
@@ -176,10 +192,8 @@ class Election:
             Per junction, the elected vehicle and its phase (-1: none).
         """
         junctions = np.asarray(junctions, np.int64)
-        elect_out = np.full(junctions.size, -1, np.int64)
-        phase_out = np.full(junctions.size, -1, np.int64)
         if junctions.size == 0:
-            return elect_out, phase_out
+            return np.full(0, -1, np.int64), np.full(0, -1, np.int64)
         # The same junctions decide together at every interval: their phase table
         # and parameter groups are kept on the first controller.
         key = (tuple(junctions.tolist()), table.synchronised.size)
@@ -207,15 +221,22 @@ class Election:
                 )
             cached = controllers[0]._batch_plan = (key, phase_of, groups, clock)
         _, phase_of, groups, clock = cached
+        rows = (table.owner, table.approach, table.distance, table.approaching, table.vehicle)
+        kernels = _kernels()
+        if kernels is not None and clock is not None and len(groups) == 1:
+            # The priority clocks, the maps' synchronisation and the election in one compiled loop.
+            d_min, alpha, _ = groups[0]
+            return kernels.elect_on_program(*rows, junctions, phase_of, *clock, t, table.synchronised, d_min, alpha)
         if clock is None:
             prio = np.array([c.priority_phase(t) for c in controllers])
         else:
             period, n_phases = clock
             prio = np.floor(t / period + 1e-9).astype(np.int64) % n_phases
-        rows = (table.owner, table.approach, table.distance, table.approaching, table.vehicle)
         if len(groups) == 1:
             d_min, alpha, _ = groups[0]
             return elect_batch(*rows, junctions, phase_of, prio, table.synchronised[junctions], d_min, alpha)
+        elect_out = np.full(junctions.size, -1, np.int64)
+        phase_out = np.full(junctions.size, -1, np.int64)
         for d_min, alpha, sel in groups:
             j = junctions[sel]
             elect_out[sel], phase_out[sel] = elect_batch(
@@ -330,12 +351,9 @@ def elect_batch(
         Per deciding junction, the elected vehicle and its phase (-1: the
         election failed).
     """
-    if USE_COMPILED and "numba" in sys.modules:
-        # The same choices in one compiled loop, where the comm model has loaded numba already
-        # (importing it would cost more than the loop saves on a small run).
-        from .compiled import elect_batch as compiled
-
-        return compiled(
+    kernels = _kernels()
+    if kernels is not None:  # the same choices in one compiled loop
+        return kernels.elect_batch(
             owner, approach, distance, approaching, vehicle, junctions, phase_of, priority, synchronised, d_min, alpha
         )
     n_j = phase_of.shape[0]

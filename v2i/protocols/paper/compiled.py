@@ -11,12 +11,14 @@ with the numpy code's comparisons, assignments and arithmetic in its order
   map's upsert, :func:`expire` and :func:`drop_records` its deletions;
 * :func:`vehicle_receive` what a vehicle reads of a delivery (beacons,
   "elected" messages and its answers, connection events);
-  :func:`plan_connections` and :func:`due_reports` its tick;
+  :func:`plan_connections` and :func:`due_reports` its tick (and
+  :func:`vehicle_tick`, the map's expiry and both);
 * :func:`rsu_receive` what an RSU reads (the connection events, the RSU
   screen's check and the reports and requests it lets through), and
   :func:`paper_receive` both sides in one call; :func:`beacons`,
-  :func:`elected_messages`, :func:`approaches` and :func:`synchronised` its
-  tick, its elections and its table;
+  :func:`elected_messages`, :func:`approaches` and :func:`synchronised` (and
+  :func:`table_columns`, the three at once) its tick, its elections and its
+  table;
 * :func:`screened` (the screen alone), :func:`bsm_inbox` and
   :func:`bsm_broadcasts` the ``bsm`` protocol's RSUs and vehicles (its
   headings' trigonometry stays numpy).
@@ -437,6 +439,25 @@ def synchronised(ints, floats, n_owners, cutoff):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def table_columns(ints, floats, dirs_score, n_owners, cutoff, approaching, base):  # pragma: no cover - compiled
+    """The columns of :meth:`IntersectionApp.table <v2i.protocols.paper.intersection.IntersectionApp.table>` in one call.
+
+    Each row's :func:`approaches`, whether its state is ``approaching``, its
+    vehicle (key less ``base``: a trip row), and per owner :func:`synchronised`
+    at ``cutoff`` (s).
+    """
+    m = ints.shape[0]
+    approach = approaches(ints, floats, dirs_score)
+    sync = synchronised(ints, floats, n_owners, cutoff)
+    towards = np.empty(m, np.bool_)
+    vehicle = np.empty(m, np.int64)
+    for row in range(m):
+        towards[row] = ints[row, 5] == approaching
+        vehicle[row] = ints[row, 2] - base
+    return approach, towards, vehicle, sync
+
+
+@njit(cache=True)
 def due_reports(
     ids,
     state,
@@ -505,6 +526,77 @@ def due_reports(
         r["kind"], r["src"], r["conn"], r["size"], r["sent"] = report, v + base, conns[v], payload, s
         r["x"], r["y"], r["stamp"], r["value"], r["speed"] = vx[q], vy[q], s, edge[q], speed[q]
     return out
+
+
+@njit(cache=True)
+def vehicle_tick(
+    ints,
+    floats,
+    m,
+    cutoff,
+    ids,
+    state,
+    target,
+    conn,
+    next_report,
+    disconnect,
+    connect,
+    idle,
+    leaving,
+    t,
+    end,
+    interval,
+    catch_up,
+    opened,
+    vx,
+    vy,
+    edge,
+    speed,
+    base,
+    payload,
+    report,
+    unset,
+):  # pragma: no cover - compiled
+    """:meth:`VehicleApp.tick <v2i.protocols.paper.vehicle.VehicleApp.tick>` up to the radio's calls, in one call.
+
+    The map's expiry (:func:`expire`, in place on its first ``m`` rows),
+    :func:`plan_connections`, the leaving vehicles made idle, and
+    :func:`due_reports` (which the connections about to open do not change:
+    their vehicles are idle, not open). Returns the rows left in the map, the
+    leaving vehicles and the connections they close, the vehicles that
+    connect and their RSUs, and the reports: the caller closes, connects and
+    sends, in that order.
+    """
+    m = expire(ints, floats, m, cutoff)
+    if ids.size == 0:
+        none = np.empty(0, np.int64)
+        return m, none, none, none, none, np.empty(0, dtype=unset.dtype)
+    drop, veh, rsu = plan_connections(ids, state, target, ints[:m], floats[:m], disconnect, connect, idle, leaving)
+    closed = np.empty(drop.size, np.int64)
+    for q in range(drop.size):  # 9. (as VehicleApp._leave)
+        v = drop[q]
+        closed[q] = conn[v]
+        state[v], conn[v], target[v] = idle, -1, -1
+    reports = due_reports(
+        ids,
+        state,
+        next_report,
+        t,
+        end,
+        interval,
+        catch_up,
+        opened,
+        conn,
+        vx,
+        vy,
+        edge,
+        speed,
+        base,
+        payload,
+        report,
+        unset,
+    )
+    return m, drop, closed, veh, rsu, reports
 
 
 @njit(cache=True)

@@ -279,6 +279,24 @@ class IntersectionApp:
         key = (t, self.map.version)
         if self._table_key != key:
             m = self.map
+            kernels = compiled()
+            if kernels is not None:  # the same columns in one compiled loop; its views kept as theirs
+                cutoff = t - self.p.map_timeout - 1e-9
+                approach, approaching, vehicle, sync = kernels.table_columns(
+                    m._i, m._f, self._dirs_score, self._junctions.size, cutoff, APPROACHING, VEHICLE_BASE
+                )
+                self._approach, self._approach_key = approach, m.version
+                self._sync, self._sync_key = sync, key
+                self._table = KnownTable(
+                    owner=m.owner,
+                    approach=approach,
+                    distance=m.r,
+                    approaching=approaching,
+                    vehicle=vehicle,
+                    synchronised=sync,
+                )
+                self._table_key = key
+                return self._table
             self._table = KnownTable(
                 owner=m.owner,
                 approach=self._approaches(),

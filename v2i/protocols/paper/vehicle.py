@@ -249,31 +249,30 @@ class VehicleApp:
         """Expire the maps, disconnect after passing, connect, and send reports."""
         p = self.p
         m = self.map
-        m.expire(t, p.map_length)
-        ids = self.ids
-        if ids.size == 0:
-            return
         kernels = compiled()
         if kernels is not None:
-            # Steps 9 and 2-3 below in one compiled loop (the same vehicles, RSUs and order).
-            drop, veh, rsu = kernels.plan_connections(
-                ids, self.state, self.target, m._i, m._f, p.disconnect_distance, p.connect_distance, IDLE, LEAVING
-            )
-            if drop.size:
-                self._leave(drop, comm, t)
-            if veh.size:
-                self._connect(veh, rsu, comm, t)
-            # 4. The reports due, their times and the clocks moved on in one compiled loop.
-            reports = kernels.due_reports(
-                ids,
+            # The expiry, steps 9 and 2-3 and the reports due (4) in one compiled loop, then the radio's
+            # calls in the order below (the same vehicles, RSUs, reports and clocks).
+            n = len(m)
+            left, drop, closed, veh, rsu, reports = kernels.vehicle_tick(
+                m._ibuf,
+                m._fbuf,
+                n,
+                t - p.map_length - 1e-9,
+                self.ids,
                 self.state,
+                self.target,
+                self.conn,
                 self.next_report,
+                p.disconnect_distance,
+                p.connect_distance,
+                IDLE,
+                LEAVING,
                 t,
                 t + self.tick_length - 1e-9,
                 p.position_send_interval,
                 p.report_phase == "random",
                 OPEN,
-                self.conn,
                 self.x,
                 self.y,
                 self.edge,
@@ -283,38 +282,48 @@ class VehicleApp:
                 _REPORT,
                 UNSET,
             )
+            if left < n:
+                m.version += 1
+                m._set_rows(m._ibuf, m._fbuf, left)
+            if drop.size:
+                comm.close(closed, t)
+            if veh.size:
+                self._connect(veh, rsu, comm, t)
             if reports.size:
                 comm.send(reports, t)
             return
-        else:
-            state = self.state[ids]
-            # 9. Leave: the target is behind (leaving) and far enough, or no longer heard.
-            busy = state != IDLE
-            if busy.any():
-                veh = ids[busy]
-                rows = m.find(veh, self.target[veh])
-                known = rows >= 0
-                drop = ~known
-                if known.any():  # the map may be empty: every beacon lost or expired
-                    r = rows[known]
-                    drop[known] = (m.state[r] == LEAVING) & (m.r[r] >= p.disconnect_distance)
-                if drop.any():
-                    self._leave(veh[drop], comm, t)
-                    state = self.state[ids]
-            # 2-3. Elect the closest approached RSU and connect to it. The map holds records of the
-            # vehicles present only (observe), so a record's owner is idle by its state alone.
-            if len(m):
-                owner = m.owner
-                cand = (m.state != LEAVING) & (m.r <= p.connect_distance) & (self.state[owner] == IDLE)
-                if cand.any():
-                    o, k, r = owner[cand], m.key[cand], m.r[cand]
-                    order = np.lexsort((k, r, o))
-                    o, k = o[order], k[order]
-                    first = np.empty(o.size, bool)
-                    first[0] = True
-                    np.not_equal(o[1:], o[:-1], out=first[1:])
-                    self._connect(o[first], k[first], comm, t)
-                    state = self.state[ids]
+        m.expire(t, p.map_length)
+        ids = self.ids
+        if ids.size == 0:
+            return
+        state = self.state[ids]
+        # 9. Leave: the target is behind (leaving) and far enough, or no longer heard.
+        busy = state != IDLE
+        if busy.any():
+            veh = ids[busy]
+            rows = m.find(veh, self.target[veh])
+            known = rows >= 0
+            drop = ~known
+            if known.any():  # the map may be empty: every beacon lost or expired
+                r = rows[known]
+                drop[known] = (m.state[r] == LEAVING) & (m.r[r] >= p.disconnect_distance)
+            if drop.any():
+                self._leave(veh[drop], comm, t)
+                state = self.state[ids]
+        # 2-3. Elect the closest approached RSU and connect to it. The map holds records of the
+        # vehicles present only (observe), so a record's owner is idle by its state alone.
+        if len(m):
+            owner = m.owner
+            cand = (m.state != LEAVING) & (m.r <= p.connect_distance) & (self.state[owner] == IDLE)
+            if cand.any():
+                o, k, r = owner[cand], m.key[cand], m.r[cand]
+                order = np.lexsort((k, r, o))
+                o, k = o[order], k[order]
+                first = np.empty(o.size, bool)
+                first[0] = True
+                np.not_equal(o[1:], o[:-1], out=first[1:])
+                self._connect(o[first], k[first], comm, t)
+                state = self.state[ids]
         # 4. Reports from open connections that are due.
         # Each vehicle reports on its own clock, every position_send_interval
         # from the moment its connection was established (independent timers,

@@ -108,4 +108,4 @@ def test_link_rates_in_runs_of_one_rsu():
         want[to] = hid_in[s_idx[to], r_idx[to]]
         want[fr] = hid_out[r_idx[fr], s_idx[fr]]
         assert np.array_equal(h.link_rates(n_rsu, s_idx, r_idx, load, own), want)
-        assert np.all(h._mark == -1)  # the scratch is left clean for the next call
+        assert np.all(h._mark == -1) and np.all(h._head == -1)  # the scratch is left clean for the next call

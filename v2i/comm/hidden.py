@@ -124,67 +124,140 @@ def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no c
 
 
 @njit(cache=True)
-def _rsu_end(s, r, n_rsu):  # pragma: no cover - compiled
-    """The RSU end of link ``s -> r`` whose table :func:`_link_rates` reads (-1 between vehicles)."""
-    if r < n_rsu:
-        return r
-    if s < n_rsu:
-        return s
-    return -1
-
-
-@njit(cache=True)
-def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark):  # pragma: no cover
+def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark, head):  # pragma: no cover
     """Hidden-terminal rate of each link: :func:`_entry` where an RSU is at one end, else the load difference.
 
     Between vehicles: ``max(load[r] - load[s] - own[s], 0)``; to an RSU
     ``r``: ``lambda(s -> r)``; from an RSU ``s`` to a vehicle: ``lambda(s -> r)``
-    of the outgoing table. ``mark`` (one entry per node, -1) holds the
-    position in its row of each neighbour of the RSU at hand, so the common
-    neighbours are found by one pass over the other end's row instead of a
-    merge of the two rows: the same terms, added in the same (ascending)
-    order. It is left as it came (-1 everywhere).
+    of the outgoing table. The links are taken RSU by RSU (each entry is a
+    sum of its own, so the order in which the links are computed changes
+    nothing): for an RSU with two links or more, ``mark`` (one entry per
+    node, -1) holds the position in its row of each neighbour of the RSU, so
+    the common neighbours of each link are found by one pass over the other
+    end's row instead of a merge of the two rows, the same terms added in the
+    same (ascending) order; a lone link is a merge (:func:`_entry`). ``head``
+    (one entry per RSU, -1) chains each RSU's links. Both scratch arrays are
+    left as they came (-1 everywhere).
     """
-    out = np.empty(s_idx.size)
-    cur = -1  # the RSU whose row is in mark
-    for p in range(s_idx.size):
+    n = s_idx.size
+    out = np.empty(n)
+    nxt = np.empty(n, np.int64)  # the next link at the same RSU (-1: the last)
+    rsus = np.empty(n, np.int64)  # the RSUs with links
+    n_rsus = 0
+    for p in range(n - 1, -1, -1):  # backwards, so that each RSU's chain runs forwards
         s, r = s_idx[p], r_idx[p]
         if r < n_rsu:
-            jj, a, left, right, base = r, s, c, q, a_sum[r]
+            jj = r
         elif s < n_rsu:
-            jj, a, left, right, base = s, r, q, c, q_rate[r]
+            jj = s
         else:
             v = load[r] - load[s] - own[s]
             out[p] = v if v > 0.0 else 0.0
             continue
-        if jj != cur:
-            # Marking the RSU's row pays only for a run of links at the same RSU (the beacons' candidates):
-            # a lone link is a merge of the two rows (_entry: the same terms in the same order).
-            run = 1
-            while run < 4 and p + run < s_idx.size and _rsu_end(s_idx[p + run], r_idx[p + run], n_rsu) == jj:
-                run += 1
-            if run < 4:
-                out[p] = _entry(ptr, col, left, right, base, a, jj, rate)
-                continue
-            if cur >= 0:
-                for y in range(ptr[cur], ptr[cur + 1]):
-                    mark[col[y]] = -1
-            for y in range(ptr[jj], ptr[jj + 1]):
-                mark[col[y]] = y
-            cur = jj
-        acc = 0.0
-        for x in range(ptr[a], ptr[a + 1]):
-            ka = col[x]
-            y = mark[ka]
-            if y >= 0:
-                av = rate[ka] if ka == jj else rate[ka] * right[y]
-                acc += left[x] * av
-        v = base - acc
-        out[p] = v if v > 0.0 else 0.0
-    if cur >= 0:
-        for y in range(ptr[cur], ptr[cur + 1]):
+        if head[jj] < 0:
+            rsus[n_rsus] = jj
+            n_rsus += 1
+        nxt[p] = head[jj]
+        head[jj] = p
+    for g in range(n_rsus):
+        jj = rsus[g]
+        first = head[jj]
+        head[jj] = -1
+        if nxt[first] < 0:  # a lone link: merge the two rows
+            s, r = s_idx[first], r_idx[first]
+            if r < n_rsu:
+                out[first] = _entry(ptr, col, c, q, a_sum[r], s, jj, rate)
+            else:
+                out[first] = _entry(ptr, col, q, c, q_rate[r], r, jj, rate)
+            continue
+        for y in range(ptr[jj], ptr[jj + 1]):
+            mark[col[y]] = y
+        p = first
+        while p >= 0:
+            s, r = s_idx[p], r_idx[p]
+            if r < n_rsu:
+                a, left, right, base = s, c, q, a_sum[r]
+            else:
+                a, left, right, base = r, q, c, q_rate[r]
+            acc = 0.0
+            for x in range(ptr[a], ptr[a + 1]):
+                ka = col[x]
+                y = mark[ka]
+                if y >= 0:
+                    av = rate[ka] if ka == jj else rate[ka] * right[y]
+                    acc += left[x] * av
+            v = base - acc
+            out[p] = v if v > 0.0 else 0.0
+            p = nxt[p]
+        for y in range(ptr[jj], ptr[jj + 1]):
             mark[col[y]] = -1
     return out
+
+
+@njit(cache=True)
+def _link_terms(xy, s_idx, r_idx, airtime, window, ptr, col, q, c, a_sum, q_rate, rate, n_rsu, load, own, mark, head):  # noqa: PLR0913  # pragma: no cover
+    """Per link: the coordinate differences ``xy[s] - xy[r]`` (m) and ``-lambda window airtime``.
+
+    ``lambda`` is the hidden-terminal rate of :func:`_link_rates`, the
+    exponent that of the overlap ``1 - exp(-lambda window airtime)``, in
+    that order of operations.
+    """
+    n = s_idx.size
+    dx = np.empty(n)
+    dy = np.empty(n)
+    for x in range(n):
+        s, r = s_idx[x], r_idx[x]
+        dx[x] = xy[s, 0] - xy[r, 0]
+        dy[x] = xy[s, 1] - xy[r, 1]
+    lam = _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark, head)
+    for x in range(n):
+        lam[x] = -lam[x] * window * airtime[x]
+    return dx, dy, lam
+
+
+def link_terms(tables, xy, n_rsu, s_idx, r_idx, airtime, window, load, own):
+    """What a batch of unicast links needs from the positions and the MAC state, in one compiled call.
+
+    Parameters
+    ----------
+    tables : HiddenTables or None
+        This position update's tables; None: every link takes the load
+        difference (:meth:`HiddenTables.link_rates`).
+    xy : (n, 2) float array
+        m, node positions.
+    n_rsu : int
+        RSUs (the first rows).
+    s_idx, r_idx : int64 arrays
+        Sender and receiver rows.
+    airtime : float array
+        s, each frame's airtime.
+    window : float
+        The vulnerable window, in airtimes.
+    load, own : float arrays
+        frames/s heard around each node, and its own.
+
+    Returns
+    -------
+    dx, dy, exponent : float arrays
+        ``xy[s] - xy[r]`` (m) per coordinate, and ``-lambda window airtime``
+        with ``lambda`` (frames/s) of :meth:`HiddenTables.link_rates`.
+    """
+    h = tables if tables is not None else _no_tables()
+    return _link_terms(
+        xy, s_idx, r_idx, airtime, float(window), h.ptr, h.col, h.q, h.c, h.a_sum, h.q_rate, h.rate,
+        n_rsu if tables is not None else 0, load, own, h._mark, h._head,
+    )  # fmt: skip
+
+
+_NO_TABLES = []
+
+
+def _no_tables() -> HiddenTables:
+    """Tables of no node, for links that all take the load difference (built once, on first use)."""
+    if not _NO_TABLES:
+        none = np.zeros(0, np.int64)
+        _NO_TABLES.append(HiddenTables(0, 0, none, none, np.zeros(0), np.zeros(0), np.zeros(0)))
+    return _NO_TABLES[0]
 
 
 class HiddenTables:
@@ -212,6 +285,7 @@ class HiddenTables:
         self.ptr, self.col, self.q, self.c = _csr(n, i, j, q, c, c is q)
         self.a_sum, self.q_rate = _row_sums(n_rsu, self.ptr, self.col, self.q, self.rate)
         self._mark = np.full(n, -1, np.int64)  # scratch of _link_rates
+        self._head = np.full(n_rsu, -1, np.int64)  # scratch of _link_rates
 
     def to_rsu(self, s_idx: np.ndarray, rsu_idx: np.ndarray) -> np.ndarray:
         """frames/s hidden from sender ``s`` at RSU ``j``: ``sum_k A[k, j] - (C A)[s, j]``, at least 0."""
@@ -247,4 +321,5 @@ class HiddenTables:
             load,
             own,
             self._mark,
+            self._head,
         )

@@ -71,6 +71,7 @@ HIDDEN_MARGIN_DB = 6.0
 _EMPTY = Delivered.empty()
 _NO_INT = np.zeros(0, np.int64)
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
+_NO_RETRIES = np.zeros((4, 0, 0))  # the retries' uniforms when no frame is retried
 
 
 class _Kernels:
@@ -374,7 +375,7 @@ class Statistical80211p(RadioModel):
         ``lambda(s -> j) = sum_k A[k, j] - (C A)[s, j]`` and
         ``lambda(j -> r) = (Q rate)[r] - (Q A_c)[r, j]`` with ``A_c[k, j] =
         rate_k c(k, j)``. Links between vehicles keep the neighbour-load
-        difference of :meth:`_hidden`.
+        difference of :meth:`_hidden_rate`.
         """
         n_rsu = self.nodes.rsu_ids.size
         n = self.nodes.ids.size
@@ -458,10 +459,6 @@ class Statistical80211p(RadioModel):
             return self._hid.link_rates(self.nodes.rsu_ids.size, s_idx, r_idx, self._fp_load, self._fp_rate)
         return np.maximum(self._fp_load[r_idx] - self._fp_load[s_idx] - self._fp_rate[s_idx], 0.0)
 
-    def _hidden(self, s_idx, r_idx, airtime) -> np.ndarray:
-        """Probability that a hidden sender's frame overlaps a frame of ``airtime`` (s) from ``s`` at ``r``."""
-        return 1.0 - np.exp(-self._hidden_rate(s_idx, r_idx) * self.hidden_window * airtime)
-
     def _links(self, s_idx, r_idx, airtime) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """Unicast frames with MAC ACKs and retries, all drawn at once.
 
@@ -485,44 +482,68 @@ class Statistical80211p(RadioModel):
         arrival : array
             s, from hand-over to the end of the first attempt that reached the addressee.
         """
+        from . import hidden, linkkernels as lk  # numba: loaded by the position update already
+
         n = s_idx.size
         a = self.mac_params.retry_limit
-        xy = self.nodes.xy
-        d = np.hypot(xy[s_idx, 0] - xy[r_idx, 0], xy[s_idx, 1] - xy[r_idx, 1])
+        s_idx = np.ascontiguousarray(s_idx, np.int64)
+        r_idx = np.ascontiguousarray(r_idx, np.int64)
+        airtime = np.ascontiguousarray(airtime, float)
+        # Per link, in one compiled call: the coordinate differences and the hidden-terminal overlap's
+        # exponent (_hidden: rates from the tables where an RSU is at one end, else the load difference).
+        dx, dy, expo = hidden.link_terms(
+            self._hid,
+            self.nodes.xy,
+            self.nodes.rsu_ids.size,
+            s_idx,
+            r_idx,
+            airtime,
+            self.hidden_window,
+            self._fp_load,
+            self._fp_rate,
+        )
         # An attempt is acknowledged when the frame and its MAC ACK both survive the fading
         # (independent draws, reciprocal mean power) and nothing collides; the frame reaches the
         # addressee (which hands it up once) at the first attempt whose frame survives, even
-        # when its MAC ACK is then lost and the sender tries again.
-        q = np.where(s_idx != r_idx, self._reception(s_idx, r_idx, d), 0.0)
-        pc = 1.0 - (1.0 - self._fp_p[s_idx]) * (1.0 - self._hidden(s_idx, r_idx, airtime))
+        # when its MAC ACK is then lost and the sender tries again. A frame to its own sender
+        # never gets through (q = 0, in first_pass).
+        q = self._reception(s_idx, r_idx, np.hypot(dx, dy))
+        e_hidden = np.exp(expo, out=expo)
         # Most frames get through at the first attempt: draw it for every frame, and the
         # retries only for those that need them (the same trials, far fewer draws).
         # Uniform columns: fading of the frame, collision, backoff, fading of the MAC ACK.
         u = self.rng.random((n, 4))
-        delivered, reach, tries, slots, reach_slots, clashes = sk.first_attempts(u, q, pc, float(self._cw1[0]))
-        rest = np.flatnonzero(~delivered)
-        if rest.size and a > 1:
-            # Attempts 2 .. a of the frames still unacknowledged: one (m, b) block per kind of draw.
-            u = self.rng.random((4, rest.size, a - 1))
-            sk.retries(u, rest, q, pc, self._cw1, delivered, reach, tries, slots, reach_slots, clashes)
+        delivered, reach, tries, slots, reach_slots, clashes, rest = lk.first_pass(
+            u, q, e_hidden, s_idx, r_idx, self._fp_p, float(self._cw1[0])
+        )
+        pc = e_hidden  # now each frame's collision probability
+        # Attempts 2 .. a of the frames still unacknowledged: one (m, b) block per kind of draw.
+        u = self.rng.random((4, rest.size, a - 1)) if rest.size and a > 1 else _NO_RETRIES
         # The frame reaches its addressee at the end of the attempt that got through (its MAC ACK
         # follows, but the data is handed up at the frame's end); each failed attempt adds the ACK
         # timeout.
-        delay, arrival = sk.timings(
-            tries,
+        delay, arrival, reached = lk.last_pass(
+            u,
+            rest,
+            q,
+            pc,
+            self._cw1,
+            delivered,
             reach,
+            tries,
             slots,
             reach_slots,
-            np.ascontiguousarray(airtime, float),
-            self._fp_load[s_idx],
-            self._fp_stretch[s_idx],
+            clashes,
+            airtime,
+            self._fp_load,
+            self._fp_stretch,
+            s_idx,
             0.5 * self.t_busy,
             self.aifs,
             0.5 * phy.SLOT_S,
             phy.SLOT_S,
             self.retry_gap,
         )
-        reached = reach > 0
         return delivered, delay, tries, clashes, reached, arrival
 
     def _first_wait(self, s_idx) -> np.ndarray:

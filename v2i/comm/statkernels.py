@@ -4,8 +4,9 @@
 exchanges as a few numpy operations on arrays of tens to hundreds of rows, so
 most of its time went to the overhead of the calls, not to the work. The
 kernels here run the parts that use only additions, multiplications,
-comparisons and sorting (the MAC retries after the uniforms are drawn, the
-TCP in-order release) as one compiled loop each, in the order of the numpy
+comparisons and sorting (the TCP in-order release, the broadcasts'
+outcomes; the unicast MAC attempts are in :mod:`~v2i.comm.linkkernels`) as
+one compiled loop each, in the order of the numpy
 formulation they replace, so that every result is the same to the bit. The
 reception probabilities and the hidden-terminal terms (``exp``) stay in
 numpy: a compiled ``exp`` may differ in the last bit. Imported where first
@@ -18,102 +19,6 @@ import numpy as np
 from numba import njit
 
 from v2i.sortedsearch import lower_bound
-
-
-@njit(cache=True)
-def first_attempts(u, q, pc, cw1_0):  # pragma: no cover - compiled
-    """The first attempt of each unicast frame, from its uniforms ``u`` (n, 4).
-
-    Columns of ``u``: fading of the frame, collision, backoff, fading of the
-    MAC ACK. Returns ``(delivered, reach, tries, slots, reach_slots,
-    clashes)``: acknowledged, attempt at which the frame first reached the
-    addressee (0: not yet), attempts made, backoff slots so far, the slots up
-    to the attempt that reached, and the attempts that collided.
-    """
-    n = q.size
-    delivered = np.empty(n, np.bool_)
-    reach = np.empty(n, np.int64)
-    tries = np.ones(n, np.int64)
-    slots = np.empty(n)
-    reach_slots = np.empty(n)
-    clashes = np.empty(n, np.int64)
-    for x in range(n):
-        clash = u[x, 1] < pc[x]
-        hit = (u[x, 0] < q[x]) and not clash
-        delivered[x] = hit and (u[x, 3] < q[x])
-        reach[x] = 1 if hit else 0
-        s = np.floor(u[x, 2] * cw1_0)
-        slots[x] = s
-        reach_slots[x] = s if hit else 0.0
-        clashes[x] = 1 if clash else 0
-    return delivered, reach, tries, slots, reach_slots, clashes
-
-
-@njit(cache=True)
-def retries(u, rest, q, pc, cw1, delivered, reach, tries, slots, reach_slots, clashes):  # pragma: no cover
-    """Attempts 2 .. ``retry_limit`` of the frames ``rest`` not acknowledged at the first, in place.
-
-    ``u`` (4, m, b): per kind of draw (fading, collision, backoff, ACK
-    fading), one row of ``b = retry_limit - 1`` attempts per frame of
-    ``rest``; ``cw1`` the contention window + 1 of every attempt. The
-    attempts stop at the first acknowledged one; the backoff slots add up
-    in attempt order (the cumulative sum of the numpy formulation).
-    """
-    m, b = u.shape[1], u.shape[2]
-    cum = np.empty(b)
-    for y in range(m):
-        x = rest[y]
-        qx, px = q[x], pc[x]
-        more = b
-        got = False
-        for k in range(b):
-            if (u[0, y, k] < qx) and not (u[1, y, k] < px) and (u[3, y, k] < qx):
-                more = k + 1
-                got = True
-                break
-        acc = 0.0
-        for k in range(b):
-            acc += np.floor(u[2, y, k] * cw1[1 + k])
-            cum[k] = acc
-        first_hit = -1
-        nclash = 0
-        for k in range(more):
-            clash = u[1, y, k] < px
-            if clash:
-                nclash += 1
-            elif first_hit < 0 and u[0, y, k] < qx:
-                first_hit = k
-        if first_hit >= 0 and reach[x] == 0:
-            reach[x] = 2 + first_hit
-            reach_slots[x] = slots[x] + cum[first_hit]
-        delivered[x] = got
-        tries[x] += more
-        slots[x] += cum[more - 1]
-        clashes[x] += nclash
-
-
-@njit(cache=True)
-def timings(tries, reach, slots, reach_slots, airtime, load, stretch, busy_k, aifs, half_slot, slot_s, retry_gap):  # noqa: PLR0913  # pragma: no cover
-    """s, per frame: delay to the end of the last attempt, and arrival at the end of the attempt that reached.
-
-    ``load`` and ``stretch`` are the sender's heard frame rate and backoff
-    stretch; ``busy_k`` half a busy period (see ``_first_wait``).
-    """  # pragma: no cover - compiled
-    n = tries.size
-    delay = np.empty(n)
-    arrival = np.empty(n)
-    for x in range(n):
-        busy = load[x] * busy_k
-        if busy > 1.0:
-            busy = 1.0
-        wait = busy * aifs + (1.0 - busy) * half_slot
-        st = slot_s * stretch[x]
-        t = tries[x]
-        r = reach[x]
-        delay[x] = wait + t * airtime[x] + (t - 1) * retry_gap + slots[x] * st
-        r1 = r - 1 if r > 1 else 0
-        arrival[x] = wait + r * airtime[x] + r1 * retry_gap + reach_slots[x] * st
-    return delay, arrival
 
 
 @njit(cache=True)

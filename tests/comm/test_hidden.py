@@ -76,7 +76,9 @@ def test_csr_rows_ascending(same):
     i, j = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
     q = rng.uniform(0, 1, i.size)
     c = q if same else rng.uniform(0, 1, i.size)
-    ptr, col, qv, cv = _csr(n, i, j, q, c, same)
+    rate = rng.exponential(20.0, n)
+    n_rsu = 7
+    ptr, col, qv, cv, a_sum, q_rate = _csr(n, n_rsu, i, j, q, c, same, rate)
     rows = np.concatenate([i, j, np.arange(n)])
     cols = np.concatenate([j, i, np.arange(n)])
     order = np.lexsort((cols, rows))
@@ -84,6 +86,16 @@ def test_csr_rows_ascending(same):
     assert np.array_equal(col, cols[order])
     assert np.array_equal(qv, np.concatenate([q, q, np.ones(n)])[order])
     assert np.array_equal(cv, np.concatenate([c, c, np.ones(n)])[order])
+    # The row sums, added in ascending column order as the rows of the finished table give them.
+    want_a = np.zeros(n_rsu)
+    want_q = np.zeros(n)
+    for r in range(n):
+        for x in range(ptr[r], ptr[r + 1]):
+            k = col[x]
+            want_q[r] += qv[x] * rate[k]
+            if r < n_rsu:
+                want_a[r] += rate[k] if k == r else rate[k] * qv[x]
+    assert np.array_equal(a_sum, want_a) and np.array_equal(q_rate, want_q)
 
 
 def test_link_rates_in_runs_of_one_rsu():

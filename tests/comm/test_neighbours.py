@@ -26,8 +26,9 @@ def test_differences_and_directed_pairs(spread):
         xy[::2] += 3e6
     for r in (50.0, 114.15, 227.75):
         want = pairs_within(xy, r, compiled=False)
-        pairs, dx, dy = pairs_within_dxy(xy, r)
-        assert np.array_equal(pairs, want)
+        pi, pj, dx, dy = pairs_within_dxy(xy, r)
+        assert pi.dtype == pj.dtype == np.int64
+        assert np.array_equal(pi, want[:, 0]) and np.array_equal(pj, want[:, 1])
         assert np.array_equal(dx, xy[want[:, 0], 0] - xy[want[:, 1], 0])
         assert np.array_equal(dy, xy[want[:, 0], 1] - xy[want[:, 1], 1])
         i, j = pairs_within_directed(xy, r)

@@ -86,3 +86,23 @@ def test_candidate_steps_are_numpy():
         assert np.array_equal(g, w)
     air = rng.uniform(1e-4, 1e-3, s_idx.size)
     assert np.array_equal(pk.hidden_exponent(lam[at], 2.0, air, mi), -lam[at] * 2.0 * air[mi])
+
+
+@pytest.mark.parametrize(
+    "vehicle_ids",
+    [
+        [10**9 + 7, 10**9 + 3, 10**9 + 7, 10**9 + 1],  # repeated ids: the stable order
+        [10**12, 10**9 + 5, 10**9, 10**10 + 3, 10**9 + 1],  # a span far above the count: the merge sort
+        [5, 40, 2, 30],  # vehicle ids below an RSU's: the whole table sorted
+        [3, 9, 12],  # a vehicle id equal to the last RSU's: the RSU first
+    ],
+)
+def test_renumber_orders(vehicle_ids):
+    rng = np.random.default_rng(1)
+    rsu_ids = np.array([0, 1, 3], np.int64)
+    ids = np.array(vehicle_ids, np.int64)
+    old_ids = np.array([0, 1, 3, 5, 10**9 + 3], np.int64)
+    args = (old_ids, rsu_ids, rng.uniform(0, 9, (3, 2)), ids, rng.uniform(0, 9, (ids.size, 2)),
+            rng.uniform(0, 9, old_ids.size), rng.uniform(0, 1, old_ids.size))  # fmt: skip
+    for g, w in zip(pk.renumber(*args), renumber_numpy(*args)):
+        assert g.dtype == w.dtype and np.array_equal(g, w)

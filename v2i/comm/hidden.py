@@ -20,12 +20,15 @@ from numba import njit
 
 
 @njit(cache=True)
-def _csr(n, i, j, q, c, same):  # pragma: no cover - compiled
+def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
     """Symmetric CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c`` (``same``: ``c`` is ``q``).
 
     Without a sort: the entries are first grouped by column (in any order
     within a column), then handed to their rows column by column, so each
-    row receives its columns in ascending order.
+    row receives its columns in ascending order. The row sums are added as
+    the entries arrive, so in ascending column order: ``sum_k A[k, j]`` per
+    RSU ``j`` (``A[k, j] = rate_k q(k, j)``, ``rate_j`` on the diagonal) and
+    ``(Q rate)[r]`` per node.
     """
     cnt = np.ones(n + 1, np.int64)
     cnt[n] = 0
@@ -36,56 +39,56 @@ def _csr(n, i, j, q, c, same):  # pragma: no cover - compiled
     for r in range(n):
         ptr[r + 1] = ptr[r] + cnt[r]
     # The off-diagonal entries grouped by column (the matrix is symmetric: the same counts as the rows),
-    # as pair numbers: + p + 1 for the entry (i, j) in column j, - p - 1 for (j, i) in column i.
+    # each as the row that holds it and its values: (i, j) in column j, (j, i) in column i.
     fill = ptr[:n].copy()
-    by_col = np.empty(ptr[n], np.int64)
+    m = ptr[n]
+    g_row = np.empty(m, np.int64)
+    g_q = np.empty(m)
+    g_c = g_q if same else np.empty(m)
     for p in range(i.size):
-        by_col[fill[j[p]]] = p + 1
-        fill[j[p]] += 1
-        by_col[fill[i[p]]] = -p - 1
-        fill[i[p]] += 1
-    col = np.empty(ptr[n], np.int64)
-    qv = np.empty(ptr[n])
-    cv = qv if same else np.empty(ptr[n])
+        a, b = i[p], j[p]
+        y = fill[b]
+        g_row[y] = a
+        g_q[y] = q[p]
+        if not same:
+            g_c[y] = c[p]
+        fill[b] = y + 1
+        y = fill[a]
+        g_row[y] = b
+        g_q[y] = q[p]
+        if not same:
+            g_c[y] = c[p]
+        fill[a] = y + 1
+    col = np.empty(m, np.int64)
+    qv = np.empty(m)
+    cv = qv if same else np.empty(m)
+    a_sum = np.zeros(n_rsu)
+    q_rate = np.zeros(n)
     out = ptr[:n].copy()
     for b in range(n):
         # Column b: the diagonal of row b, then the rows that hold b.
+        rb = rate[b]
         x = out[b]
         col[x] = b
         qv[x] = 1.0
         cv[x] = 1.0
         out[b] = x + 1
+        q_rate[b] += 1.0 * rb
+        if b < n_rsu:
+            a_sum[b] += rb
         for y in range(ptr[b], fill[b]):
-            e = by_col[y]
-            p = e - 1 if e > 0 else -e - 1
-            a = i[p] if e > 0 else j[p]
+            a = g_row[y]
             x = out[a]
             col[x] = b
-            qv[x] = q[p]
+            qp = g_q[y]
+            qv[x] = qp
             if not same:
-                cv[x] = c[p]
+                cv[x] = g_c[y]
             out[a] = x + 1
-    return ptr, col, qv, cv
-
-
-@njit(cache=True)
-def _row_sums(n_rsu, ptr, col, qv, rate):  # pragma: no cover - compiled
-    """``sum_k A[k, j]`` per RSU ``j`` and ``(Q rate)[r]`` per node, in ascending ``k``."""
-    n = ptr.size - 1
-    a_sum = np.zeros(n_rsu)
-    for jj in range(n_rsu):
-        acc = 0.0
-        for x in range(ptr[jj], ptr[jj + 1]):
-            k = col[x]
-            acc += rate[k] if k == jj else rate[k] * qv[x]
-        a_sum[jj] = acc
-    q_rate = np.zeros(n)
-    for r in range(n):
-        acc = 0.0
-        for x in range(ptr[r], ptr[r + 1]):
-            acc += qv[x] * rate[col[x]]
-        q_rate[r] = acc
-    return a_sum, q_rate
+            q_rate[a] += qp * rb
+            if a < n_rsu:
+                a_sum[a] += rb * qp
+    return ptr, col, qv, cv, a_sum, q_rate
 
 
 @njit(cache=True)
@@ -282,8 +285,7 @@ class HiddenTables:
         q = np.ascontiguousarray(q, float)
         c = q if c is q else np.ascontiguousarray(c, float)
         self.rate = np.ascontiguousarray(rate, float)
-        self.ptr, self.col, self.q, self.c = _csr(n, i, j, q, c, c is q)
-        self.a_sum, self.q_rate = _row_sums(n_rsu, self.ptr, self.col, self.q, self.rate)
+        self.ptr, self.col, self.q, self.c, self.a_sum, self.q_rate = _csr(n, n_rsu, i, j, q, c, c is q, self.rate)
         self._mark = np.full(n, -1, np.int64)  # scratch of _link_rates
         self._head = np.full(n_rsu, -1, np.int64)  # scratch of _link_rates
 

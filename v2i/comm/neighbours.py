@@ -16,7 +16,7 @@ from numba import njit
 
 @njit(cache=True)
 def _pairs_dxy(xy, r):  # pragma: no cover - compiled
-    """The pairs of :func:`pairs_within_compiled` and their coordinate differences ``xy[i] - xy[j]`` (m)."""
+    """The pairs ``(i, j)`` of :func:`pairs_within_compiled` as two columns, and their ``xy[i] - xy[j]`` (m)."""
     n = xy.shape[0]
     c0 = np.empty(n, np.int64)
     c1 = np.empty(n, np.int64)
@@ -82,7 +82,8 @@ def _pairs_dxy(xy, r):  # pragma: no cover - compiled
                 if b > first:
                     total += b - first
     r2 = r * r
-    res = np.empty((total, 2), np.int64)
+    pi = np.empty(total, np.int64)
+    pj = np.empty(total, np.int64)
     dx = np.empty(total)
     dy = np.empty(total)
     m = 0
@@ -96,30 +97,34 @@ def _pairs_dxy(xy, r):  # pragma: no cover - compiled
                 d0 = xa0 - xy[b, 0]
                 d1 = xa1 - xy[b, 1]
                 if d0 * d0 + d1 * d1 <= r2:
-                    res[m, 0] = a
-                    res[m, 1] = b
+                    pi[m] = a
+                    pj[m] = b
                     dx[m] = d0
                     dy[m] = d1
                     m += 1
-    return res[:m].copy(), dx[:m].copy(), dy[:m].copy()
+    # Views of the first m candidates: their buffers are freed with them.
+    return pi[:m], pj[:m], dx[:m], dy[:m]
 
 
 @njit(cache=True)
 def _pairs(xy, r):  # pragma: no cover - compiled
-    return _pairs_dxy(xy, r)[0]
+    pi, pj, _, _ = _pairs_dxy(xy, r)
+    res = np.empty((pi.size, 2), np.int64)
+    res[:, 0] = pi
+    res[:, 1] = pj
+    return res
 
 
 @njit(cache=True)
 def _directed(xy, r):  # pragma: no cover - compiled
-    pairs = _pairs_dxy(xy, r)[0]
-    k = pairs.shape[0]
+    pi, pj, _, _ = _pairs_dxy(xy, r)
+    k = pi.size
     i = np.empty(2 * k, np.int64)
     j = np.empty(2 * k, np.int64)
-    for x in range(k):
-        i[x] = pairs[x, 0]
-        j[x] = pairs[x, 1]
-        i[k + x] = pairs[x, 1]
-        j[k + x] = pairs[x, 0]
+    i[:k] = pi
+    i[k:] = pj
+    j[:k] = pj
+    j[k:] = pi
     return i, j
 
 
@@ -153,15 +158,15 @@ def pairs_within_directed(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndar
     return _directed(xy, float(r))
 
 
-def pairs_within_dxy(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """:func:`pairs_within_compiled` and, per pair ``(i, j)``, ``xy[i, 0] - xy[j, 0]`` and ``xy[i, 1] - xy[j, 1]`` (m).
+def pairs_within_dxy(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """The pairs of :func:`pairs_within_compiled` as ``i, j`` (int64) and ``xy[i] - xy[j]`` per coordinate (m).
 
     The differences are those the search compares with ``r``; ``np.hypot``
     of them is the pair's distance, as computed from the rows.
     """
     xy = np.ascontiguousarray(xy, float).reshape(-1, 2)
     if xy.shape[0] < 2 or not r > 0:
-        return np.zeros((0, 2), np.int64), np.zeros(0), np.zeros(0)
+        return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
     return _pairs_dxy(xy, float(r))
 
 

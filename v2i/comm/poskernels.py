@@ -19,6 +19,49 @@ from v2i.sortedsearch import lower_bound
 
 
 @njit(cache=True)
+def _vehicle_order(rsu_ids, vehicle_ids):  # pragma: no cover - compiled
+    """``(ok, order)``: the RSUs all come first, and the stable sorting permutation of ``vehicle_ids``.
+
+    When the RSU ids are ascending and none exceeds a vehicle id, the stable
+    sort of the RSUs then the vehicles is the RSUs followed by the vehicles'
+    stable sort. That sort is a counting sort of the ids (stable, so the
+    permutation of ``np.argsort(kind="stable")``) when their span is at most
+    a few times their number, else numba's merge sort.
+    """
+    n_veh = vehicle_ids.size
+    none = np.zeros(0, np.int64)
+    for a in range(1, rsu_ids.size):
+        if rsu_ids[a] < rsu_ids[a - 1]:
+            return False, none
+    if n_veh == 0:
+        return True, none
+    lo = vehicle_ids[0]
+    hi = lo
+    for a in range(n_veh):
+        v = vehicle_ids[a]
+        if v < lo:
+            lo = v
+        if v > hi:
+            hi = v
+    if rsu_ids.size and rsu_ids[rsu_ids.size - 1] > lo:
+        return False, none
+    span = hi - lo + 1
+    if span > 4 * n_veh + 4096:
+        return True, np.argsort(vehicle_ids, kind="mergesort")
+    start = np.zeros(span + 1, np.int64)
+    for a in range(n_veh):
+        start[vehicle_ids[a] - lo + 1] += 1
+    for k in range(span):
+        start[k + 1] += start[k]
+    order = np.empty(n_veh, np.int64)
+    for a in range(n_veh):
+        k = vehicle_ids[a] - lo
+        order[start[k]] = a
+        start[k] += 1
+    return True, order
+
+
+@njit(cache=True)
 def renumber(old_ids, rsu_ids, rsu_xy, vehicle_ids, vehicle_xy, old_frames, old_p):  # pragma: no cover - compiled
     """The new node table and what each node carries over from the old one.
 
@@ -45,29 +88,38 @@ def renumber(old_ids, rsu_ids, rsu_xy, vehicle_ids, vehicle_xy, old_frames, old_
         Per new node: the old value of the node, 0 for a new one.
     """
     n_rsu = rsu_ids.size
-    n = n_rsu + vehicle_ids.size
-    key = np.empty(n, np.int64)
-    pos = np.empty((n, 2))
-    for a in range(n_rsu):
-        key[a] = rsu_ids[a]
-        pos[a, 0] = rsu_xy[a, 0]
-        pos[a, 1] = rsu_xy[a, 1]
-    for a in range(vehicle_ids.size):
-        key[n_rsu + a] = vehicle_ids[a]
-        pos[n_rsu + a, 0] = vehicle_xy[a, 0]
-        pos[n_rsu + a, 1] = vehicle_xy[a, 1]
-    ordered = True
-    for a in range(1, n):
-        if key[a] < key[a - 1]:
-            ordered = False
-            break
-    if ordered:  # the usual case: RSUs first, vehicles by id
-        ids = key
-        xy = pos
+    n_veh = vehicle_ids.size
+    n = n_rsu + n_veh
+    ids = np.empty(n, np.int64)
+    xy = np.empty((n, 2))
+    ok, order = _vehicle_order(rsu_ids, vehicle_ids)
+    if ok:
+        # The usual case: the RSUs (sorted) come before every vehicle, then the vehicles in order.
+        for a in range(n_rsu):
+            ids[a] = rsu_ids[a]
+            xy[a, 0] = rsu_xy[a, 0]
+            xy[a, 1] = rsu_xy[a, 1]
+        for a in range(n_veh):
+            v = order[a]
+            ids[n_rsu + a] = vehicle_ids[v]
+            xy[n_rsu + a, 0] = vehicle_xy[v, 0]
+            xy[n_rsu + a, 1] = vehicle_xy[v, 1]
     else:
-        order = np.argsort(key, kind="mergesort")
-        ids = key[order]
-        xy = pos[order]
+        key = np.empty(n, np.int64)
+        pos = np.empty((n, 2))
+        for a in range(n_rsu):
+            key[a] = rsu_ids[a]
+            pos[a, 0] = rsu_xy[a, 0]
+            pos[a, 1] = rsu_xy[a, 1]
+        for a in range(n_veh):
+            key[n_rsu + a] = vehicle_ids[a]
+            pos[n_rsu + a, 0] = vehicle_xy[a, 0]
+            pos[n_rsu + a, 1] = vehicle_xy[a, 1]
+        every = np.argsort(key, kind="mergesort")
+        for a in range(n):
+            ids[a] = key[every[a]]
+            xy[a, 0] = pos[every[a], 0]
+            xy[a, 1] = pos[every[a], 1]
     frames = np.zeros(n)
     p0 = np.zeros(n)
     gone = np.empty(old_ids.size, np.int64)

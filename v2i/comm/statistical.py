@@ -384,8 +384,7 @@ class Statistical80211p(RadioModel):
         from .neighbours import pairs_within_dxy  # numba: imported where first needed
 
         # The distances from the coordinate differences the search compared (those of the rows).
-        pairs, dx, dy = pairs_within_dxy(self.nodes.xy, self.hidden_range)
-        i, j = pairs[:, 0], pairs[:, 1]
+        i, j, dx, dy = pairs_within_dxy(self.nodes.xy, self.hidden_range)
         d = np.hypot(dx, dy)
         q = self._reception(i, j, d)  # reciprocal path loss: one value per pair
         c = q if self.cs_dbm == self.sens_dbm else self._reception(i, j, d, self.cs_dbm - self.sens_dbm)

@@ -12,7 +12,9 @@ radio delivers fails here.
 The time is split in two: the position updates (the carrier-sense graph, the
 MAC fixed point, the hidden-terminal tables) and the message pipeline (every
 other call, and the draw of what was queued before each position update,
-which ``update_positions`` does first).
+which ``update_positions`` does first). ``links_s`` is the part of the
+pipeline spent drawing unicast frames (``_links``: fading, collisions, MAC
+retries and timings).
 
 ``--save PATH`` keeps the recording (a pickle) and ``--load PATH`` replays
 one, so that two versions of the model can be timed on the same calls.
@@ -112,10 +114,21 @@ def record(cfg: RunConfig) -> tuple[Statistical80211p, list, float]:
 
 
 def replay(model0: Statistical80211p, log: list) -> dict:
-    """CPU s of the calls replayed on a copy of ``model0``: total, position updates, message pipeline."""
+    """CPU s of the calls replayed on a copy of ``model0``: total, position updates, message pipeline, link draws."""
     model = copy.deepcopy(model0)
     clock = time.process_time
     total = positions = 0.0
+    links = [0.0]
+    draw = model._links
+
+    def timed_links(*args):
+        # The unicast link draws (part of the pipeline's time), timed on their own.
+        t0 = clock()
+        out = draw(*args)
+        links[0] += clock() - t0
+        return out
+
+    model._links = timed_links
     bad = []
     for k, (name, args, want) in enumerate(log):
         args = copy.deepcopy(args) if name == "attach" else _copy(args)  # the stream and rows as recorded
@@ -136,7 +149,7 @@ def replay(model0: Statistical80211p, log: list) -> dict:
             bad.append(k)
     if bad:
         raise AssertionError(f"{len(bad)} of {len(log)} calls differ from the recording, the first: {bad[0]}")
-    return {"total_s": total, "positions_s": positions, "pipeline_s": total - positions}
+    return {"total_s": total, "positions_s": positions, "pipeline_s": total - positions, "links_s": links[0]}
 
 
 def main() -> None:
@@ -185,7 +198,8 @@ def main() -> None:
     print(
         f"{meta['scenario']}, {meta['traffic']}, {meta['protocol']}, {meta['duration']:g} s: {len(log)} calls into "
         f"the statistical radio, replayed in {best['total_s']:.3f} s of CPU (best of {a.repeat}; every answer "
-        f"checked): message pipeline {best['pipeline_s']:.3f} s, position updates {best['positions_s']:.3f} s"
+        f"checked): message pipeline {best['pipeline_s']:.3f} s (of which unicast link draws {best['links_s']:.3f} s), "
+        f"position updates {best['positions_s']:.3f} s"
     )
 
 

@@ -38,20 +38,28 @@ def test_step_and_respond_are_numpy():
     p_old[:3] = [0.5, 1.0, 0.0]
     e = rng.uniform(0, 1, n)
     e[3] = 1e-12  # p close to 1: clipped
+    act = np.arange(0, n, 2)  # the stations whose pm and base are wanted
     for damped in (False, True):
-        move, p, pm, base = (np.empty(n) for _ in range(4))
-        mk.step(e, p_old, damped, move, p, pm, base)
+        move, p = np.empty(n), np.empty(n)
+        pm, base = np.empty(act.size), np.empty(act.size)
+        mk.step(e, p_old, damped, move, p, act, pm, base)
         p_new = 1.0 - e
         want = 0.5 * p_old + 0.5 * p_new if damped else p_new
         assert np.array_equal(move, p_new - p_old) and np.array_equal(p, want)
-        assert np.array_equal(pm, np.minimum(want, 1 - 1e-9)) and np.array_equal(base, 2.0 * pm)
+        assert np.array_equal(pm, np.minimum(want[act], 1 - 1e-9)) and np.array_equal(base, 2.0 * pm)
     half_w = (np.minimum(2.0 ** np.arange(7) * w, 2.0**m * w) - 1.0) / 2.0
     rate = rng.choice([0.0, 3.0, 3000.0], n)
     p[:2] = [0.5, 0.5 + 1e-7]  # the limit of eq. 7 and its neighbourhood
-    pm, base = mk.clip_p(p)
-    assert np.array_equal(pm, np.minimum(p, 1 - 1e-9)) and np.array_equal(base, 2.0 * pm)
-    out = np.empty((5, n))
-    moved = mk.respond(p, pm, base**m, rate, half_w, 1.3e-5, 4.2e-4, w, 2.0 / (w + 1.0 + m * w / 2.0), p_old, out)
+    rate[:2] = 3.0
+    act, place, _, _ = mk.offering(rate, np.zeros(0, np.int64), np.zeros(0, np.int64))
+    assert np.array_equal(act, np.flatnonzero(rate > 0)) and np.array_equal(place[act], np.arange(act.size))
+    assert np.all(place[rate == 0] == -1)
+    pm, base = np.empty(act.size), np.empty(act.size)
+    mk.clip_p(p, act, pm, base)
+    assert np.array_equal(pm, np.minimum(p[act], 1 - 1e-9)) and np.array_equal(base, 2.0 * pm)
+    out, arg = np.empty((5, n)), np.empty(act.size)
+    args = (half_w, 1.3e-5, 4.2e-4, w, 2.0 / (w + 1.0 + m * w / 2.0))
+    moved = mk.respond(p, pm, base**m, place, rate, *args, p_old, out, arg)
     assert moved == np.max(np.abs(p - p_old))
     backoff, tries = np.full(n, half_w[-1]), np.ones(n)
     for c in half_w[-2::-1]:
@@ -60,12 +68,25 @@ def test_step_and_respond_are_numpy():
     slot = (1.0 - p) * 1.3e-5 + p * 4.2e-4
     service = backoff * slot + tries * 4.2e-4
     rho = np.minimum(1.0, rate * service)
-    tau = rho * mac.bianchi_tau(pm, w, m)
+    tau = rho * mac.bianchi_tau(np.minimum(p, 1 - 1e-9), w, m)
     for row, want in enumerate((slot, service, rho, tau, -np.minimum(tau, 1 - 1e-12))):
         assert np.array_equal(out[row], want), row
+    assert np.array_equal(arg, out[4, act])
+    assert not np.any(np.signbit(out[3][rate == 0]))  # tau 0, not -0, where no frames are offered
     p_nan = p.copy()
     p_nan[5] = np.nan
-    assert np.isnan(mk.respond(p_nan, pm, base**m, rate, half_w, 1.3e-5, 4.2e-4, w, 0.1, p_old, out))
+    assert np.isnan(mk.respond(p_nan, pm, base**m, place, rate, *args, p_old, out, arg))
+
+
+def test_offering_keeps_the_pairs_to_stations_with_frames():
+    rng, i, j = graph(3)
+    rate = rng.choice([0.0, 4.0], 150)
+    act, place, ai, aj = mk.offering(rate, i, j)
+    keep = rate[j] > 0
+    assert np.array_equal(ai, i[keep]) and np.array_equal(act[aj], j[keep])
+    # The neighbours' sums over the kept pairs are those over all pairs of values 0 where no frames are offered.
+    v = np.where(rate > 0, np.log1p(-rng.uniform(0, 0.3, 150)), -0.0)
+    assert np.array_equal(mk.neighbour_sum(150, ai, aj, v[act]), np.bincount(i, weights=v[j], minlength=150))
 
 
 @pytest.mark.parametrize("seed", range(6))

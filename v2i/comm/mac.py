@@ -39,6 +39,7 @@ they stop doing so).
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -223,12 +224,20 @@ def finite_load_fixed_point(
     }
 
 
+@functools.lru_cache(maxsize=32)
+def _half_windows(w: int, m: int, attempts: int) -> np.ndarray:
+    """Mean backoff slots ``(W_k - 1) / 2`` of attempts ``k = 0 .. attempts - 1`` (as in :func:`mean_backoff_slots`)."""
+    k = np.arange(attempts)
+    return (np.minimum(2.0**k * w, 2.0**m * w) - 1.0) / 2.0
+
+
 def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, iterations, p0) -> dict:
     """:func:`finite_load_fixed_point` with the arithmetic of each iteration in compiled loops.
 
     The same iterations in the same order (:mod:`~v2i.comm.mackernels`):
-    ``log1p``, ``exp`` and eq. 7's power stay numpy calls on whole arrays,
-    and the dot products that decide the damping stay ``np.dot``.
+    ``log1p``, ``exp`` and eq. 7's power stay numpy calls on whole arrays
+    (the logarithm and the power of the stations that offer frames), and
+    the dot products that decide the damping stay ``np.dot``.
     """
     from . import mackernels as mk  # numba: imported where first needed
 
@@ -237,33 +246,37 @@ def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, ite
     pair_i = np.ascontiguousarray(pair_i, np.int64)
     pair_j = np.ascontiguousarray(pair_j, np.int64)
     tau_half = 2.0 / (w + 1.0 + m * w / 2.0)
-    k = np.arange(attempts)
-    half_w = (np.minimum(2.0**k * w, 2.0**m * w) - 1.0) / 2.0
+    half_w = _half_windows(w, m, attempts)
     slot_s = phy.SLOT_S
     p = np.zeros(n) if p0 is None else np.clip(np.asarray(p0, float), 0.0, 1.0)
-    pm, base = mk.clip_p(p)
-    # The kernels write into buffers: the response (slot, service, rho, tau, log1p's argument), and
-    # two of each iterate that outlives an iteration (p and p_old, the move and the last one).
+    # The logarithm and the power run over the stations that offer frames (mackernels.offering).
+    act, place, pair_i, pair_j = mk.offering(rate_hz, pair_i, pair_j)
+    na = act.size
+    # The kernels write into buffers: the response (slot, service, rho, tau, log1p's argument), the
+    # offering stations' min(p, P_CLIP), power base, power, log1p's argument and logarithm, and two of
+    # each iterate that outlives an iteration (p and p_old, the move and the last one).
     out = np.empty((5, n))
-    pw, lg = np.empty(n), np.empty(n)
-    mk.respond(p, pm, np.power(base, m, out=pw), rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p[:0], out)
+    pm, base, pw, arg, lg = (np.empty(na) for _ in range(5))
+    mk.clip_p(p, act, pm, base)
+    respond_args = (place, rate_hz, half_w, slot_s, t_busy_s, w, tau_half)
+    mk.respond(p, pm, np.power(base, m, out=pw), *respond_args, p[:0], out, arg)
     spare_p, move, last = np.empty(n), np.empty(n), None
     damped, mm_last = False, 0.0
     for _ in range(iterations):
         p_old, p = p, spare_p
-        s = mk.neighbour_sum(n, pair_i, pair_j, np.log1p(out[4], out=lg))
+        s = mk.neighbour_sum(n, pair_i, pair_j, np.log1p(arg, out=lg))
         e = np.exp(s, out=s)
-        mk.step(e, p_old, damped, move, p, pm, base)
+        mk.step(e, p_old, damped, move, p, act, pm, base)
         if not damped:
             # np.dot(last, last) is the previous iteration's np.dot(move, move): the same call on the same values.
             mm = np.dot(move, move)
             if last is not None and (np.dot(move, last) < 0 or mm > mm_last):
                 damped = True
-                mk.step(e, p_old, True, move, p, pm, base)
+                mk.step(e, p_old, True, move, p, act, pm, base)
             if last is None:
                 last = np.empty(n)
             last, move, mm_last = move, last, mm
-        moved = mk.respond(p, pm, np.power(base, m, out=pw), rate_hz, half_w, slot_s, t_busy_s, w, tau_half, p_old, out)
+        moved = mk.respond(p, pm, np.power(base, m, out=pw), *respond_args, p_old, out, arg)
         spare_p = p_old
         if moved < 1e-6:
             break

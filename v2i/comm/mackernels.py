@@ -6,7 +6,9 @@ operations per iteration; with ``compiled=True`` each iteration is three
 compiled loops around the three numpy calls it cannot do without, whose
 compiled (libm) versions could round differently from numpy's vectorised
 ones: ``log1p`` of ``-min(tau, 1 - 1e-12)``, ``exp`` of the neighbours' sum
-and the power ``(2 min(p, 1 - 1e-9))**m`` of Bianchi's eq. 7. Every other
+and the power ``(2 min(p, 1 - 1e-9))**m`` of Bianchi's eq. 7 (the logarithm
+and the power only for the stations that offer frames, :func:`offering`;
+numpy's results do not depend on an element's place in the array). Every other
 operation is an addition, multiplication, division or comparison done in
 the order of the numpy code, so the iterates (and the number of iterations)
 are the same to the bit (``tests/comm/test_mackernels.py``).
@@ -23,30 +25,71 @@ TAU_CLIP = 1 - 1e-12
 
 
 @njit(cache=True)
-def clip_p(p):  # pragma: no cover - compiled
-    """``(min(p, P_CLIP), 2 min(p, P_CLIP))``: the argument of eq. 7 and the base of its power."""
-    n = p.size
-    pm = np.empty(n)
-    base = np.empty(n)
+def offering(rate, pair_i, pair_j):  # pragma: no cover - compiled
+    """The stations that offer frames (``rate > 0``) and the pairs whose second end is one of them.
+
+    A station offering no frames has ``tau = 0``, so its ``log1p(-tau)``
+    (0) adds nothing to its neighbours' sums, and its power of eq. 7 is
+    not needed: the iteration's logarithm and power run over the stations
+    that offer frames only. Returns ``act`` (their rows, ascending),
+    ``place`` (per station, its index in ``act``, -1 if none) and the pairs
+    ``(i, place[j])`` with ``place[j] >= 0``, in their order (so each
+    station's sum adds the same non-zero terms in the same order).
+    """
+    n = rate.size
+    place = np.full(n, -1, np.int64)
+    na = 0
     for x in range(n):
-        v = p[x]
-        if v > P_CLIP:  # np.minimum keeps a nan
-            v = P_CLIP
-        pm[x] = v
-        base[x] = 2.0 * v
-    return pm, base
+        if rate[x] > 0.0:
+            place[x] = na
+            na += 1
+    act = np.empty(na, np.int64)
+    for x in range(n):
+        if place[x] >= 0:
+            act[place[x]] = x
+    k = 0
+    for e in range(pair_i.size):
+        if place[pair_j[e]] >= 0:
+            k += 1
+    ai = np.empty(k, np.int64)
+    aj = np.empty(k, np.int64)
+    k = 0
+    for e in range(pair_i.size):
+        pj = place[pair_j[e]]
+        if pj >= 0:
+            ai[k] = pair_i[e]
+            aj[k] = pj
+            k += 1
+    return act, place, ai, aj
 
 
 @njit(cache=True)
-def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half, p_old, out):  # pragma: no cover - compiled
+def clip_p(p, act, pm, base):  # pragma: no cover - compiled
+    """``min(p, P_CLIP)`` and twice it (the argument of eq. 7 and the base of its power) for the stations ``act``.
+
+    Written into ``pm`` and ``base``, one entry per station of ``act``.
+    """
+    for k in range(act.size):
+        v = p[act[k]]
+        if v > P_CLIP:  # np.minimum keeps a nan
+            v = P_CLIP
+        pm[k] = v
+        base[k] = 2.0 * v
+
+
+@njit(cache=True)
+def respond(p, pm, pw, place, rate, half_w, slot_s, t_busy, w, tau_half, p_old, out, arg):  # pragma: no cover
     """The stations' response to ``p``, the logarithm's argument and how far ``p`` moved.
 
     ``pm`` and ``pw`` are ``min(p, P_CLIP)`` and ``(2 pm)**m`` (numpy's
-    power); ``tau_half`` is the limit of eq. 7 at ``p = 1/2``. Writes into
-    the rows of ``out`` (5, n): the mean slot (s), the service time (s),
-    ``rho``, ``tau`` and ``-min(tau, TAU_CLIP)`` (for numpy's ``log1p``);
-    returns ``max |p - p_old|`` (nan if a difference is nan, as ``np.max``;
-    0 when ``p_old`` is empty).
+    power) of the stations that offer frames, at their ``place``
+    (:func:`offering`); ``tau_half`` is the limit of eq. 7 at ``p = 1/2``.
+    Writes into the rows of ``out`` (5, n): the mean slot (s), the service
+    time (s), ``rho``, ``tau`` (0 for a station offering no frames: ``rho``
+    is 0 and eq. 7 positive) and ``-min(tau, TAU_CLIP)``; into ``arg``, per
+    station offering frames, the latter (for numpy's ``log1p``). Returns
+    ``max |p - p_old|`` (nan if a difference is nan, as ``np.max``; 0 when
+    ``p_old`` is empty).
     """
     n = p.size
     last = half_w.size - 1
@@ -63,17 +106,22 @@ def respond(p, pm, pw, rate, half_w, slot_s, t_busy, w, tau_half, p_old, out):  
         r = rate[x] * sv
         if r > 1.0:
             r = 1.0
-        q = 1.0 - 2.0 * pm[x]
-        if abs(q) < 1e-6:
-            bt = tau_half
-        else:
-            bt = 2.0 * q / (q * (w + 1.0) + pm[x] * w * (1.0 - pw[x]))
-        t = r * bt
+        a = place[x]
+        t = 0.0
+        if a >= 0:
+            q = 1.0 - 2.0 * pm[a]
+            if abs(q) < 1e-6:
+                bt = tau_half
+            else:
+                bt = 2.0 * q / (q * (w + 1.0) + pm[a] * w * (1.0 - pw[a]))
+            t = r * bt
         out[0, x] = s
         out[1, x] = sv
         out[2, x] = r
         out[3, x] = t
         out[4, x] = -(TAU_CLIP if t > TAU_CLIP else t)
+        if a >= 0:
+            arg[a] = out[4, x]
     moved = 0.0
     if p_old.size:
         for x in range(n):
@@ -96,22 +144,18 @@ def neighbour_sum(n, pair_i, pair_j, v):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def step(e, p_old, damped, move, p, pm, base):  # pragma: no cover - compiled
+def step(e, p_old, damped, move, p, act, pm, base):  # pragma: no cover - compiled
     """``p_new = 1 - e`` (``e``: numpy's ``exp`` of the sum), the move from ``p_old`` and the next ``p``.
 
     Written into ``move`` and ``p``: the next ``p`` is ``p_new``, or ``0.5
-    p_old + 0.5 p_new`` when ``damped``; into ``pm`` and ``base``:
-    ``min(p, P_CLIP)`` and twice it (see :func:`clip_p`).
+    p_old + 0.5 p_new`` when ``damped``; into ``pm`` and ``base`` for the
+    stations ``act``: :func:`clip_p` of the next ``p``.
     """
     for x in range(e.size):
         pn = 1.0 - e[x]
         move[x] = pn - p_old[x]
-        v = 0.5 * p_old[x] + 0.5 * pn if damped else pn
-        p[x] = v
-        if v > P_CLIP:
-            v = P_CLIP
-        pm[x] = v
-        base[x] = 2.0 * v
+        p[x] = 0.5 * p_old[x] + 0.5 * pn if damped else pn
+    clip_p(p, act, pm, base)
 
 
 @njit(cache=True)

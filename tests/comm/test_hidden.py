@@ -121,3 +121,29 @@ def test_link_rates_in_runs_of_one_rsu():
         want[fr] = hid_out[r_idx[fr], s_idx[fr]]
         assert np.array_equal(h.link_rates(n_rsu, s_idx, r_idx, load, own), want)
         assert np.all(h._mark == -1) and np.all(h._head == -1)  # the scratch is left clean for the next call
+
+
+def test_link_rates_remembered_within_the_update():
+    """A second call asking for entries computed by the first reads them back: the same values."""
+    rng = np.random.default_rng(13)
+    n_rsu, n = 5, 220
+    pairs = pairs_within(rng.uniform(0, 500, (n, 2)), 150.0)
+    i, j = pairs[:, 0], pairs[:, 1]
+    q, c = rng.uniform(0, 1, i.size), rng.uniform(0, 1, i.size)
+    rate = rng.exponential(20.0, n)
+    hid_in, hid_out = dense_tables(n, n_rsu, i, j, q, c, rate)
+    h = HiddenTables(n, n_rsu, i, j, q, c, rate)
+    load, own = rng.uniform(0, 50, n), rng.uniform(0, 5, n)
+    assert np.all(np.isnan(h._memo))
+    for k in range(4):
+        size = (1, 3, 200, 200)[k]  # lone links (merged rows) and runs (a marked row)
+        rsu = rng.integers(0, n_rsu, size)
+        other = rng.integers(0, 40, size)  # few distinct ends: many entries asked for again
+        out = rng.uniform(size=size) < 0.5
+        s_idx, r_idx = np.where(out, rsu, other), np.where(out, other, rsu)
+        want = np.maximum(load[r_idx] - load[s_idx] - own[s_idx], 0.0)
+        to, fr = r_idx < n_rsu, (s_idx < n_rsu) & (r_idx >= n_rsu)
+        want[to] = hid_in[s_idx[to], r_idx[to]]
+        want[fr] = hid_out[r_idx[fr], s_idx[fr]]
+        assert np.array_equal(h.link_rates(n_rsu, s_idx, r_idx, load, own), want)
+    assert np.any(~np.isnan(h._memo))

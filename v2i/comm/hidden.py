@@ -127,7 +127,22 @@ def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no c
 
 
 @njit(cache=True)
-def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark, head):  # pragma: no cover
+def _slot(ptr, col, jj, a):  # pragma: no cover - compiled
+    """The position of column ``a`` in row ``jj`` (columns ascending), -1 if the row does not hold it."""
+    lo, hi = ptr[jj], ptr[jj + 1]
+    while lo < hi:
+        mid = (lo + hi) >> 1
+        if col[mid] < a:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if lo < ptr[jj + 1] and col[lo] == a else -1
+
+
+@njit(cache=True)
+def _link_rates(
+    ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark, head, memo
+):  # pragma: no cover
     """Hidden-terminal rate of each link: :func:`_entry` where an RSU is at one end, else the load difference.
 
     Between vehicles: ``max(load[r] - load[s] - own[s], 0)``; to an RSU
@@ -141,6 +156,12 @@ def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, 
     same (ascending) order; a lone link is a merge (:func:`_entry`). ``head``
     (one entry per RSU, -1) chains each RSU's links. Both scratch arrays are
     left as they came (-1 everywhere).
+
+    ``memo`` (2, entries of the RSU rows; nan: not computed yet) keeps each
+    entry once computed, at the position of the other end in the RSU's row
+    (row 0: links to the RSU, row 1: from it), for the later calls of the
+    same position update: the candidates of the beacons and the frames of
+    each instant ask for many of the same entries.
     """
     n = s_idx.size
     out = np.empty(n)
@@ -166,12 +187,22 @@ def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, 
         jj = rsus[g]
         first = head[jj]
         head[jj] = -1
-        if nxt[first] < 0:  # a lone link: merge the two rows
+        if nxt[first] < 0:  # a lone link: its memo, or a merge of the two rows
             s, r = s_idx[first], r_idx[first]
-            if r < n_rsu:
-                out[first] = _entry(ptr, col, c, q, a_sum[r], s, jj, rate)
+            to = r < n_rsu
+            a = s if to else r
+            y = _slot(ptr, col, jj, a)
+            k = 0 if to else 1
+            if y >= 0 and memo[k, y] == memo[k, y]:
+                out[first] = memo[k, y]
+                continue
+            if to:
+                v = _entry(ptr, col, c, q, a_sum[r], s, jj, rate)
             else:
-                out[first] = _entry(ptr, col, q, c, q_rate[r], r, jj, rate)
+                v = _entry(ptr, col, q, c, q_rate[r], r, jj, rate)
+            out[first] = v
+            if y >= 0:
+                memo[k, y] = v
             continue
         for y in range(ptr[jj], ptr[jj + 1]):
             mark[col[y]] = y
@@ -179,9 +210,14 @@ def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, 
         while p >= 0:
             s, r = s_idx[p], r_idx[p]
             if r < n_rsu:
-                a, left, right, base = s, c, q, a_sum[r]
+                a, left, right, base, k = s, c, q, a_sum[r], 0
             else:
-                a, left, right, base = r, q, c, q_rate[r]
+                a, left, right, base, k = r, q, c, q_rate[r], 1
+            ya = mark[a]
+            if ya >= 0 and memo[k, ya] == memo[k, ya]:
+                out[p] = memo[k, ya]
+                p = nxt[p]
+                continue
             acc = 0.0
             for x in range(ptr[a], ptr[a + 1]):
                 ka = col[x]
@@ -190,7 +226,10 @@ def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, 
                     av = rate[ka] if ka == jj else rate[ka] * right[y]
                     acc += left[x] * av
             v = base - acc
-            out[p] = v if v > 0.0 else 0.0
+            v = v if v > 0.0 else 0.0
+            out[p] = v
+            if ya >= 0:
+                memo[k, ya] = v
             p = nxt[p]
         for y in range(ptr[jj], ptr[jj + 1]):
             mark[col[y]] = -1
@@ -198,7 +237,9 @@ def _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, 
 
 
 @njit(cache=True)
-def _link_terms(xy, s_idx, r_idx, airtime, window, ptr, col, q, c, a_sum, q_rate, rate, n_rsu, load, own, mark, head):  # noqa: PLR0913  # pragma: no cover
+def _link_terms(
+    xy, s_idx, r_idx, airtime, window, ptr, col, q, c, a_sum, q_rate, rate, n_rsu, load, own, mark, head, memo
+):  # noqa: PLR0913  # pragma: no cover
     """Per link: the coordinate differences ``xy[s] - xy[r]`` (m) and ``-lambda window airtime``.
 
     ``lambda`` is the hidden-terminal rate of :func:`_link_rates`, the
@@ -212,7 +253,7 @@ def _link_terms(xy, s_idx, r_idx, airtime, window, ptr, col, q, c, a_sum, q_rate
         s, r = s_idx[x], r_idx[x]
         dx[x] = xy[s, 0] - xy[r, 0]
         dy[x] = xy[s, 1] - xy[r, 1]
-    lam = _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark, head)
+    lam = _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark, head, memo)
     for x in range(n):
         lam[x] = -lam[x] * window * airtime[x]
     return dx, dy, lam
@@ -248,7 +289,7 @@ def link_terms(tables, xy, n_rsu, s_idx, r_idx, airtime, window, load, own):
     h = tables if tables is not None else _no_tables()
     return _link_terms(
         xy, s_idx, r_idx, airtime, float(window), h.ptr, h.col, h.q, h.c, h.a_sum, h.q_rate, h.rate,
-        n_rsu if tables is not None else 0, load, own, h._mark, h._head,
+        n_rsu if tables is not None else 0, load, own, h._mark, h._head, h._memo,
     )  # fmt: skip
 
 
@@ -288,6 +329,7 @@ class HiddenTables:
         self.ptr, self.col, self.q, self.c, self.a_sum, self.q_rate = _csr(n, n_rsu, i, j, q, c, c is q, self.rate)
         self._mark = np.full(n, -1, np.int64)  # scratch of _link_rates
         self._head = np.full(n_rsu, -1, np.int64)  # scratch of _link_rates
+        self._memo = np.full((2, self.ptr[n_rsu]), np.nan)  # the entries computed so far (_link_rates)
 
     def to_rsu(self, s_idx: np.ndarray, rsu_idx: np.ndarray) -> np.ndarray:
         """frames/s hidden from sender ``s`` at RSU ``j``: ``sum_k A[k, j] - (C A)[s, j]``, at least 0."""
@@ -324,4 +366,5 @@ class HiddenTables:
             own,
             self._mark,
             self._head,
+            self._memo,
         )

@@ -93,6 +93,23 @@ class _Kernels:
 sk = _Kernels()
 
 
+_POSITION_KERNELS = []
+
+
+def _position_kernels():
+    """The compiled modules of the position update and the link draws (numba), imported on first use.
+
+    Returned as ``(hidden, linkkernels, mackernels, neighbours, poskernels)``;
+    held here after the first call, so the calls at each update and link
+    draw pay no import statement.
+    """
+    if not _POSITION_KERNELS:
+        from . import hidden, linkkernels, mackernels, neighbours, poskernels
+
+        _POSITION_KERNELS.append((hidden, linkkernels, mackernels, neighbours, poskernels))
+    return _POSITION_KERNELS[0]
+
+
 def pairs_within(xy: np.ndarray, r: float, compiled: bool = True) -> np.ndarray:
     """Pairs of points at most ``r`` (m) apart, each once as ``(i, j)`` with ``i != j``; shape (k, 2).
 
@@ -283,12 +300,12 @@ class Statistical80211p(RadioModel):
         # Everything handed over so far is drawn with the positions it was handed over under.
         self._due(t, drain=True)
         old_ids, old_frames, old_p = self.nodes.ids, self._frames_now, self._fp_p
-        from .poskernels import broken_by, renumber  # numba: imported where first needed
+        pk = _position_kernels()[4]
 
         # The node table (NodePositions.update) and, per node that stays, its frames counted over the
         # last interval and its last solution of the fixed point (the warm start of the next).
         nodes = self.nodes
-        new_ids, new_xy, gone, frames, p0 = renumber(
+        new_ids, new_xy, gone, frames, p0 = pk.renumber(
             old_ids, nodes.rsu_ids, nodes.rsu_xy, ids, np.ascontiguousarray(xy), old_frames, old_p
         )
         nodes.set_sorted(new_ids, new_xy)
@@ -298,7 +315,7 @@ class Statistical80211p(RadioModel):
         if gone.size:
             # The live connections with an end gone break (_break of the ends np.isin finds in gone).
             cn = self.conns
-            self._break_at(broken_by(gone, cn.src, cn.dst, cn.state, self._broken, cn.n, CLOSED), t)
+            self._break_at(pk.broken_by(gone, cn.src, cn.dst, cn.state, self._broken, cn.n, CLOSED), t)
         # Offered frame rate per station over the last interval.
         dt = (t - self._last_update) if self._last_update is not None else 0.0
         n = self.nodes.ids.size
@@ -319,11 +336,9 @@ class Statistical80211p(RadioModel):
             self._fp_stretch = np.ones(n)
             self._fp_load = np.zeros(n)
             return
-        from . import mackernels as mk  # numba: imported where first needed
-        from .neighbours import pairs_within_directed
-
+        _, _, mk, nb, _ = _position_kernels()
         # The carrier-sense pairs of pairs_within, each both ways.
-        i, j = pairs_within_directed(self.nodes.xy, self.cs_range)
+        i, j = nb.pairs_within_directed(self.nodes.xy, self.cs_range)
         if i.size == 0:
             self._fp_p = np.zeros(n)
             self._fp_stretch = np.ones(n)
@@ -381,19 +396,15 @@ class Statistical80211p(RadioModel):
         n = self.nodes.ids.size
         if n_rsu == 0 or n < 2:
             return
-        from .neighbours import pairs_within_dxy  # numba: imported where first needed
-
+        hidden, _, _, nb, _ = _position_kernels()
         # The distances from the coordinate differences the search compared (those of the rows).
-        i, j, dx, dy = pairs_within_dxy(self.nodes.xy, self.hidden_range)
+        i, j, dx, dy = nb.pairs_within_dxy(self.nodes.xy, self.hidden_range)
         d = np.hypot(dx, dy)
         q = self._reception(i, j, d)  # reciprocal path loss: one value per pair
         c = q if self.cs_dbm == self.sens_dbm else self._reception(i, j, d, self.cs_dbm - self.sens_dbm)
         # The entries of the links drawn are computed when asked for (docs/performance.md): the
-        # dense nodes x RSUs products cost O(pairs x RSUs) per update. Imported here: it compiles
-        # with numba, needed only with RSUs and traffic (`import v2i` stays light).
-        from .hidden import HiddenTables
-
-        self._hid = HiddenTables(n, n_rsu, i, j, q, c, rate)
+        # dense nodes x RSUs products cost O(pairs x RSUs) per update.
+        self._hid = hidden.HiddenTables(n, n_rsu, i, j, q, c, rate)
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, node row) of each of ``ids``; the row is 0 or the last where absent."""
@@ -481,8 +492,7 @@ class Statistical80211p(RadioModel):
         arrival : array
             s, from hand-over to the end of the first attempt that reached the addressee.
         """
-        from . import hidden, linkkernels as lk  # numba: loaded by the position update already
-
+        hidden, lk, _, _, _ = _position_kernels()
         n = s_idx.size
         a = self.mac_params.retry_limit
         s_idx = np.ascontiguousarray(s_idx, np.int64)

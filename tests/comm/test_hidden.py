@@ -34,6 +34,15 @@ def dense_tables(n, n_rsu, i, j, q, c, rate):
     return hid_in, hid_out
 
 
+def dense_link_rates(hid_in, hid_out, n_rsu, s_idx, r_idx, load, own):
+    """What ``HiddenTables.link_rates`` gives, read from the dense tables (the load difference between vehicles)."""
+    want = np.maximum(load[r_idx] - load[s_idx] - own[s_idx], 0.0)
+    to, fr = r_idx < n_rsu, (s_idx < n_rsu) & (r_idx >= n_rsu)
+    want[to] = hid_in[s_idx[to], r_idx[to]]
+    want[fr] = hid_out[r_idx[fr], s_idx[fr]]
+    return want
+
+
 @pytest.mark.parametrize("seed", range(6))
 @pytest.mark.parametrize("same", [True, False])
 def test_lookups_equal_the_dense_products(seed, same):
@@ -55,11 +64,9 @@ def test_lookups_equal_the_dense_products(seed, same):
     # A batch of links of every kind in one call: the tables, or the load difference between vehicles.
     ls, lr = rng.integers(0, n, 500), rng.integers(0, n, 500)
     load, own = rng.uniform(0, 50, n), rng.uniform(0, 5, n)
-    want = np.maximum(load[lr] - load[ls] - own[ls], 0.0)
-    to, fr = lr < n_rsu, (ls < n_rsu) & (lr >= n_rsu)
-    want[to] = hid_in[ls[to], lr[to]]
-    want[fr] = hid_out[lr[fr], ls[fr]]
-    assert np.array_equal(h.link_rates(n_rsu, ls, lr, load, own), want)
+    assert np.array_equal(
+        h.link_rates(n_rsu, ls, lr, load, own), dense_link_rates(hid_in, hid_out, n_rsu, ls, lr, load, own)
+    )
 
 
 def test_no_pairs():
@@ -115,10 +122,7 @@ def test_link_rates_in_runs_of_one_rsu():
         other = rng.integers(0, n, rsu.size)
         out = rng.uniform(size=rsu.size) < 0.5
         s_idx, r_idx = np.where(out, rsu, other), np.where(out, other, rsu)
-        want = np.maximum(load[r_idx] - load[s_idx] - own[s_idx], 0.0)
-        to, fr = r_idx < n_rsu, (s_idx < n_rsu) & (r_idx >= n_rsu)
-        want[to] = hid_in[s_idx[to], r_idx[to]]
-        want[fr] = hid_out[r_idx[fr], s_idx[fr]]
+        want = dense_link_rates(hid_in, hid_out, n_rsu, s_idx, r_idx, load, own)
         assert np.array_equal(h.link_rates(n_rsu, s_idx, r_idx, load, own), want)
         assert np.all(h._mark == -1) and np.all(h._head == -1)  # the scratch is left clean for the next call
 
@@ -141,9 +145,6 @@ def test_link_rates_remembered_within_the_update():
         other = rng.integers(0, 40, size)  # few distinct ends: many entries asked for again
         out = rng.uniform(size=size) < 0.5
         s_idx, r_idx = np.where(out, rsu, other), np.where(out, other, rsu)
-        want = np.maximum(load[r_idx] - load[s_idx] - own[s_idx], 0.0)
-        to, fr = r_idx < n_rsu, (s_idx < n_rsu) & (r_idx >= n_rsu)
-        want[to] = hid_in[s_idx[to], r_idx[to]]
-        want[fr] = hid_out[r_idx[fr], s_idx[fr]]
+        want = dense_link_rates(hid_in, hid_out, n_rsu, s_idx, r_idx, load, own)
         assert np.array_equal(h.link_rates(n_rsu, s_idx, r_idx, load, own), want)
     assert np.any(~np.isnan(h._memo))

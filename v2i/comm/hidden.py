@@ -18,6 +18,8 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from v2i.sortedsearch import lower_bound
+
 
 @njit(cache=True)
 def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
@@ -46,19 +48,14 @@ def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
     g_q = np.empty(m)
     g_c = g_q if same else np.empty(m)
     for p in range(i.size):
-        a, b = i[p], j[p]
-        y = fill[b]
-        g_row[y] = a
-        g_q[y] = q[p]
-        if not same:
-            g_c[y] = c[p]
-        fill[b] = y + 1
-        y = fill[a]
-        g_row[y] = b
-        g_q[y] = q[p]
-        if not same:
-            g_c[y] = c[p]
-        fill[a] = y + 1
+        for end in range(2):  # (i, j) in column j, then (j, i) in column i
+            a, b = (i[p], j[p]) if end == 0 else (j[p], i[p])
+            y = fill[b]
+            g_row[y] = a
+            g_q[y] = q[p]
+            if not same:
+                g_c[y] = c[p]
+            fill[b] = y + 1
     col = np.empty(m, np.int64)
     qv = np.empty(m)
     cv = qv if same else np.empty(m)
@@ -130,13 +127,8 @@ def _lookup(ptr, col, left, right, base, s, jr, rate, outgoing):  # pragma: no c
 def _slot(ptr, col, jj, a):  # pragma: no cover - compiled
     """The position of column ``a`` in row ``jj`` (columns ascending), -1 if the row does not hold it."""
     lo, hi = ptr[jj], ptr[jj + 1]
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if col[mid] < a:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo if lo < ptr[jj + 1] and col[lo] == a else -1
+    x = lo + lower_bound(col[lo:hi], a)
+    return x if x < hi and col[x] == a else -1
 
 
 @njit(cache=True)

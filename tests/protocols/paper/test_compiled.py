@@ -22,7 +22,7 @@ from v2i.protocols.paper.intersection import IntersectionApp
 from v2i.protocols.paper.vehicle import OPEN, VehicleApp
 from v2i.scenarios import single_junction
 from v2i.simulation import Simulation
-from v2i.types import EVENT_DTYPE, VEHICLE_BASE, Event, Kind, messages
+from v2i.types import EVENT_DTYPE, VEHICLE_BASE, Event, Kind, VehicleStates, messages
 
 
 def _same(a, b) -> bool:
@@ -163,7 +163,20 @@ def test_vehicle_receive_and_tick_as_numpy(kernels):
         for k in range(24):
             t = 0.5 * k
             ids = np.sort(rng.choice(n_trips, 20, replace=False)) if k % 6 == 0 else app.ids
-            app.observe(ids, rng.uniform(-200, 200, ids.size), rng.uniform(-200, 200, ids.size), ids % 4)
+            # A read in the backend's order (not by id), with unequipped vehicles among the rows.
+            read = np.concatenate([rng.permutation(ids), n_trips + np.arange(5)])
+            app.observe_states(
+                VehicleStates(
+                    id=read,
+                    x=rng.uniform(-200, 200, read.size),
+                    y=rng.uniform(-200, 200, read.size),
+                    speed=rng.uniform(0, 14, read.size),
+                    edge=(read % 4).astype(np.int32),
+                    pos=np.zeros(read.size),
+                    equipped=read < n_trips,
+                    depart_time=np.zeros(read.size),
+                )
+            )
             rx = rng.choice(ids, 25) + VEHICLE_BASE
             msgs = messages(
                 25, kind=beacon, src=rng.integers(0, 3, 25), dst=rx, recv=t + 0.01, x=rng.uniform(-50, 50, 25)
@@ -194,7 +207,7 @@ def test_vehicle_receive_and_tick_as_numpy(kernels):
     sent_kinds = {c[2][0] for c in calls_a if c[0] == "send"}  # a message row starts with its kind
     assert sent_kinds == {int(Kind.REPORT), int(Kind.REQUEST)}
     assert _same(a.map, b.map) and len(a.map)
-    for name in ("state", "target", "conn", "next_report"):
+    for name in ("state", "target", "conn", "next_report", "ids", "x", "y", "edge", "speed", "_at"):
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
 
 

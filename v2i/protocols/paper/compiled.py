@@ -9,7 +9,8 @@ with the numpy code's comparisons, assignments and arithmetic in its order
 
 * :func:`upsert` (with :func:`lex_order`, numpy's ``lexsort``) the dynamic
   map's upsert, :func:`expire` and :func:`drop_records` its deletions;
-* :func:`vehicle_receive` what a vehicle reads of a delivery (beacons,
+* :func:`vehicle_observe` the vehicles' fixes; :func:`vehicle_receive` what a
+  vehicle reads of a delivery (beacons,
   "elected" messages and its answers, connection events);
   :func:`plan_connections` and :func:`due_reports` its tick (and
   :func:`vehicle_tick`, the map's expiry and both);
@@ -164,6 +165,51 @@ def upsert(
         floats[row, 8 + depth + slot] = x[i]
         floats[row, 8 + 2 * depth + slot] = y[i]
     return ints, floats, m
+
+
+@njit(cache=True)
+def vehicle_observe(
+    vid, equipped, x, y, edge, speed, at, old, state, target, conn, idle
+):  # pragma: no cover - compiled
+    """:meth:`VehicleApp.observe <v2i.protocols.paper.vehicle.VehicleApp.observe>` of the equipped rows of a vehicle read.
+
+    Of the rows where ``equipped``: the trip rows ``vid`` sorted (they are
+    distinct, so any sort gives numpy's permutation) and their ``x``, ``y``,
+    ``edge``, ``speed`` in that order; ``at`` (trip -> index) moved from the
+    vehicles present before (``old``) to these, and the vehicles gone made
+    idle. Returns the five columns and the number of vehicles gone.
+    """
+    n = 0
+    for i in range(vid.size):
+        if equipped[i]:
+            n += 1
+    rows = np.empty(n, np.int64)
+    ids = np.empty(n, np.int64)
+    k = 0
+    for i in range(vid.size):
+        if equipped[i]:
+            rows[k], ids[k] = i, vid[i]
+            k += 1
+    order = np.argsort(ids)
+    for q in range(old.size):
+        at[old[q]] = -1
+    out_id = np.empty(n, np.int64)
+    out_x = np.empty(n)
+    out_y = np.empty(n)
+    out_edge = np.empty(n, np.int64)
+    out_speed = np.empty(n)
+    for q in range(n):
+        i = rows[order[q]]
+        out_id[q] = ids[order[q]]
+        at[out_id[q]] = q
+        out_x[q], out_y[q], out_edge[q], out_speed[q] = x[i], y[i], edge[i], speed[i]
+    gone = 0
+    for q in range(old.size):
+        v = old[q]
+        if at[v] < 0:
+            state[v], target[v], conn[v] = idle, -1, -1
+            gone += 1
+    return out_id, out_x, out_y, out_edge, out_speed, gone
 
 
 @njit(cache=True)

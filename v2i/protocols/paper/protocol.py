@@ -65,8 +65,7 @@ class PaperProtocol(RsuMapViews):
 
     def observe(self, vehicles: VehicleStates, t: float) -> None:
         """Take the GPS fixes at ``t`` (s) of the vehicles now in the network (positions in m, speeds in m/s)."""
-        eq = vehicles.equipped
-        self.vehicle_app.observe(vehicles.id[eq], vehicles.x[eq], vehicles.y[eq], vehicles.edge[eq], vehicles.speed[eq])
+        self.vehicle_app.observe_states(vehicles)
 
     def tick(self, comm: Any, t: float) -> None:
         """Do the periodic work at ``t`` (s): RSU advertisements, the OBUs' messages due within the tick."""

@@ -18,7 +18,7 @@ from __future__ import annotations
 import numpy as np
 
 from ...params import V2IParams
-from ...types import UNSET, VEHICLE_BASE, Event, Kind, messages
+from ...types import UNSET, VEHICLE_BASE, Event, Kind, VehicleStates, messages
 from .dynamic_map import LEAVING, DynamicMap, compiled
 
 _NO_INTS = np.zeros(0, np.int64)
@@ -104,6 +104,21 @@ class VehicleApp:
         self.y = np.asarray(y, float)[order]
         self.edge = np.asarray(edge, np.int64)[order]
         self.speed = np.full(order.size, np.nan) if speed is None else np.asarray(speed, float)[order]
+
+    def observe_states(self, vehicles: VehicleStates) -> None:
+        """:meth:`observe` of the equipped rows of ``vehicles`` (the same state, in one compiled loop where loaded)."""
+        kernels = compiled()
+        if kernels is None:
+            eq = vehicles.equipped
+            self.observe(vehicles.id[eq], vehicles.x[eq], vehicles.y[eq], vehicles.edge[eq], vehicles.speed[eq])
+            return
+        v = vehicles
+        self.ids, self.x, self.y, self.edge, self.speed, gone = kernels.vehicle_observe(
+            v.id, v.equipped, v.x, v.y, v.edge, v.speed, self._at, self.ids, self.state, self.target, self.conn, IDLE
+        )
+        m = self.map
+        if gone and len(m):  # its records are of the vehicles present at the last fix: drop the others'
+            m.remove_rows(self._at[m.owner] < 0)
 
     def _row(self, trip: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, index into ``self.ids``) of trip rows."""

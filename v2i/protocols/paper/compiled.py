@@ -10,16 +10,15 @@ with the numpy code's comparisons, assignments and arithmetic in its order
 * :func:`upsert` (with :func:`lex_order`, numpy's ``lexsort``) the dynamic
   map's upsert, :func:`expire` and :func:`drop_records` its deletions;
 * :func:`vehicle_observe` the vehicles' fixes; :func:`vehicle_receive` what a
-  vehicle reads of a delivery (beacons,
-  "elected" messages and its answers, connection events);
-  :func:`plan_connections` and :func:`due_reports` its tick (and
-  :func:`vehicle_tick`, the map's expiry and both);
+  vehicle reads of a delivery (beacons, "elected" messages and its answers,
+  connection events); :func:`plan_connections` and :func:`due_reports` its
+  tick (and :func:`vehicle_tick`, the map's expiry and both);
 * :func:`rsu_receive` what an RSU reads (the connection events, the RSU
   screen's check and the reports and requests it lets through), and
-  :func:`paper_receive` both sides in one call; :func:`beacons`,
-  :func:`elected_messages`, :func:`approaches` and :func:`synchronised` (and
-  :func:`table_columns`, the three at once) its tick, its elections and its
-  table;
+  :func:`paper_receive` both sides in one call; :func:`beacons` its tick
+  (and :func:`rsu_tick`, with the map's expiry); :func:`elected_messages`
+  its elections; :func:`approaches` and :func:`synchronised` (and
+  :func:`table_columns`, the two and the rest at once) its table;
 * :func:`screened` (the screen alone), :func:`bsm_inbox` and
   :func:`bsm_broadcasts` the ``bsm`` protocol's RSUs and vehicles (its
   headings' trigonometry stays numpy).
@@ -877,6 +876,19 @@ def beacons(next_beacon, rsus, xy, t, end, interval, payload, kind, unset):  # p
         r["x"], r["y"], r["stamp"] = xy[q, 0], xy[q, 1], s
         e += 1
     return out
+
+
+@njit(cache=True)
+def rsu_tick(
+    next_beacon, rsus, xy, t, end, interval, payload, kind, unset, ints, floats, m, cutoff
+):  # pragma: no cover
+    """:meth:`IntersectionApp.tick <v2i.protocols.paper.intersection.IntersectionApp.tick>` in one call.
+
+    The :func:`beacons` due, and the map's :func:`expire` (in place on its
+    first ``m`` rows); returns the beacons and the rows left.
+    """
+    out = beacons(next_beacon, rsus, xy, t, end, interval, payload, kind, unset)
+    return out, expire(ints, floats, m, cutoff)
 
 
 @njit(cache=True)

@@ -130,6 +130,12 @@ class DynamicMap:
         self._ibuf = self._i = ints
         self._fbuf = self._f = floats
 
+    def keep_rows(self, m: int) -> None:
+        """Keep the first ``m`` rows of the buffers, where a compiled loop dropped records in place."""
+        if m < len(self):
+            self.version += 1
+            self._i, self._f = self._ibuf[:m], self._fbuf[:m]
+
     def _set_rows(self, ints: np.ndarray, floats: np.ndarray, m: int) -> None:
         """Make ``ints`` and ``floats`` the buffers, of which the first ``m`` rows are the blocks."""
         self._ibuf, self._fbuf = ints, floats
@@ -412,10 +418,7 @@ class DynamicMap:
         """:meth:`remove` through the compiled loop (``owner``, ``key``: int64 arrays)."""
         m = len(self)
         if m:
-            left = kernels.drop_records(self._ibuf, self._fbuf, m, owner, key)
-            if left < m:
-                self.version += 1
-                self._set_rows(self._ibuf, self._fbuf, left)
+            self.keep_rows(kernels.drop_records(self._ibuf, self._fbuf, m, owner, key))
 
     def remove_owners(self, owners: np.ndarray) -> None:
         """Drop every record of the given owners."""
@@ -427,11 +430,7 @@ class DynamicMap:
         if len(self):
             kernels = compiled()
             if kernels is not None:
-                m = len(self)
-                left = kernels.expire(self._ibuf, self._fbuf, m, t - map_length - 1e-9)
-                if left < m:
-                    self.version += 1
-                    self._set_rows(self._ibuf, self._fbuf, left)
+                self.keep_rows(kernels.expire(self._ibuf, self._fbuf, len(self), t - map_length - 1e-9))
             else:
                 self.remove_rows(self._f[:, 1] < t - map_length - 1e-9)
 

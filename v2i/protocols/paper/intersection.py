@@ -112,8 +112,9 @@ class IntersectionApp:
     def tick(self, comm, t: float) -> None:
         """Beacons when due, and expiry of the maps."""
         kernels = compiled()
-        if kernels is not None:  # the same beacons and clocks in one compiled loop
-            out = kernels.beacons(
+        if kernels is not None:  # the same beacons and clocks, and the expiry, in one compiled loop
+            m = self.map
+            out, left = kernels.rsu_tick(
                 self.next_beacon,
                 self.rsus,
                 self.xy,
@@ -123,10 +124,14 @@ class IntersectionApp:
                 self.p.payload_bytes,
                 _BEACON,
                 UNSET,
+                m._ibuf,
+                m._fbuf,
+                len(m),
+                t - self.p.map_length - 1e-9,
             )
             if out.size:
                 comm.broadcast(out, t)
-            self.map.expire(t, self.p.map_length)
+            m.keep_rows(left)
             return
         due = (self.next_beacon < t + self.tick_length - 1e-9).nonzero()[0]
         if due.size:

@@ -297,9 +297,7 @@ class VehicleApp:
                 _REPORT,
                 UNSET,
             )
-            if left < n:
-                m.version += 1
-                m._set_rows(m._ibuf, m._fbuf, left)
+            m.keep_rows(left)
             if drop.size:
                 comm.close(closed, t)
             if veh.size:

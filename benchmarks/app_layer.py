@@ -69,12 +69,28 @@ class _Comm:
         self.calls += 1
         return answer
 
-    def __getattr__(self, name):
-        if name in ("broadcast", "send", "unicast", "connect", "close", "advance"):
-            return lambda *args: self._call(name, args)
-        if name == "update_positions":
-            return lambda *args: self._call(name, ())
-        raise AttributeError(name)
+    # The radio's methods as methods (not looked up through __getattr__ at each call): the
+    # replay's own cost is what it adds to the layer's figure.
+    def broadcast(self, *args):
+        return self._call("broadcast", args)
+
+    def send(self, *args):
+        return self._call("send", args)
+
+    def unicast(self, *args):
+        return self._call("unicast", args)
+
+    def connect(self, *args):
+        return self._call("connect", args)
+
+    def close(self, *args):
+        return self._call("close", args)
+
+    def advance(self, *args):
+        return self._call("advance", args)
+
+    def update_positions(self, *args):
+        return self._call("update_positions", ())
 
 
 def record(cfg: RunConfig):

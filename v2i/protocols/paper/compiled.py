@@ -189,7 +189,7 @@ def vehicle_observe(
         if equipped[i]:
             rows[k], ids[k] = i, vid[i]
             k += 1
-    order = np.argsort(ids)
+    order = np.argsort(ids, kind="mergesort")  # faster than numba's quicksort on a read in lane order
     for q in range(old.size):
         at[old[q]] = -1
     out_id = np.empty(n, np.int64)

@@ -15,7 +15,8 @@ with the numpy code's comparisons, assignments and arithmetic in its order
   tick (and :func:`vehicle_tick`, the map's expiry and both);
 * :func:`rsu_receive` what an RSU reads (the connection events, the RSU
   screen's check and the reports and requests it lets through), and
-  :func:`paper_receive` both sides in one call; :func:`beacons` its tick
+  :func:`paper_receive` both sides in one call (and :func:`upsert_delivery`
+  both maps' updates); :func:`beacons` its tick
   (and :func:`rsu_tick`, with the map's expiry); :func:`elected_messages`
   its elections; :func:`approaches` and :func:`synchronised` (and
   :func:`table_columns`, the two and the rest at once) its table;
@@ -209,6 +210,78 @@ def vehicle_observe(
             state[v], target[v], conn[v] = idle, -1, -1
             gone += 1
     return out_id, out_x, out_y, out_edge, out_speed, gone
+
+
+@njit(cache=True)
+def upsert_delivery(
+    v_ints,
+    v_floats,
+    v_m,
+    v_depth,
+    v_si,
+    v_sf,
+    nb,
+    v_r,
+    r_ints,
+    r_floats,
+    r_m,
+    r_depth,
+    r_si,
+    r_sf,
+    nr,
+    r_r,
+    eps,
+    app,
+    leaving,
+):  # pragma: no cover - compiled
+    """Both maps' :func:`upsert` of what :func:`paper_receive` selected, in one call.
+
+    The vehicles' map takes the ``nb`` beacons of ``v_si``, ``v_sf`` (trip,
+    RSU; reception time, position), the RSUs' map the ``nr`` reports of
+    ``r_si``, ``r_sf`` (RSU, sender, connection; stamp, position, reception
+    time, speed); ``v_r`` and ``r_r`` are their distances (numpy's
+    ``hypot``). Returns each map's buffers and rows.
+    """
+    none_i = np.empty(0, np.int64)
+    none_f = np.empty(0)
+    heard = v_sf[0, :nb]
+    v_ints, v_floats, v_m = upsert(
+        v_ints,
+        v_floats,
+        v_m,
+        v_depth,
+        v_si[0, :nb],
+        v_si[1, :nb],
+        heard,
+        v_sf[1, :nb],
+        v_sf[2, :nb],
+        heard,
+        none_i,
+        none_f,
+        v_r,
+        eps,
+        app,
+        leaving,
+    )
+    r_ints, r_floats, r_m = upsert(
+        r_ints,
+        r_floats,
+        r_m,
+        r_depth,
+        r_si[0, :nr],
+        r_si[1, :nr],
+        r_sf[0, :nr],
+        r_sf[1, :nr],
+        r_sf[2, :nr],
+        r_sf[3, :nr],
+        r_si[2, :nr],
+        r_sf[4, :nr],
+        r_r,
+        eps,
+        app,
+        leaving,
+    )
+    return v_ints, v_floats, v_m, r_ints, r_floats, r_m
 
 
 @njit(cache=True)

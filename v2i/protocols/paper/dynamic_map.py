@@ -261,6 +261,11 @@ class DynamicMap:
         )
         self._set_rows(ints, floats, m)
 
+    def took(self, ints: np.ndarray, floats: np.ndarray, m: int) -> None:
+        """Take the buffers and rows a compiled upsert of this map returned (its records changed)."""
+        self.version += 1
+        self._set_rows(ints, floats, m)
+
     def _rows(self, ck, owner, key, heard) -> np.ndarray:
         """Rows of the sorted, distinct keys ``ck``, inserting the absent ones (``fst`` = ``lst`` = ``heard``)."""
         pos, hit = self._locate(ck)

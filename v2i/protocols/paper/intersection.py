@@ -213,11 +213,11 @@ class IntersectionApp:
         )
         self.received(kernels, nr, nq, nd)
 
-    def received(self, kernels, nr: int, nq: int, nd: int) -> None:
-        """After the compiled receive: the ``nr`` reports into the map, the ``nq`` requests queued, the ``nd`` closes."""
+    def received(self, kernels, nr: int, nq: int, nd: int, mapped: bool = False) -> None:
+        """After the compiled receive: the ``nr`` reports into the map (unless ``mapped``), the ``nq`` requests queued, the ``nd`` closes."""
         self.screen.count_rejected()
         si, sf = self._si, self._sf
-        if nr:
+        if nr and not mapped:
             self.map.upsert_columns(
                 kernels, si[0, :nr], si[1, :nr], sf[0, :nr], sf[1, :nr], sf[2, :nr], sf[3, :nr], si[2, :nr], sf[4, :nr]
             )

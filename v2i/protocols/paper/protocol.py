@@ -28,7 +28,8 @@ from ...scenario import Network
 from ...types import UNSET, VEHICLE_BASE, Delivered, Event, Kind, VehicleStates
 from ..base import RsuMapViews
 from ..screen import screen_tables
-from .dynamic_map import compiled
+from .dynamic_map import _EPS as MAP_EPS
+from .dynamic_map import APPROACHING, LEAVING, compiled
 from .intersection import IntersectionApp
 from .vehicle import IDLE, OPEN, VehicleApp
 
@@ -124,8 +125,36 @@ class PaperProtocol(RsuMapViews):
             t,
             UNSET,
         )
-        va.received(kernels, nb, answers, n_open, comm, t)
-        ra.received(kernels, nr, nq, nd)
+        mapped = bool(nb and nr)
+        if mapped:  # both maps change: their upserts in one compiled call, the distances numpy's
+            vm, rm = va.map, ra.map
+            v_r = np.hypot(v_sf[1, :nb], v_sf[2, :nb])
+            r_r = np.hypot(r_sf[1, :nr], r_sf[2, :nr])
+            vi, vf, v_m, ri, rf, r_m = kernels.upsert_delivery(
+                vm._ibuf,
+                vm._fbuf,
+                len(vm),
+                vm.depth,
+                v_si,
+                v_sf,
+                nb,
+                v_r,
+                rm._ibuf,
+                rm._fbuf,
+                len(rm),
+                rm.depth,
+                r_si,
+                r_sf,
+                nr,
+                r_r,
+                MAP_EPS,
+                APPROACHING,
+                LEAVING,
+            )
+            vm.took(vi, vf, v_m)
+            rm.took(ri, rf, r_m)
+        va.received(kernels, nb, answers, n_open, comm, t, mapped)
+        ra.received(kernels, nr, nq, nd, mapped)
 
     def elected(self, comm: Any, junctions: np.ndarray, vehicles: np.ndarray, t: float) -> None:
         """Tell vehicle ``vehicles[i]`` (trip row) it was elected at junction ``junctions[i]`` at ``t`` (s)."""

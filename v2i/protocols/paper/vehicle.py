@@ -179,10 +179,12 @@ class VehicleApp:
         """The constants of :func:`~v2i.protocols.paper.compiled.vehicle_receive` at ``t`` (s), in its order."""
         return (VEHICLE_BASE, _BEACON, _ELECTED, _REQUEST, _ESTABLISHED, OPEN, IDLE, self.p.payload_bytes, t, UNSET)
 
-    def received(self, kernels, nb: int, answers: np.ndarray, n_open: int, comm, t: float) -> None:
-        """After the compiled receive: the ``nb`` beacons into the map, the answers sent, the report phases drawn."""
+    def received(
+        self, kernels, nb: int, answers: np.ndarray, n_open: int, comm, t: float, mapped: bool = False
+    ) -> None:
+        """After the compiled receive: the ``nb`` beacons into the map (unless ``mapped``), the answers sent, the report phases drawn."""
         si, sf = self._si, self._sf
-        if nb:
+        if nb and not mapped:
             heard = sf[0, :nb]
             self.map.upsert_columns(
                 kernels, si[0, :nb], si[1, :nb], heard, sf[1, :nb], sf[2, :nb], heard, _NO_INTS, _NO_FLOATS

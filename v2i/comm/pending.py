@@ -223,11 +223,27 @@ def split(msgs: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarra
     return msgs[~later], msgs[keep], tau[keep], int((~finite).sum())
 
 
-class PendingRows:
-    """Rows queued until their hand-over time, per operation, in arrival order (a :class:`RowPool` each)."""
+def time_order(t: np.ndarray) -> np.ndarray | None:
+    """The stable order of the times ``t`` (s), or None when they are already non-decreasing."""
+    if t.size > 1 and (np.diff(t) < 0).any():
+        return np.argsort(t, kind="stable")
+    return None
 
-    def __init__(self) -> None:
+
+class PendingRows:
+    """Rows queued until their hand-over time, per operation, in arrival order (a :class:`RowPool` each).
+
+    Parameters
+    ----------
+    order : callable, optional
+        ``order(t)``: the stable order of the hand-over times ``t`` (s), or
+        None (or an empty array) when they are in order already;
+        :func:`time_order` by default (a compiled one gives the same order).
+    """
+
+    def __init__(self, order=None) -> None:
         self._pools = [RowPool("tau", msg=MESSAGE_DTYPE, tau=float) for _ in (BROADCAST, UNICAST, SEND)]
+        self._order = order or time_order
         self.min_tau = math.inf
         """s, earliest hand-over time waiting (inf: none): lets callers skip :meth:`take`."""
 
@@ -255,9 +271,9 @@ class PendingRows:
                 continue
             cols = pool.take_due(until)
             mo, to = cols["msg"], cols["tau"]
-            if to.size > 1 and (np.diff(to) < 0).any():
-                order = np.argsort(to, kind="stable")
-                mo, to = take_rows(mo, order), to[order]
+            order = self._order(to)
+            if order is not None and order.size:
+                mo, to = mo.take(order), to.take(order)
             out.append((op, mo, to))
         self.min_tau = min(p.min_key for p in self._pools)
         return out

@@ -72,6 +72,8 @@ _EMPTY = Delivered.empty()
 _NO_INT = np.zeros(0, np.int64)
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
 _NO_RETRIES = np.zeros((4, 0, 0))  # the retries' uniforms when no frame is retried
+#: np.sum of a 1-D array without its Python wrapper (the same pairwise sum).
+_SUM = np.add.reduce
 
 
 class _Kernels:
@@ -108,6 +110,11 @@ def _position_kernels():
 
         _POSITION_KERNELS.append((hidden, linkkernels, mackernels, neighbours, poskernels))
     return _POSITION_KERNELS[0]
+
+
+def _time_order(t: np.ndarray) -> np.ndarray:
+    """:func:`~v2i.comm.statkernels.time_order` (the stable order of ``t``; empty when in order)."""
+    return sk.time_order(t)
 
 
 def pairs_within(xy: np.ndarray, r: float, compiled: bool = True) -> np.ndarray:
@@ -265,7 +272,7 @@ class Statistical80211p(RadioModel):
         )
         self._hs = RowPool("due", conn=np.int64, due=float, tries=np.int64)
         self._ev = RowPool("t", conn=np.int64, event=np.int8, t=float)
-        self._app = PendingRows()  # application rows waiting for their hand-over time
+        self._app = PendingRows(_time_order)  # application rows waiting for their hand-over time
         # Frame exchanges handed over but not drawn yet (see _flush), by kind, and their earliest time.
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
         self._q_min = math.inf
@@ -579,13 +586,15 @@ class Statistical80211p(RadioModel):
         ex["frames"] += nt + nd
 
     # -- UDP ---------------------------------------------------------------------
-    def _valid_sizes(self, msgs: np.ndarray, transport: str) -> np.ndarray:
-        ok = (msgs["size"] >= 0) & (msgs["size"] <= phy.MAX_PAYLOAD_B[transport])
-        bad = int((~ok).sum())
-        if bad:
-            self._stats.extra["oversize"] += bad
-            self._stats.dropped += bad
-        return ok
+    def _valid_sizes(self, msgs: np.ndarray, transport: str) -> np.ndarray | None:
+        """The rows of ``msgs`` whose size fits one ``transport`` datagram (None: all); the others are counted."""
+        size, hi = msgs["size"], phy.MAX_PAYLOAD_B[transport]
+        bad = sk.outside(size, hi)
+        if not bad:
+            return None
+        self._stats.extra["oversize"] += bad
+        self._stats.dropped += bad
+        return (size >= 0) & (size <= hi)
 
     def broadcast(self, msgs, t) -> None:
         """UDP broadcast of each row of ``msgs`` from ``msgs['src']``, handed over at ``max(t, row['sent'])`` (s)."""
@@ -593,7 +602,8 @@ class Statistical80211p(RadioModel):
         if msgs.size == 0:
             return
         now = self._defer(BROADCAST, msgs, t)
-        self._broadcast(now, np.full(now.size, t))
+        if now.size:
+            self._broadcast(now, np.full(now.size, t))
 
     def _broadcast(self, msgs, at) -> None:
         """Broadcasts handed to the stack at ``at`` (s, one time per row): queued for :meth:`_flush`."""
@@ -605,7 +615,7 @@ class Statistical80211p(RadioModel):
             return
         self._stats.udp_sent += msgs.size
         ok = self._valid_sizes(msgs, "udp")
-        if not ok.all():
+        if ok is not None:
             msgs, at = take_rows(msgs, ok), at[ok]
         if msgs.size:
             self._queue(kind, (msgs, at), float(at[0]))
@@ -701,7 +711,8 @@ class Statistical80211p(RadioModel):
         if msgs.size == 0:
             return
         now = self._defer(UNICAST, msgs, t)
-        self._unicast(now, np.full(now.size, t))
+        if now.size:
+            self._unicast(now, np.full(now.size, t))
 
     def _unicast(self, msgs, at) -> None:
         """Unicast datagrams handed to the stack at ``at`` (s, one time per row): queued for :meth:`_flush`."""
@@ -726,7 +737,8 @@ class Statistical80211p(RadioModel):
         if msgs.size == 0:
             return
         now = self._defer(SEND, msgs, t)
-        self._send(now, np.full(now.size, t))
+        if now.size:
+            self._send(now, np.full(now.size, t))
 
     def _send(self, msgs, at) -> None:
         """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing).
@@ -1025,26 +1037,20 @@ class Statistical80211p(RadioModel):
         if min(self._ev.min_key, self._udp.min_key, self._pool_wake) > until:
             return _EMPTY
         events = self._events_due(until) if self._ev.min_key <= until else _EMPTY.events
-        parts = []
-        if self._udp.min_key <= until:
-            u = self._udp.take_due(until)["msg"]
-            present, _ = self._index(u["dst"])
-            if not present.all():
-                self._stats.dropped += int((~present).sum())
-                u = take_rows(u, present)
-            self._stats.udp_received += u.size
-            parts.append(u)
+        u = self._udp.take_due(until)["msg"] if self._udp.min_key <= until else _NO_MSG
         # TCP: in-order release (head-of-line blocking).
         tcp_out = self._release(until)
-        if tcp_out.size:
-            parts.append(tcp_out)
-        if not parts:
-            msgs = _EMPTY.messages
-        else:
-            msgs = join(parts)
-            recv = msgs["recv"]
-            if msgs.size > 1 and (np.diff(recv) < 0).any():
-                msgs = take_rows(msgs, np.argsort(recv, kind="stable"))
+        if not (u.size or tcp_out.size):
+            return Delivered(_EMPTY.messages, events)
+        # Datagrams to nodes gone meanwhile are lost; the rest by reception time (stable).
+        keep, order = sk.delivery_order(self.nodes.ids, u["dst"], u["recv"], tcp_out["recv"])
+        if keep.size < u.size:
+            self._stats.dropped += u.size - keep.size
+            u = u.take(keep)
+        self._stats.udp_received += u.size
+        msgs = join([p for p in (u, tcp_out) if p.size], MESSAGE_DTYPE)
+        if order.size:
+            msgs = msgs.take(order)
         return Delivered(msgs, events)
 
     def _events_due(self, until: float) -> np.ndarray:
@@ -1069,26 +1075,32 @@ class Statistical80211p(RadioModel):
         # Segments held behind a missing one stay held until a new segment arrives (or a connection
         # breaks): _pool_wake is the earliest time anything in the pool can change.
         if self._pool_wake > until:
-            return np.zeros(0, MESSAGE_DTYPE)
+            return _NO_MSG
         pool = self._pool.take()
-        p_cd, p_seq, p_arr = pool["cd"], pool["seq"], pool["arr"]
-        rows, rel, held, wake, dead = sk.release(
-            p_cd, p_seq, p_arr, self._broken, self._next_exp.ravel(), self._last_rel.ravel(), until
+        p_msg, p_cd, p_seq, p_arr = pool["msg"], pool["cd"], pool["seq"], pool["arr"]
+        rows, rel, held, wake, dead, absent, rsu_bytes = sk.release_present(
+            p_cd,
+            p_seq,
+            p_arr,
+            p_msg["dst"],
+            p_msg["size"],
+            self.nodes.ids,
+            self._broken,
+            self._next_exp.ravel(),
+            self._last_rel.ravel(),
+            until,
+            VEHICLE_BASE,
         )
-        self._stats.dropped += dead
-        if held.size:
-            self._pool.put(take_rows(pool["msg"], held), p_cd[held], p_seq[held], p_arr[held])
-        self._pool_wake = wake
-        out = take_rows(pool["msg"], rows)
-        out["recv"] = rel
-        present, _ = self._index(out["dst"])
-        if not present.all():
-            self._stats.dropped += int((~present).sum())
-            out = take_rows(out, present)
         st = self._stats
+        st.dropped += dead + absent
+        if held.size:
+            self._pool.put(p_msg.take(held), p_cd[held], p_seq[held], p_arr[held])
+        self._pool_wake = wake
+        out = p_msg.take(rows)
+        out["recv"] = rel
         st.tcp_delivered += out.size
-        st.tcp_delay_sum += float(np.sum(out["recv"] - out["sent"]))
-        st.tcp_bytes_received_by_rsus += int(out["size"][out["dst"] < VEHICLE_BASE].sum())
+        st.tcp_delay_sum += float(_SUM(rel - out["sent"]))
+        st.tcp_bytes_received_by_rsus += rsu_bytes
         return out
 
     def stats(self) -> CommStats:

@@ -599,3 +599,79 @@ def handover_rows(sent, t):  # pragma: no cover - compiled
             tau[b] = s
             b += 1
     return now[:a], later[:b], tau[:b], invalid
+
+
+@njit(cache=True)
+def time_order(t):  # pragma: no cover - compiled
+    """The stable order of the times ``t`` (s), or an empty array when they are already non-decreasing.
+
+    The order of ``np.argsort(t, kind="stable")`` (a stable sort's order
+    is unique), computed only when some time is below the one before it.
+    """
+    for x in range(1, t.size):
+        if t[x] < t[x - 1]:
+            return np.argsort(t, kind="mergesort")
+    return np.empty(0, np.int64)
+
+
+@njit(cache=True)
+def outside(v, hi):  # pragma: no cover - compiled
+    """How many of the integers ``v`` lie outside ``[0, hi]``."""
+    n = 0
+    for x in range(v.size):
+        if v[x] < 0 or v[x] > hi:
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def release_present(cd, seq, arr, dst, size, ids, broken, next_exp, last_rel, until, vehicle_base):  # noqa: PLR0913  # pragma: no cover
+    """:func:`release`, then the segments released to a node not among ``ids`` (sorted) dropped.
+
+    ``dst``, ``size``: per pooled segment, its addressee and payload (bytes).
+    Returns ``(rows, release times, held, wake, dead, absent, bytes
+    released to RSUs)``: the rows and times of :func:`release` whose
+    addressee is present, in its order; ``absent`` counts the others
+    (released, so the connection's next expected number moves on, but
+    dropped); RSUs are the ids below ``vehicle_base``.
+    """
+    rows, rel, held, wake, dead = release(cd, seq, arr, broken, next_exp, last_rel, until)
+    keep = np.empty(rows.size, np.int64)
+    m = 0
+    rsu_bytes = 0
+    for y in range(rows.size):
+        d = dst[rows[y]]
+        if _row_of(ids, d) >= 0:
+            keep[m] = y
+            m += 1
+            if d < vehicle_base:
+                rsu_bytes += size[rows[y]]
+    if m == rows.size:
+        return rows, rel, held, wake, dead, 0, rsu_bytes
+    keep = keep[:m]
+    return rows[keep], rel[keep], held, wake, dead, rows.size - m, rsu_bytes
+
+
+@njit(cache=True)
+def delivery_order(ids, u_dst, u_recv, t_recv):  # pragma: no cover - compiled
+    """The datagrams of ``u_dst`` to nodes among ``ids`` (sorted), and the order of one instant's deliveries.
+
+    Returns the rows of the datagrams kept (those whose addressee is
+    present, in order) and the stable order by reception time (s) of those
+    datagrams followed by the TCP messages of ``t_recv`` (empty when already
+    in order, as :func:`time_order`).
+    """
+    nu = u_dst.size
+    keep = np.empty(nu, np.int64)
+    m = 0
+    for x in range(nu):
+        if _row_of(ids, u_dst[x]) >= 0:
+            keep[m] = x
+            m += 1
+    keep = keep[:m]
+    recv = np.empty(m + t_recv.size)
+    for y in range(m):
+        recv[y] = u_recv[keep[y]]
+    for y in range(t_recv.size):
+        recv[m + y] = t_recv[y]
+    return keep, time_order(recv)

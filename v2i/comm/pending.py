@@ -154,39 +154,31 @@ class RowPool:
     def take_due(self, until: float) -> dict[str, np.ndarray]:
         """The rows whose key is at most ``until`` (s), column by column in the order they were added.
 
-        The others stay queued, in their order. Parts wholly due or wholly later are not copied.
+        The others stay queued, in their order, as one part.
         """
         lows, highs = self._lo, self._hi
         if not lows or self.min_key > until:
             return {k: np.zeros(0, dt) for k, dt in zip(self._names, self._dtypes)}
         parts = self._parts
-        if len(lows) == 1 and highs[0] <= until:  # one part, wholly due: the usual case
+        if max(highs) <= until:  # every part wholly due: the usual case
             self._parts, self._lo, self._hi = [], [], []
             self.min_key = math.inf
-            return dict(zip(self._names, parts[0]))
-        due: list[tuple] = []
-        rest: list[tuple] = []
-        rest_lo: list[float] = []
-        rest_hi: list[float] = []
-        for p, lo, hi in zip(parts, lows, highs):
-            if hi <= until:
-                due.append(p)
-            elif lo > until:
-                rest.append(p)
-                rest_lo.append(lo)
-                rest_hi.append(hi)
-            else:
-                kv = self._key_of(p)
-                now = kv <= until
-                later = ~now
-                due.append(tuple(take_rows(c, now) if c.dtype.names else c[now] for c in p))
-                rest.append(tuple(take_rows(c, later) if c.dtype.names else c[later] for c in p))
-                kl = kv[later]
-                rest_lo.append(float(_MIN(kl)))
-                rest_hi.append(float(_MAX(kl)))
-        self._parts, self._lo, self._hi = rest, rest_lo, rest_hi
-        self.min_key = min(rest_lo, default=math.inf)
-        return self._columns(due)
+            return self._columns(parts)
+        # Some rows stay: split the rows of all parts at once (in their order), and keep the rest as one part.
+        cols = self._columns(parts)
+        kv = cols[self._names[self._key_i]]
+        if self._key_field:
+            kv = kv[self._key_field]
+        now = kv <= until
+        later = ~now
+        due, rest = {}, {}
+        for k, c in cols.items():
+            due[k], rest[k] = (c.compress(now), c.compress(later)) if c.dtype.names else (c[now], c[later])
+        kl = kv[later]
+        lo = float(_MIN(kl))
+        self._parts, self._lo, self._hi = [tuple(rest.values())], [lo], [float(_MAX(kl))]
+        self.min_key = lo
+        return due
 
     def put_back(self, cols: dict[str, np.ndarray], mask: np.ndarray) -> None:
         """Queue again the rows of ``cols`` (as :meth:`take` gave them) where ``mask`` holds."""

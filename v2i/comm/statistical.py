@@ -72,6 +72,7 @@ _EMPTY = Delivered.empty()
 _NO_INT = np.zeros(0, np.int64)
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
 _NO_RETRIES = np.zeros((4, 0, 0))  # the retries' uniforms when no frame is retried
+_NO_FLOAT = np.zeros(0)
 #: np.sum of a 1-D array without its Python wrapper (the same pairwise sum).
 _SUM = np.add.reduce
 
@@ -622,10 +623,9 @@ class Statistical80211p(RadioModel):
 
     def _draw_broadcasts(self, msgs, at) -> None:
         """Receptions of broadcasts from the same node table (one attempt at CWmin, no ACK)."""
-        s_ok, s_idx = self._index(msgs["src"])
-        lost = int((~s_ok).sum())
+        s_ok, s_idx, lost = sk.present_rows(self.nodes.ids, msgs["src"])
         if lost:
-            msgs, s_idx, at = take_rows(msgs, s_ok), s_idx[s_ok], at[s_ok]
+            msgs, at = msgs.take(s_ok), at.take(s_ok)
         nm = msgs.size
         if nm == 0:
             self._stats.dropped += lost
@@ -633,18 +633,32 @@ class Statistical80211p(RadioModel):
         air = self._air["udp"][msgs["size"]]
         mi, ri, q, hid, p_tx, wait, stretch = self._broadcast_terms(s_idx, air)
         u = self.rng.random(2 * nm + 2 * mi.size)
-        rows, rcv, recv, nclash, nheard = sk.broadcast_outcome(
-            u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, float(self.cwmin + 1), phy.SLOT_S, self._frames_now
+        rows, dst, recv, lo, hi, nclash, nheard = sk.broadcast_rows(
+            u,
+            at,
+            s_idx,
+            mi,
+            ri,
+            q,
+            hid,
+            p_tx,
+            wait,
+            stretch,
+            air,
+            float(self.cwmin + 1),
+            phy.SLOT_S,
+            self._frames_now,
+            self.nodes.ids,
         )
         ex = self._stats.extra
         ex["frames"] += nm
         ex["mac_attempts"] += nm
         ex["collisions"] += nclash
-        out = take_rows(msgs, rows)
-        out["dst"] = self.nodes.ids[rcv]
+        out = msgs.take(rows)
+        out["dst"] = dst
         out["recv"] = recv
         self._stats.dropped += lost + nm - nheard
-        self._udp.put(out)
+        self._udp.put(out, lo=lo, hi=hi)
 
     def _broadcast_terms(self, s_idx: np.ndarray, air: np.ndarray) -> tuple[np.ndarray, ...]:
         """What a batch of broadcasts from ``s_idx`` with airtimes ``air`` (s) depends on, but its draws.
@@ -738,10 +752,10 @@ class Statistical80211p(RadioModel):
             return
         now = self._defer(SEND, msgs, t)
         if now.size:
-            self._send(now, np.full(now.size, t))
+            self._send(now, _NO_FLOAT, t)
 
-    def _send(self, msgs, at) -> None:
-        """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing).
+    def _send(self, msgs, at, t0: float = math.nan) -> None:
+        """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing; empty: ``t0`` for all).
 
         The connection checks and sequence numbers are settled now (the
         state of the call); the segments are queued for :meth:`_flush`.
@@ -751,10 +765,12 @@ class Statistical80211p(RadioModel):
         st = self._stats
         st.tcp_sent += msgs.size
         cn = self.conns
-        rows, dst, cd, seq, vb, oversize, unusable = sk.send_rows(
+        rows, dst, cd, seq, at, tries, arrived, vb, oversize, unusable = sk.send_segments(
             msgs["conn"],
             msgs["src"],
             msgs["size"],
+            at,
+            t0,
             phy.MAX_PAYLOAD_B["tcp"],
             cn.n,
             cn.src,
@@ -771,11 +787,9 @@ class Statistical80211p(RadioModel):
             return
         # Sequence numbers per (connection, direction) in row order: the rows come sorted by
         # hand-over time, so that is the order the application handed them to TCP.
-        msgs = take_rows(msgs, rows)
+        msgs = msgs.take(rows)
         msgs["dst"] = dst
-        at = at[rows]
-        n = msgs.size
-        self._queue("seg", (msgs, cd, seq, at, np.zeros(n, np.int64), np.zeros(n, bool)), float(at[0]))
+        self._queue("seg", (msgs, cd, seq, at, tries, arrived), float(at[0]))
 
     # -- the batch of one instant -------------------------------------------------
     def _queue(self, kind: str, cols: tuple, at_min: float) -> None:
@@ -879,17 +893,21 @@ class Statistical80211p(RadioModel):
         """
         tp = self.tcp_params
         # SYN retransmitted after 1, 2, 4, ... s (RFC 6298 (2.1) initial RTO, doubled).
-        est_c, est_t, fail_c, fail_t, re_c, re_t, re_k = sk.handshake_outcome(
-            conns, at, tries, ok, reached, arrival, float(tp.initial_rto_s), float(tp.max_rto_s), int(tp.syn_retries)
+        ev_c, ev_k, ev_t, ev_lo, ev_hi, re_c, re_t, re_k, re_lo, re_hi = sk.handshake_settle(
+            conns,
+            at,
+            tries,
+            ok,
+            reached,
+            arrival,
+            float(tp.initial_rto_s),
+            float(tp.max_rto_s),
+            int(tp.syn_retries),
+            int(Event.ESTABLISHED),
+            int(Event.FAILED),
         )
-        if fail_c.size:
-            est_c, est_t = np.concatenate((est_c, fail_c)), np.concatenate((est_t, fail_t))
-            kind = np.full(est_c.size, Event.FAILED, np.int8)
-            kind[: est_c.size - fail_c.size] = Event.ESTABLISHED
-        else:
-            kind = np.full(est_c.size, Event.ESTABLISHED, np.int8)
-        self._ev.put(est_c, kind, est_t)
-        self._hs.put(re_c, re_t, re_k)
+        self._ev.put(ev_c, ev_k, ev_t, lo=ev_lo, hi=ev_hi)
+        self._hs.put(re_c, re_t, re_k, lo=re_lo, hi=re_hi)
 
     def _segments_done(self, msgs, cd, seq, at, tries, arrived, ok, rd, ad, ra, aa) -> None:
         """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission.
@@ -898,38 +916,34 @@ class Statistical80211p(RadioModel):
         its data frame (its TCP ACK) reached the peer, and when (s).
         """
         tp = self.tcp_params
-        first, arr, first_min, lost, base, arrived, not_ok = sk.segments_outcome(
-            ok,
-            rd,
-            ad,
-            ra,
-            aa,
-            arrived,
-            at,
-            tries,
-            cd,
-            self._srtt.ravel(),
-            self._rttvar.ravel(),
-            float(tp.initial_rto_s),
-            float(tp.min_rto_s),
-            float(tp.max_rto_s),
+        (first, arr, a_lo, a_hi, f_cd, f_seq, lost, r_cd, r_seq, r_due, r_k, r_arr, d_lo, d_hi, broken, t_break, not_ok) = (
+            sk.segments_settle(
+                ok,
+                rd,
+                ad,
+                ra,
+                aa,
+                arrived,
+                at,
+                tries,
+                cd,
+                seq,
+                self._srtt.ravel(),
+                self._rttvar.ravel(),
+                float(tp.initial_rto_s),
+                float(tp.min_rto_s),
+                float(tp.max_rto_s),
+                int(tp.max_retransmissions),
+                self.conns.n,
+            )
         )
         if first.size:
-            self._pool.put(take_rows(msgs, first), cd[first], seq[first], arr)
-            self._pool_wake = min(self._pool_wake, first_min)
+            self._pool.put(msgs.take(first), f_cd, f_seq, arr, lo=a_lo, hi=a_hi)
+            self._pool_wake = min(self._pool_wake, a_lo)
+        if broken.size:
+            self._break_at(broken, t_break)
         if lost.size:
-            cs = cd[lost]
-            wait = tcpm.backed_off(base, tries[lost], tp)
-            nxt = tries[lost] + 1
-            due = at[lost] + wait
-            give_up = nxt > tp.max_retransmissions
-            if give_up.any():
-                broken = np.zeros(self.conns.n, bool)
-                broken[cs[give_up] // 2] = True
-                self._break_at(np.flatnonzero(broken), float(np.min(due[give_up])))
-                keep = ~give_up
-                lost, cs, due, nxt = lost[keep], cs[keep], due[keep], nxt[keep]
-            self._retx.put(take_rows(msgs, lost), cs, seq[lost], due, nxt, arrived[lost])
+            self._retx.put(msgs.take(lost), r_cd, r_seq, r_due, r_k, r_arr, lo=d_lo, hi=d_hi)
         self._stats.dropped += not_ok
 
     def close(self, conns, t) -> None:
@@ -1006,28 +1020,23 @@ class Statistical80211p(RadioModel):
         busy = False
         if self._hs.min_key <= until:
             h = self._hs.take_due(until)
-            alive = (self.conns.state[h["conn"]] == OPENING) & ~self._broken[h["conn"]]
-            if alive.any():
+            conn, due, tries = h["conn"], h["due"], h["tries"]
+            live, lo = sk.live_rows(conn, due, self._broken, self.conns.state, OPENING)
+            if live.size:
                 busy = True
-                self._queue("hs", (h["conn"][alive], h["due"][alive], h["tries"][alive]), float(h["due"][alive].min()))
+                if live.size < conn.size:
+                    conn, due, tries = conn[live], due[live], tries[live]
+                self._queue("hs", (conn, due, tries), lo)
         if self._retx.min_key <= until:
             r = self._retx.take_due(until)
-            alive = ~self._broken[r["cd"] // 2]
-            if alive.any():
+            cols = (r["msg"], r["cd"], r["seq"], r["due"], r["tries"], r["arrived"])
+            live, lo = sk.live_rows(cols[1] // 2, cols[3], self._broken, self.conns.state, -1)
+            if live.size:
                 busy = True
-                self._stats.extra["tcp_retransmissions"] += int(alive.sum())
-                self._queue(
-                    "seg",
-                    (
-                        take_rows(r["msg"], alive),
-                        r["cd"][alive],
-                        r["seq"][alive],
-                        r["due"][alive],
-                        r["tries"][alive],
-                        r["arrived"][alive],
-                    ),
-                    float(r["due"][alive].min()),
-                )
+                self._stats.extra["tcp_retransmissions"] += live.size
+                if live.size < cols[0].size:
+                    cols = tuple(c.take(live) for c in cols)
+                self._queue("seg", cols, lo)
         return busy
 
     def advance(self, until) -> Delivered:
@@ -1056,20 +1065,26 @@ class Statistical80211p(RadioModel):
     def _events_due(self, until: float) -> np.ndarray:
         """Connection events whose time has come by ``until`` (s), in time order; applied to the table."""
         ev = self._ev.take_due(until)
-        conn, kind, et = ev["conn"], ev["event"], ev["t"]
-        rows, n_est, n_failed = sk.apply_events(
-            conn, kind, et, self.conns.state, int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED
+        conn = ev["conn"]
+        cn = self.conns
+        events = np.zeros(conn.size, EVENT_DTYPE)
+        m, n_est, n_failed = sk.event_rows(
+            conn,
+            ev["event"],
+            ev["t"],
+            cn.state,
+            int(Event.ESTABLISHED),
+            int(Event.FAILED),
+            OPENING,
+            OPEN,
+            CLOSED,
+            cn.src,
+            cn.dst,
+            events,
         )
         self._stats.connections_established += n_est
         self._stats.connections_failed += n_failed
-        c = conn[rows]
-        events = np.zeros(rows.size, EVENT_DTYPE)
-        events["conn"] = c
-        events["event"] = kind[rows]
-        events["t"] = et[rows]
-        events["src"] = self.conns.src[c]
-        events["dst"] = self.conns.dst[c]
-        return events
+        return events if m == conn.size else events[:m]
 
     def _release(self, until: float) -> np.ndarray:
         # Segments held behind a missing one stay held until a new segment arrives (or a connection

@@ -675,3 +675,239 @@ def delivery_order(ids, u_dst, u_recv, t_recv):  # pragma: no cover - compiled
     for y in range(t_recv.size):
         recv[m + y] = t_recv[y]
     return keep, time_order(recv)
+
+
+@njit(cache=True)
+def send_segments(
+    conn, src, size, at, t0, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base
+):  # noqa: PLR0913  # pragma: no cover
+    """:func:`send_rows`, with each segment's hand-over time and its first transmission's state.
+
+    ``at``: s, hand-over time per row, or empty for ``t0`` (s) for every
+    row. Returns ``(rows, dst, cd, seq, at of the rows, tries (0), arrived
+    (False), bytes sent by vehicles, oversize rows, unusable rows)``.
+    """
+    rows, dst, cd, seq, vb, oversize, unusable = send_rows(
+        conn, src, size, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base
+    )
+    m = rows.size
+    at_out = np.empty(m)
+    if at.size:
+        for y in range(m):
+            at_out[y] = at[rows[y]]
+    else:
+        at_out[:] = t0
+    return rows, dst, cd, seq, at_out, np.zeros(m, np.int64), np.zeros(m, np.bool_), vb, oversize, unusable
+
+
+@njit(cache=True)
+def _span(t):  # pragma: no cover - compiled
+    """Smallest and largest of the times ``t`` (s); ``(inf, -inf)`` for none."""
+    lo = np.inf
+    hi = -np.inf
+    for x in range(t.size):
+        if t[x] < lo:
+            lo = t[x]
+        if t[x] > hi:
+            hi = t[x]
+    return lo, hi
+
+
+@njit(cache=True)
+def handshake_settle(
+    conn, at, tries, ok, reached, arrival, initial_rto, max_rto, syn_retries, established, failed
+):  # noqa: PLR0913  # pragma: no cover
+    """:func:`handshake_outcome` as the rows the model queues: its connection events and SYN retransmissions.
+
+    Returns ``(event connections, event kinds (int8: ``established`` for
+    the handshakes established, then ``failed`` for those given up), event
+    times (s), their smallest and largest, retransmitted connections, due
+    times (s), attempts, the smallest and largest due time)``.
+    """
+    est_c, est_t, fail_c, fail_t, re_c, re_t, re_k = handshake_outcome(
+        conn, at, tries, ok, reached, arrival, initial_rto, max_rto, syn_retries
+    )
+    ne, nf = est_c.size, fail_c.size
+    ev_c = np.empty(ne + nf, np.int64)
+    ev_k = np.empty(ne + nf, np.int8)
+    ev_t = np.empty(ne + nf)
+    for x in range(ne):
+        ev_c[x] = est_c[x]
+        ev_k[x] = established
+        ev_t[x] = est_t[x]
+    for x in range(nf):
+        ev_c[ne + x] = fail_c[x]
+        ev_k[ne + x] = failed
+        ev_t[ne + x] = fail_t[x]
+    ev_lo, ev_hi = _span(ev_t)
+    re_lo, re_hi = _span(re_t)
+    return ev_c, ev_k, ev_t, ev_lo, ev_hi, re_c, re_t, re_k, re_lo, re_hi
+
+
+@njit(cache=True)
+def segments_settle(
+    ok, rd, ad, ra, aa, arrived, at, tries, cd, seq, srtt, rttvar, initial_rto, min_rto, max_rto, max_retx, n_conns
+):  # noqa: PLR0913  # pragma: no cover
+    """:func:`segments_outcome` as the rows the model queues: in-order pool, retransmissions, broken connections.
+
+    A segment lost is retransmitted after its RTO doubled per earlier
+    retransmission and capped at ``max_rto`` (:func:`~v2i.comm.tcp.backed_off`;
+    the doubling is exact); one past ``max_retx`` retransmissions breaks its
+    connection instead, at the time it would have been due.
+
+    Returns ``(rows arrived for the first time, their arrival times (s) with
+    the smallest and largest, their connection-directions and sequence
+    numbers; rows retransmitted, their connection-directions, sequence
+    numbers, due times (s), attempts, arrived flags, smallest and largest due
+    time; connections broken (sorted), the time they break (s); segments not
+    sent)``.
+    """
+    first, arr, first_min, lost, base, arrived_new, not_ok = segments_outcome(
+        ok, rd, ad, ra, aa, arrived, at, tries, cd, srtt, rttvar, initial_rto, min_rto, max_rto
+    )
+    nf = first.size
+    f_cd = np.empty(nf, np.int64)
+    f_seq = np.empty(nf, np.int64)
+    for y in range(nf):
+        f_cd[y] = cd[first[y]]
+        f_seq[y] = seq[first[y]]
+    arr_lo, arr_hi = _span(arr)
+    nl = lost.size
+    r_rows = np.empty(nl, np.int64)
+    r_cd = np.empty(nl, np.int64)
+    r_seq = np.empty(nl, np.int64)
+    r_due = np.empty(nl)
+    r_k = np.empty(nl, np.int64)
+    r_arr = np.empty(nl, np.bool_)
+    gone = np.zeros(n_conns, np.bool_)
+    n_gone = 0
+    t_break = np.inf
+    m = 0
+    for y in range(nl):
+        x = lost[y]
+        k = tries[x]
+        p = 1.0
+        for _ in range(k):
+            p *= 2.0
+        wait = base[y] * p
+        if wait > max_rto:
+            wait = max_rto
+        due = at[x] + wait
+        if k + 1 > max_retx:
+            c = cd[x] // 2
+            if not gone[c]:
+                gone[c] = True
+                n_gone += 1
+            if due < t_break:
+                t_break = due
+            continue
+        r_rows[m] = x
+        r_cd[m] = cd[x]
+        r_seq[m] = seq[x]
+        r_due[m] = due
+        r_k[m] = k + 1
+        r_arr[m] = arrived_new[x]
+        m += 1
+    broken = np.empty(n_gone, np.int64)
+    b = 0
+    if n_gone:
+        for c in range(n_conns):
+            if gone[c]:
+                broken[b] = c
+                b += 1
+    r_due = r_due[:m]
+    due_lo, due_hi = _span(r_due)
+    return (
+        first,
+        arr,
+        arr_lo,
+        arr_hi,
+        f_cd,
+        f_seq,
+        r_rows[:m],
+        r_cd[:m],
+        r_seq[:m],
+        r_due,
+        r_k[:m],
+        r_arr[:m],
+        due_lo,
+        due_hi,
+        broken,
+        t_break,
+        not_ok,
+    )
+
+
+@njit(cache=True)
+def live_rows(conn, due, broken, state, opening):  # pragma: no cover - compiled
+    """Rows of retransmissions due whose connection ``conn`` is not ``broken`` (and, if ``opening`` >= 0, is in that state).
+
+    Returns the rows (in order) and their earliest ``due`` time (s; inf: none).
+    """
+    rows = np.empty(conn.size, np.int64)
+    lo = np.inf
+    m = 0
+    for x in range(conn.size):
+        c = conn[x]
+        if broken[c] or (opening >= 0 and state[c] != opening):
+            continue
+        rows[m] = x
+        m += 1
+        if due[x] < lo:
+            lo = due[x]
+    return rows[:m], lo
+
+
+@njit(cache=True)
+def broadcast_rows(
+    u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now, ids
+):  # noqa: PLR0913  # pragma: no cover
+    """:func:`broadcast_outcome`, with the receivers' ids (of the node rows ``ids``) and the span of the reception times.
+
+    Returns ``(message row, receiver id, s of reception)`` per reception,
+    the earliest and latest reception (s), the frames that collided and the
+    messages heard by at least one node.
+    """
+    rows, rcv, recv, nclash, nheard = broadcast_outcome(
+        u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now
+    )
+    dst = np.empty(rcv.size, np.int64)
+    for y in range(rcv.size):
+        dst[y] = ids[rcv[y]]
+    lo, hi = _span(recv)
+    return rows, dst, recv, lo, hi, nclash, nheard
+
+
+@njit(cache=True)
+def present_rows(sorted_ids, ids):  # pragma: no cover - compiled
+    """``(rows of ids present in sorted_ids, their node rows, how many are absent)``; every row is kept when all are present."""
+    rows = np.empty(ids.size, np.int64)
+    node = np.empty(ids.size, np.int64)
+    m = 0
+    for x in range(ids.size):
+        r = _row_of(sorted_ids, ids[x])
+        if r >= 0:
+            rows[m] = x
+            node[m] = r
+            m += 1
+    return rows[:m], node[:m], ids.size - m
+
+
+@njit(cache=True)
+def event_rows(conn, kind, t, state, established, failed, opening, open_state, closed, c_src, c_dst, out):  # noqa: PLR0913  # pragma: no cover
+    """:func:`apply_events`, writing the events handed to the application into ``out`` (:data:`~v2i.comm.base.EVENT_DTYPE`, zeroed, at least ``conn.size`` rows).
+
+    Returns ``(rows of out written, connections established, connections
+    failed)``; each event gets its connection's two ends from ``c_src``,
+    ``c_dst``.
+    """
+    rows, n_est, n_failed = apply_events(conn, kind, t, state, established, failed, opening, open_state, closed)
+    for y in range(rows.size):
+        x = rows[y]
+        c = conn[x]
+        out[y]["conn"] = c
+        out[y]["event"] = kind[x]
+        out[y]["t"] = t[x]
+        out[y]["src"] = c_src[c]
+        out[y]["dst"] = c_dst[c]
+    return rows.size, n_est, n_failed

@@ -93,3 +93,27 @@ def test_row_pool_put_with_known_bounds():
     pool.put(np.array([1.0]), np.array([3]))  # bounds from the key column
     assert pool.min_key == 1.0 and pool.size() == 3
     assert pool.take_due(3.0)["conn"].tolist() == [2, 3] and pool.min_key == 4.0
+
+
+def test_row_pool_take_due_of_parts_with_messages():
+    pool = RowPool("t", t=float, msg=MESSAGE_DTYPE)
+    pool.put(np.array([1.0, 5.0, 2.0]), _rows(3))
+    pool.put(np.array([9.0, 8.0]), _rows(2, 10.0))
+    pool.put(np.array([3.0]), _rows(1, 20.0))
+    due = pool.take_due(3.0)
+    assert due["t"].tolist() == [1.0, 2.0, 3.0] and due["msg"]["sent"].tolist() == [0.0, 2.0, 20.0]
+    assert pool.min_key == 5.0 and pool.size() == 3
+    assert pool.take_due(4.0)["t"].size == 0 and pool.size() == 3
+    rest = pool.take_due(100.0)
+    assert rest["t"].tolist() == [5.0, 9.0, 8.0] and rest["msg"]["sent"].tolist() == [1.0, 10.0, 11.0]
+    assert pool.min_key == np.inf and pool.size() == 0
+
+
+def test_pending_rows_with_a_compiled_order():
+    from v2i.comm import statkernels as sk
+
+    for order in (None, sk.time_order):
+        q = PendingRows(order)
+        q.add(SEND, _rows(4), np.array([3.0, 1.0, 2.0, 1.0]))
+        ((op, m, tau),) = q.take(5.0)
+        assert op == SEND and tau.tolist() == [1.0, 1.0, 2.0, 3.0] and m["src"].tolist() == [1, 3, 2, 0]

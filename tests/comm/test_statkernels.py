@@ -313,3 +313,189 @@ def test_handover_rows_is_the_split():
     now, later, want_tau, want_invalid = split(msgs, 2.0)
     assert now["src"].tolist() == now_rows.tolist() and later["src"].tolist() == later_rows.tolist()
     assert np.array_equal(tau, want_tau) and invalid == want_invalid == 1
+
+
+def test_time_order_is_the_stable_argsort():
+    rng = np.random.default_rng(7)
+    t = np.round(rng.uniform(0, 2, 200), 1)  # ties
+    assert np.array_equal(sk.time_order(t), np.argsort(t, kind="stable"))
+    assert sk.time_order(np.sort(t)).size == 0 and sk.time_order(np.zeros(0)).size == 0
+    assert sk.time_order(np.array([1.0, np.inf, np.inf])).size == 0
+    m = np.zeros(5, MESSAGE_DTYPE)
+    m["recv"] = [3.0, 1.0, 2.0, 1.0, 0.5]
+    assert np.array_equal(sk.time_order(m["recv"]), np.argsort(m["recv"], kind="stable"))  # a strided field
+
+
+def test_outside_counts():
+    assert sk.outside(np.array([-1, 0, 5, 6, 1460], np.int32), 5) == 3
+
+
+def test_release_present_is_release_then_the_addressee_check():
+    rng = np.random.default_rng(8)
+    n, n_cd = 200, 30
+    cd, seq = rng.integers(0, n_cd, n), rng.integers(0, 8, n)
+    arr = np.round(rng.uniform(0, 10, n), 1)
+    broken = rng.random(n_cd // 2) < 0.2
+    next_exp = rng.integers(0, 3, n_cd).astype(float)
+    last_rel = np.where(rng.random(n_cd) < 0.5, -np.inf, rng.uniform(0, 5, n_cd))
+    ids = np.array([1, 2, 3, 10**9, 10**9 + 1], np.int64)
+    dst = rng.choice([1, 2, 4, 10**9, 10**9 + 7], n)
+    size = rng.integers(0, 1400, n).astype(np.int32)
+    ne, lr = next_exp.copy(), last_rel.copy()
+    rows, rel, held, wake, dead = sk.release(cd, seq, arr, broken, ne, lr, 6.0)
+    ok, _ = sk.index(ids, dst[rows])
+    got = sk.release_present(cd, seq, arr, dst, size, ids, broken, next_exp, last_rel, 6.0, 10**9)
+    assert np.array_equal(got[0], rows[ok]) and np.array_equal(got[1], rel[ok]) and np.array_equal(got[2], held)
+    assert got[3:6] == (wake, dead, int((~ok).sum())) and got[6] == int(size[rows[ok]][dst[rows[ok]] < 10**9].sum())
+    assert np.array_equal(ne, next_exp) and np.array_equal(lr, last_rel)
+
+
+def test_delivery_order_is_the_joined_sort():
+    rng = np.random.default_rng(9)
+    ids = np.array([1, 2, 3], np.int64)
+    u_dst, u_recv = rng.integers(0, 5, 40), np.round(rng.uniform(0, 1, 40), 1)
+    t_recv = np.round(rng.uniform(0, 1, 25), 1)
+    keep, order = sk.delivery_order(ids, u_dst, u_recv, t_recv)
+    ok, _ = sk.index(ids, u_dst)
+    assert np.array_equal(keep, np.flatnonzero(ok))
+    assert np.array_equal(order, np.argsort(np.concatenate([u_recv[ok], t_recv]), kind="stable"))
+    keep, order = sk.delivery_order(ids, np.array([1, 3]), np.array([0.1, 0.2]), np.array([0.3]))
+    assert keep.tolist() == [0, 1] and order.size == 0
+
+
+def test_send_segments_is_send_rows_with_times():
+    rng = np.random.default_rng(10)
+    n_conn, n = 10, 50
+    c_src, c_dst = rng.integers(0, 5, n_conn), 10**9 + rng.integers(0, 5, n_conn)
+    state = np.full(n_conn, OPEN, np.int8)
+    conn = rng.integers(0, n_conn, n)
+    src = np.where(rng.random(n) < 0.5, c_src[conn], c_dst[conn])
+    size = rng.choice([10, 5000], n).astype(np.int32)
+    at = np.sort(rng.uniform(0, 1, n))
+    args = (1460, n_conn, c_src, c_dst, state, OPEN)
+    nxt0 = np.zeros(2 * n_conn)
+    want = sk.send_rows(conn, src, size, *args, nxt0, 10**9)
+    for a, t0, want_at in ((at, np.nan, at[want[0]]), (np.zeros(0), 4.5, np.full(want[0].size, 4.5))):
+        nxt = np.zeros(2 * n_conn)
+        got = sk.send_segments(conn, src, size, a, t0, *args, nxt, 10**9)
+        assert all(np.array_equal(w, g) for w, g in zip(want[:4], got[:4])) and got[7:] == want[4:]
+        assert np.array_equal(got[4], want_at) and not got[5].any() and not got[6].any()
+        assert got[5].dtype == np.int64 and got[6].dtype == np.bool_ and np.array_equal(nxt, nxt0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_handshake_settle_is_the_outcome_as_queued(seed):
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(0, 30))
+    conns, at, tries = rng.integers(0, 100, n), rng.uniform(0, 900, n), rng.integers(0, 7, n)
+    ok = rng.random(n) < 0.7
+    nh = int(ok.sum())
+    reached, arrival = rng.random(2 * nh + 3) < 0.8, rng.uniform(1e-4, 5e-3, 2 * nh + 3)
+    args = (conns, at, tries, ok, reached, arrival, 1.0, 60.0, 5)
+    est_c, est_t, fail_c, fail_t, re_c, re_t, re_k = sk.handshake_outcome(*args)
+    ev_c, ev_k, ev_t, ev_lo, ev_hi, g_c, g_t, g_k, re_lo, re_hi = sk.handshake_settle(*args, 3, 4)
+    assert np.array_equal(ev_c, np.concatenate([est_c, fail_c])) and np.array_equal(
+        ev_t, np.concatenate([est_t, fail_t])
+    )
+    assert ev_k.dtype == np.int8 and ev_k.tolist() == [3] * est_c.size + [4] * fail_c.size
+    assert np.array_equal(g_c, re_c) and np.array_equal(g_t, re_t) and np.array_equal(g_k, re_k)
+    if ev_t.size:
+        assert (ev_lo, ev_hi) == (ev_t.min(), ev_t.max())
+    if re_t.size:
+        assert (re_lo, re_hi) == (re_t.min(), re_t.max())
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_segments_settle_is_the_numpy_retransmission(seed):
+    from v2i.comm import tcp as tcpm
+
+    rng = np.random.default_rng(seed)
+    n, n_conn = 60, 12
+    ok = rng.random(n) < 0.9
+    k = int(ok.sum())
+    rd, ra = rng.random(k) < 0.7, rng.random(k) < 0.7
+    ad, aa = rng.uniform(1e-4, 5e-3, k), rng.uniform(1e-4, 5e-3, k)
+    arrived = rng.random(n) < 0.2
+    at, tries = np.sort(rng.uniform(0, 100, n)), rng.integers(0, 10, n)
+    cd, seq = rng.integers(0, 2 * n_conn, n), rng.integers(0, 50, n)
+    srtt = np.where(rng.random(2 * n_conn) < 0.5, np.nan, rng.uniform(0.001, 0.5, 2 * n_conn))
+    rttvar = rng.uniform(0, 0.1, 2 * n_conn)
+    tp = tcpm.TcpParams()
+    lims = (float(tp.initial_rto_s), float(tp.min_rto_s), float(tp.max_rto_s))
+    s1, v1, s2, v2 = srtt.copy(), rttvar.copy(), srtt.copy(), rttvar.copy()
+    first, arr, first_min, lost, base, arr_new, not_ok = sk.segments_outcome(
+        ok, rd, ad, ra, aa, arrived, at, tries, cd, s1, v1, *lims
+    )
+    got = sk.segments_settle(
+        ok, rd, ad, ra, aa, arrived, at, tries, cd, seq, s2, v2, *lims, int(tp.max_retransmissions), n_conn
+    )
+    # The numpy steps the kernel replaced (Statistical80211p._segments_done).
+    due = at[lost] + tcpm.backed_off(base, tries[lost], tp)
+    nxt = tries[lost] + 1
+    give_up = nxt > tp.max_retransmissions
+    keep = lost[~give_up]
+    want = (first, arr, cd[first], seq[first], keep, cd[keep], seq[keep], due[~give_up], nxt[~give_up], arr_new[keep])
+    for w, g in zip(want, (*got[:2], *got[4:12])):
+        assert w.dtype == g.dtype and np.array_equal(w, g)
+    assert got[2] == (arr.min() if arr.size else np.inf) and got[3] == (arr.max() if arr.size else -np.inf)
+    broken = np.zeros(n_conn, bool)
+    broken[cd[lost[give_up]] // 2] = True
+    assert np.array_equal(got[14], np.flatnonzero(broken)) and got[16] == not_ok
+    assert got[15] == (due[give_up].min() if give_up.any() else np.inf)
+    assert np.array_equal(s1, s2, equal_nan=True) and np.array_equal(v1, v2)
+
+
+def test_live_rows():
+    conn = np.array([0, 1, 2, 3, 1])
+    due = np.array([5.0, 4.0, 3.0, 2.0, 1.0])
+    broken = np.array([False, False, True, False])
+    state = np.array([OPENING, OPEN, OPENING, OPENING], np.int8)
+    rows, lo = sk.live_rows(conn, due, broken, state, OPENING)
+    assert rows.tolist() == [0, 3] and lo == 2.0
+    rows, lo = sk.live_rows(conn, due, broken, state, -1)
+    assert rows.tolist() == [0, 1, 3, 4] and lo == 1.0
+    assert sk.live_rows(conn[:0], due[:0], broken, state, -1)[1] == np.inf
+
+
+def test_broadcast_rows_and_present_rows():
+    rng = np.random.default_rng(11)
+    nm, n_nodes = 8, 20
+    ids = np.sort(rng.choice(10**6, n_nodes, replace=False)).astype(np.int64)
+    s_idx = rng.permutation(n_nodes)[:nm]
+    mi = np.repeat(np.arange(nm), 3)
+    ri = rng.integers(0, n_nodes, mi.size)
+    q, hid = rng.random(mi.size), rng.random(mi.size) * 0.3
+    per = (rng.random(nm) * 0.2, rng.uniform(0, 1e-4, nm), rng.uniform(1, 3, nm), rng.uniform(1e-4, 5e-4, nm))
+    u, at = rng.random(2 * nm + 2 * mi.size), rng.uniform(0, 1, nm)
+    f1, f2 = np.zeros(n_nodes), np.zeros(n_nodes)
+    rows, rcv, recv, nclash, nheard = sk.broadcast_outcome(u, at, s_idx, mi, ri, q, hid, *per, 16.0, phy.SLOT_S, f1)
+    got = sk.broadcast_rows(u, at, s_idx, mi, ri, q, hid, *per, 16.0, phy.SLOT_S, f2, ids)
+    assert np.array_equal(got[0], rows) and np.array_equal(got[1], ids[rcv]) and np.array_equal(got[2], recv)
+    assert got[3:] == (recv.min(), recv.max(), nclash, nheard) and np.array_equal(f1, f2)
+    q_ids = np.concatenate([ids[[3, 0]], [7, ids[5] + 1], ids[[5]]])
+    keep, node, absent = sk.present_rows(ids, q_ids)
+    ok, k = sk.index(ids, q_ids)
+    assert np.array_equal(keep, np.flatnonzero(ok)) and np.array_equal(node, k[ok]) and absent == (~ok).sum()
+
+
+def test_event_rows_are_the_events_applied():
+    from v2i.comm.base import EVENT_DTYPE
+
+    rng = np.random.default_rng(12)
+    n_conn, n = 15, 40
+    state = rng.choice([OPENING, OPEN, CLOSED], n_conn).astype(np.int8)
+    c_src, c_dst = rng.integers(0, 9, n_conn), 10**9 + rng.integers(0, 9, n_conn)
+    conn = rng.integers(0, n_conn, n)
+    kind = rng.choice([int(Event.ESTABLISHED), int(Event.FAILED), int(Event.CLOSED)], n).astype(np.int8)
+    t = np.round(rng.uniform(0, 3, n), 1)
+    codes = (int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED)
+    s1, s2 = state.copy(), state.copy()
+    rows, n_est, n_failed = sk.apply_events(conn, kind, t, s1, *codes)
+    out = np.zeros(n, EVENT_DTYPE)
+    assert sk.event_rows(conn, kind, t, s2, *codes, c_src, c_dst, out) == (rows.size, n_est, n_failed)
+    want = np.zeros(rows.size, EVENT_DTYPE)
+    c = conn[rows]
+    want["conn"], want["event"], want["t"], want["src"], want["dst"] = c, kind[rows], t[rows], c_src[c], c_dst[c]
+    assert (
+        out[: rows.size].tobytes() == want.tobytes() and not any(out[rows.size :].tobytes()) and np.array_equal(s1, s2)
+    )

@@ -916,26 +916,42 @@ class Statistical80211p(RadioModel):
         its data frame (its TCP ACK) reached the peer, and when (s).
         """
         tp = self.tcp_params
-        (first, arr, a_lo, a_hi, f_cd, f_seq, lost, r_cd, r_seq, r_due, r_k, r_arr, d_lo, d_hi, broken, t_break, not_ok) = (
-            sk.segments_settle(
-                ok,
-                rd,
-                ad,
-                ra,
-                aa,
-                arrived,
-                at,
-                tries,
-                cd,
-                seq,
-                self._srtt.ravel(),
-                self._rttvar.ravel(),
-                float(tp.initial_rto_s),
-                float(tp.min_rto_s),
-                float(tp.max_rto_s),
-                int(tp.max_retransmissions),
-                self.conns.n,
-            )
+        (
+            first,
+            arr,
+            a_lo,
+            a_hi,
+            f_cd,
+            f_seq,
+            lost,
+            r_cd,
+            r_seq,
+            r_due,
+            r_k,
+            r_arr,
+            d_lo,
+            d_hi,
+            broken,
+            t_break,
+            not_ok,
+        ) = sk.segments_settle(
+            ok,
+            rd,
+            ad,
+            ra,
+            aa,
+            arrived,
+            at,
+            tries,
+            cd,
+            seq,
+            self._srtt.ravel(),
+            self._rttvar.ravel(),
+            float(tp.initial_rto_s),
+            float(tp.min_rto_s),
+            float(tp.max_rto_s),
+            int(tp.max_retransmissions),
+            self.conns.n,
         )
         if first.size:
             self._pool.put(msgs.take(first), f_cd, f_seq, arr, lo=a_lo, hi=a_hi)

@@ -714,9 +714,7 @@ def _span(t):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def handshake_settle(
-    conn, at, tries, ok, reached, arrival, initial_rto, max_rto, syn_retries, established, failed
-):  # noqa: PLR0913  # pragma: no cover
+def handshake_settle(conn, at, tries, ok, reached, arrival, initial_rto, max_rto, syn_retries, established, failed):  # noqa: PLR0913  # pragma: no cover
     """:func:`handshake_outcome` as the rows the model queues: its connection events and SYN retransmissions.
 
     Returns ``(event connections, event kinds (int8: ``established`` for
@@ -859,9 +857,7 @@ def live_rows(conn, due, broken, state, opening):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
-def broadcast_rows(
-    u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now, ids
-):  # noqa: PLR0913  # pragma: no cover
+def broadcast_rows(u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now, ids):  # noqa: PLR0913  # pragma: no cover
     """:func:`broadcast_outcome`, with the receivers' ids (of the node rows ``ids``) and the span of the reception times.
 
     Returns ``(message row, receiver id, s of reception)`` per reception,

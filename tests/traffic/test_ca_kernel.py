@@ -194,14 +194,14 @@ def test_auto_switches_to_the_kernel_when_numba_loads_mid_run(monkeypatch):
     assert ca._kernel is not None
 
 
-def test_insert_kernel_matches_numpy_insertion_with_waiting_heads_and_a_growing_pool(monkeypatch):
-    """The compiled insertion (``ca_kernel.insert``) against ``_insert``'s numpy code, tick by tick:
-    the same vehicles enter (heads wait while their origin's first cells are taken), on the same
-    routes, the pool grown from a few entries in both."""
+def test_tick_end_kernel_matches_numpy_with_waiting_heads_and_a_growing_pool(monkeypatch):
+    """The compiled end of a tick (``ca_kernel.finish``: move, arrivals, insertion, order) against the
+    numpy code, tick by tick: the same vehicles enter (heads wait while their origin's first cells are
+    taken), on the same routes, in the same row order, the pool grown from a few entries in both."""
     a, b = pair(manhattan_grid(duration=300.0), 4)
     calls = []
-    real = b._insert_compiled
-    monkeypatch.setattr(b, "_insert_compiled", lambda *args: calls.append(1) or real(*args))
+    real = b._finish_compiled
+    monkeypatch.setattr(b, "_finish_compiled", lambda *args: calls.append(1) or real(*args))
     size0 = a._pool_n + 3
     for ca in (a, b):
         ca._pool = ca._pool[:size0].copy()  # full after the next route, so the pools must grow
@@ -216,5 +216,31 @@ def test_insert_kernel_matches_numpy_insertion_with_waiting_heads_and_a_growing_
         np.testing.assert_array_equal(a._q_ptr, b._q_ptr)
         np.testing.assert_array_equal(a._q_head, b._q_head)
         waited += a.counts().waiting > 0
-    assert calls and waited > 0
+    assert len(calls) > 150 and waited > 0  # every tick with vehicles in the network
     assert b._pool.size > 4 * size0 and b._pool.size == a._pool.size
+
+
+@pytest.mark.parametrize("ticks", [0, 40, 150])
+def test_insert_kernel_matches_the_numpy_insertion(ticks):
+    """``ca_kernel.insert`` (``_insert_compiled``) against ``_insert``'s numpy code on the same state:
+    some origin lanes without room, travel times of a subset of the rows."""
+    a, b = pair(manhattan_grid(duration=300.0), 2)
+    for _ in range(ticks):
+        a.step(1.0)
+        b.step(1.0)
+    rng = np.random.default_rng(ticks)
+    first_new = np.full(a._n_lanes, -1, np.int32)
+    busy = rng.random(a._n_lanes) < 0.3
+    first_new[busy] = rng.integers(0, 3 * a._veh, int(busy.sum()))
+    keep = np.flatnonzero(rng.random(a._vid.size) < 0.7) if a._vid.size else None
+    t = a.time + 400.0  # every queue's head due
+    got_a = a._insert(t, first_new.copy(), keep)
+    got_b = b._insert(t, first_new.copy(), keep)
+    assert got_a is not None and got_b is not None
+    for k in got_a:
+        assert got_a[k].dtype == got_b[k].dtype, k
+        np.testing.assert_array_equal(got_a[k], got_b[k], err_msg=k)
+    for k in ("_q_ptr", "_q_head", "_log_in"):
+        np.testing.assert_array_equal(getattr(a, k), getattr(b, k), err_msg=k)
+    assert a._pool_n == b._pool_n and a._inserted == b._inserted
+    np.testing.assert_array_equal(a._pool[: a._pool_n], b._pool[: b._pool_n])

@@ -311,6 +311,8 @@ class CellularAutomaton:
         self._kernel = self._pick_kernel()
         self._given_routes(net, trips)
         self._load_depart_rules(scenario, trips)
+        # one lane per edge, no depart attributes, no given routes: insertion and the tick's end compiled
+        self._simple_insert = self._rules is None and not self._multi and not self._lane_choice and not self._has_given
         self._depart = np.asarray(trips.depart, dtype=float)
         n_t = len(trips)
         self._log_in = np.full(n_t, np.nan)
@@ -1034,6 +1036,9 @@ class CellularAutomaton:
 
     def _move(self, leads: _Leads, speed, arriving, entering, entry_lane, first_new, t_new) -> None:
         """Move every vehicle, put entrants on their new lane, record arrivals, insert, restore the order."""
+        if self._kernel is not None and self._simple_insert:
+            self._finish_compiled(leads, speed, arriving, entering, entry_lane, first_new, t_new)
+            return
         n = self._vid.size
         win = leads.row[entering]
         if self._kernel is not None:
@@ -1057,6 +1062,23 @@ class CellularAutomaton:
             mask[arrive] = False
             keep_idx = mask.nonzero()[0]
         self._assemble(keep_idx, self._insert_lanes(t_new, first_new, keep_idx), sort=bool(win.size))
+
+    def _finish_compiled(self, leads: _Leads, speed, arriving, entering, entry_lane, first_new, t_new) -> None:
+        """:meth:`_move`, its arrivals, :meth:`_insert` and :meth:`_assemble` as one kernel call (``ca_kernel.finish``)."""
+        vid, lane, key, v, rp, prev, prot, pool, pool_n, n_arr, n_ins = self._kernel.finish(
+            self._key, self._lane, speed, self._rp, self._prev, self._vid, leads.row, leads.last, leads.lane,
+            arriving, entering, entry_lane, first_new, t_new, self._log_arr,
+            self._q_head, self._q_edge, self._q_ptr, self._q_end, self._q_dep, self._q_rows, self._Lc, self._veh,
+            self._t_orig, self._t_dest, self._lane_off, self._tt_free, self._lane_edge, self._cell_l, self._dt,
+            self._length, self._vfree, self._nlanes, float(self.jam_speed), float(self.vehicle_length),
+            self._router._indptr, self._router._indices, self._pool, self._pool_n, self._log_in,
+        )  # fmt: skip
+        d = self.__dict__  # past attrs' validating __setattr__, as _assemble
+        d["_vid"], d["_lane"], d["_key"], d["_v"], d["_rp"], d["_prev"], d["_prot"] = vid, lane, key, v, rp, prev, prot
+        self._pool = pool
+        self._pool_n = pool_n
+        self._ended += n_arr
+        self._inserted += n_ins
 
     def _move_numpy(self, leads: _Leads, speed, arriving, entering, entry_lane, first_new):
         """The new keys and lanes after the move; entrants' route position and previous lane, ``first_new`` and the protected cells updated."""
@@ -1123,7 +1145,7 @@ class CellularAutomaton:
         qi = due.nonzero()[0]
         placed = None
         simple = self._rules is None and not self._multi and not self._lane_choice
-        if simple and self._kernel is not None and not self._has_given:
+        if self._kernel is not None and self._simple_insert:
             return self._insert_compiled(t, first_new, keep)
         if simple:  # one lane per edge, lane index = edge index: the room of the due heads' lanes only
             e = self._q_edge[qi]

@@ -385,3 +385,87 @@ def insert(
         lanes[i] = orig[i]
         keys[i] = lane_off[orig[i]] + (veh - 1)
     return rows, lanes, keys, np.zeros(m, lane_off.dtype), rp, np.full(m, -1, np.int32), pool, w
+
+
+@njit(cache=True)
+def finish(
+    key, lane, speed, rp, prev, vid, lead_row, lead_last, lead_lane, arriving, entering, entry_lane, first_new,
+    t_new, log_arr, q_head, q_edge, q_ptr, q_end, q_dep, q_rows, Lc, veh, t_orig, t_dest, lane_off,
+    tt_free, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed, vehicle_length,
+    indptr, indices, pool, pool_n, log_in,
+):  # fmt: skip
+    """The rest of a tick after :func:`rule` (and a merge's draw), in one call, where :func:`insert` applies.
+
+    :func:`move`, then the arrivals (their time written to ``log_arr``),
+    :func:`insert` at ``t_new``, and ``CellularAutomaton._assemble``: the
+    rows still in the network, then the inserted ones, ordered by key with a
+    stable sort when a vehicle entered a lane or was inserted and the keys
+    are out of order.
+
+    Returns
+    -------
+    vid, lane, key, v, rp, prev : ndarray
+        The new state, one row per vehicle in (lane, position) order.
+    prot : ndarray of int32
+        Per lane, cells at its start still under a vehicle that left it.
+    pool, pool_n
+        The route pool and the entries used.
+    n_arrived, n_inserted : int
+    """
+    prot = np.zeros(Lc.size, np.int32)
+    key_new, lane_new = move(
+        key, lane, rp, prev, speed, lead_row, lead_last, lead_lane, arriving, entering, entry_lane,
+        lane_off, Lc, veh, first_new, prot,
+    )  # fmt: skip
+    n = key.size
+    n_arr = arriving.size
+    stay = np.ones(n, np.bool_)
+    for k in range(n_arr):
+        r = lead_row[arriving[k]]
+        log_arr[vid[r]] = t_new
+        stay[r] = False
+    keep = np.flatnonzero(stay)
+    rows, lanes, keys, speeds, rps, prevs, pool, pool_n = insert(
+        t_new, q_head, q_edge, q_ptr, q_end, q_dep, q_rows, first_new, Lc, prot, veh, t_orig, t_dest, lane_off,
+        tt_free, lane_new, speed, keep, False, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed,
+        vehicle_length, indptr, indices, pool, pool_n, log_in,
+    )  # fmt: skip
+    nk = keep.size
+    m = rows.size
+    total = nk + m
+    ck = np.empty(total, key_new.dtype)
+    for i in range(nk):
+        ck[i] = key_new[keep[i]]
+    for i in range(m):
+        ck[nk + i] = keys[i]
+    ordered = True
+    if (m > 0 or entering.size > 0) and total > 1:
+        for i in range(total - 1):
+            if not ck[i + 1] > ck[i]:
+                ordered = False
+                break
+    order = np.arange(total) if ordered else np.argsort(ck, kind="mergesort")
+    o_vid = np.empty(total, vid.dtype)
+    o_lane = np.empty(total, lane_new.dtype)
+    o_key = np.empty(total, key_new.dtype)
+    o_v = np.empty(total, speed.dtype)
+    o_rp = np.empty(total, rp.dtype)
+    o_prev = np.empty(total, prev.dtype)
+    for p in range(total):
+        s = order[p]
+        if s < nk:
+            r = keep[s]
+            o_vid[p] = vid[r]
+            o_lane[p] = lane_new[r]
+            o_v[p] = speed[r]
+            o_rp[p] = rp[r]
+            o_prev[p] = prev[r]
+        else:
+            r = s - nk
+            o_vid[p] = rows[r]
+            o_lane[p] = lanes[r]
+            o_v[p] = speeds[r]
+            o_rp[p] = rps[r]
+            o_prev[p] = prevs[r]
+        o_key[p] = ck[s]
+    return o_vid, o_lane, o_key, o_v, o_rp, o_prev, prot, pool, pool_n, n_arr, m

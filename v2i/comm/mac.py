@@ -213,6 +213,11 @@ def finite_load_fixed_point(
         slot, service, rho, tau = respond(p)
         if np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
             break
+    return _solution(tau, p, slot, rho, service)
+
+
+def _solution(tau, p, slot, rho, service) -> dict:
+    """The fixed point's answer, by name (arrays per station)."""
     # A neighbour transmits in the slot: the same event as a collision for i.
     return {
         "tau": tau,
@@ -280,12 +285,4 @@ def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, ite
         spare_p = p_old
         if moved < 1e-6:
             break
-    slot, service, rho, tau = out[0], out[1], out[2], out[3]
-    return {
-        "tau": tau,
-        "collision_probability": p,
-        "busy_probability": p,
-        "mean_slot_s": slot,
-        "rho": rho,
-        "service_time_s": service,
-    }
+    return _solution(out[3], p, out[0], out[2], out[1])

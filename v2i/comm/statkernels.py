@@ -431,6 +431,29 @@ def _row_of(sorted_ids, v):  # pragma: no cover - compiled
 
 
 @njit(cache=True)
+def _present_pairs(ids, src, dst, keep):  # pragma: no cover - compiled
+    """The pairs ``(src[x], dst[x])`` with ``keep[x]`` whose two ends are among ``ids`` (sorted).
+
+    Returns their mask, their sender and receiver rows in ``ids`` (the first
+    ``count`` entries, in order) and ``count``.
+    """
+    ok = np.zeros(src.size, np.bool_)
+    s_rows = np.empty(src.size, np.int64)
+    d_rows = np.empty(src.size, np.int64)
+    count = 0
+    for x in range(src.size):
+        if keep[x]:
+            s = _row_of(ids, src[x])
+            d = _row_of(ids, dst[x])
+            if s >= 0 and d >= 0:
+                ok[x] = True
+                s_rows[count] = s
+                d_rows[count] = d
+                count += 1
+    return ok, s_rows, d_rows, count
+
+
+@njit(cache=True)
 def unicast_frames(ids, h_conn, c_src, c_dst, g_msg, g_cd, broken, u_msg, air_tcp, air_udp, t_ack):  # noqa: PLR0913  # pragma: no cover
     """The unicast frames of one flush: sender, receiver and airtime rows, kind by kind.
 
@@ -444,44 +467,9 @@ def unicast_frames(ids, h_conn, c_src, c_dst, g_msg, g_cd, broken, u_msg, air_tc
     SYN-ACKs. Returns the rows, the masks of the handshakes, segments and
     datagrams sent, and how many of each.
     """
-    nh_all, ng_all, nu_all = h_conn.size, g_msg.size, u_msg.size
-    hs_ok = np.zeros(nh_all, np.bool_)
-    g_ok = np.zeros(ng_all, np.bool_)
-    u_ok = np.zeros(nu_all, np.bool_)
-    hs_s = np.empty(nh_all, np.int64)
-    hs_d = np.empty(nh_all, np.int64)
-    g_s = np.empty(ng_all, np.int64)
-    g_d = np.empty(ng_all, np.int64)
-    u_s = np.empty(nu_all, np.int64)
-    u_d = np.empty(nu_all, np.int64)
-    nh = 0
-    for x in range(nh_all):
-        c = h_conn[x]
-        s = _row_of(ids, c_src[c])
-        d = _row_of(ids, c_dst[c])
-        if s >= 0 and d >= 0:
-            hs_ok[x] = True
-            hs_s[nh] = s
-            hs_d[nh] = d
-            nh += 1
-    ng = 0
-    for x in range(ng_all):
-        s = _row_of(ids, g_msg[x]["src"])
-        d = _row_of(ids, g_msg[x]["dst"])
-        if s >= 0 and d >= 0 and not broken[g_cd[x] // 2]:
-            g_ok[x] = True
-            g_s[ng] = s
-            g_d[ng] = d
-            ng += 1
-    nu = 0
-    for x in range(nu_all):
-        s = _row_of(ids, u_msg[x]["src"])
-        d = _row_of(ids, u_msg[x]["dst"])
-        if s >= 0 and d >= 0:
-            u_ok[x] = True
-            u_s[nu] = s
-            u_d[nu] = d
-            nu += 1
+    hs_ok, hs_s, hs_d, nh = _present_pairs(ids, c_src[h_conn], c_dst[h_conn], np.ones(h_conn.size, np.bool_))
+    g_ok, g_s, g_d, ng = _present_pairs(ids, g_msg["src"], g_msg["dst"], np.logical_not(broken[g_cd // 2]))
+    u_ok, u_s, u_d, nu = _present_pairs(ids, u_msg["src"], u_msg["dst"], np.ones(u_msg.size, np.bool_))
     n = 2 * nh + 2 * ng + nu
     s_idx = np.empty(n, np.int64)
     r_idx = np.empty(n, np.int64)
@@ -495,7 +483,7 @@ def unicast_frames(ids, h_conn, c_src, c_dst, g_msg, g_cd, broken, u_msg, air_tc
         air[nh + y] = t_ack
     a = 2 * nh
     y = 0
-    for x in range(ng_all):
+    for x in range(g_msg.size):
         if g_ok[x]:
             s_idx[a + y] = g_s[y]
             r_idx[a + y] = g_d[y]
@@ -506,7 +494,7 @@ def unicast_frames(ids, h_conn, c_src, c_dst, g_msg, g_cd, broken, u_msg, air_tc
             y += 1
     a += 2 * ng
     y = 0
-    for x in range(nu_all):
+    for x in range(u_msg.size):
         if u_ok[x]:
             s_idx[a + y] = u_s[y]
             r_idx[a + y] = u_d[y]

@@ -122,14 +122,7 @@ class _BsmRsus(IntersectionApp):
             # The heading says at once whether the vehicle moves towards the light
             # (the distance trend needs two fixes, and is fooled by a vehicle
             # that has just crossed: its distance still shrinks on the exit).
-            heading = msgs["value"][sel][new]
-            ok = (heading >= 0) & (heading < HEADING_UNAVAILABLE)
-            if ok.any():
-                h = np.radians(heading[ok] * HEADING_UNIT_DEG)
-                towards = np.sin(h) * -x[ok] + np.cos(h) * -y[ok] > 0
-                rows = self.map.find(j[ok], src[ok])
-                self.map.state[rows] = np.where(towards, APPROACHING, LEAVING)
-                self.map.version += 1
+            self._mark_direction(j, src, x, y, msgs["value"][sel][new])
         return heard
 
     def _hear_compiled(self, kernels, msgs: np.ndarray, rows: np.ndarray) -> np.ndarray:
@@ -143,14 +136,22 @@ class _BsmRsus(IntersectionApp):
             new = ~done
             j, src, x, y, stamp, recv, speed, heading = (a[new] for a in (j, src, x, y, stamp, recv, speed, heading))
         self.map.upsert_columns(kernels, j, src, stamp, x, y, recv, _NO_INTS, speed)
+        self._mark_direction(j, src, x, y, heading)
+        return heard
+
+    def _mark_direction(self, j, src, x, y, heading) -> None:
+        """Mark the map rows of ``(j, src)`` approaching or leaving from their heading (BSM units), where known.
+
+        ``x``, ``y`` (m) are the positions relative to junction ``j``; the
+        vehicle moves towards the light when its heading points at it.
+        """
         ok = (heading >= 0) & (heading < HEADING_UNAVAILABLE)
-        if ok.any():  # as hear: the heading says whether the vehicle moves towards the light
+        if ok.any():
             h = np.radians(heading[ok] * HEADING_UNIT_DEG)
             towards = np.sin(h) * -x[ok] + np.cos(h) * -y[ok] > 0
-            found = self.map.find(j[ok], src[ok])
-            self.map.state[found] = np.where(towards, APPROACHING, LEAVING)
+            rows = self.map.find(j[ok], src[ok])
+            self.map.state[rows] = np.where(towards, APPROACHING, LEAVING)
             self.map.version += 1
-        return heard
 
     def approach_of(self, rows: np.ndarray, t: float) -> np.ndarray:
         """Approach index (into the junction's ``incoming``) of map rows at ``t``."""

@@ -499,3 +499,132 @@ def test_event_rows_are_the_events_applied():
     assert (
         out[: rows.size].tobytes() == want.tobytes() and not any(out[rows.size :].tobytes()) and np.array_equal(s1, s2)
     )
+
+
+# -- segments as record rows: each kernel against the kernel it wraps followed by numpy's take ----------
+
+
+def _messages(rng, n):
+    from v2i.types import messages
+
+    m = messages(n, src=rng.integers(0, 6, n), dst=rng.integers(0, 6, n), size=rng.integers(0, 100, n))
+    m["sent"] = np.round(rng.uniform(0, 5, n), 1)
+    m["x"], m["value"] = rng.normal(size=n), rng.integers(-9, 9, n)
+    return m
+
+
+def _segments(rng, n, n_cd):
+    from v2i.comm.pending import SEGMENT_DTYPE
+
+    seg = np.zeros(n, SEGMENT_DTYPE)
+    seg["cd"], seg["seq"] = rng.integers(0, n_cd, n), rng.integers(0, 8, n)
+    seg["at"], seg["tries"] = np.round(rng.uniform(0, 10, n), 1), rng.integers(0, 10, n)
+    seg["arrived"] = rng.random(n) < 0.2
+    return seg
+
+
+def test_send_batch_is_send_segments_taken():
+    rng = np.random.default_rng(11)
+    n_conn, n = 10, 50
+    c_src, c_dst = rng.integers(0, 5, n_conn), 10**9 + rng.integers(0, 5, n_conn)
+    state = np.where(rng.random(n_conn) < 0.8, OPEN, OPENING).astype(np.int8)
+    msgs = _messages(rng, n)
+    msgs["conn"] = rng.integers(-1, n_conn + 1, n)
+    c = np.clip(msgs["conn"], 0, n_conn - 1)
+    msgs["src"] = np.where(rng.random(n) < 0.5, c_src[c], c_dst[c])
+    msgs["size"] = rng.choice([10, 5000], n)
+    at = np.sort(rng.uniform(0, 1, n))
+    args = (1460, n_conn, c_src, c_dst, state, OPEN)
+    for a, t0 in ((at, np.nan), (np.zeros(0), 4.5)):
+        nxt0, nxt = np.zeros(2 * n_conn), np.zeros(2 * n_conn)
+        want = sk.send_segments(msgs["conn"], msgs["src"], msgs["size"], a, t0, *args, nxt0, 10**9)
+        out, seg, *counts = sk.send_batch(msgs, a, t0, *args, nxt, 10**9)
+        ref = msgs.take(want[0])
+        ref["dst"] = want[1]
+        assert out.dtype == MESSAGE_DTYPE and out.tobytes() == ref.tobytes() and tuple(counts) == want[7:]
+        for name, w in zip(("cd", "seq", "at", "tries", "arrived"), want[2:7]):
+            assert np.array_equal(seg[name], w)
+        assert np.array_equal(nxt, nxt0)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_segments_rows_is_segments_settle_taken(seed):
+    from v2i.comm import tcp as tcpm
+
+    rng = np.random.default_rng(seed)
+    n, n_conn = 60, 12
+    ok = rng.random(n) < 0.9
+    k = int(ok.sum())
+    rd, ra = rng.random(k) < 0.7, rng.random(k) < 0.7
+    ad, aa = rng.uniform(1e-4, 5e-3, k), rng.uniform(1e-4, 5e-3, k)
+    msgs, seg = _messages(rng, n), _segments(rng, n, 2 * n_conn)
+    srtt = np.where(rng.random(2 * n_conn) < 0.5, np.nan, rng.uniform(0.001, 0.5, 2 * n_conn))
+    rttvar = rng.uniform(0, 0.1, 2 * n_conn)
+    tp = tcpm.TcpParams()
+    lims = (float(tp.initial_rto_s), float(tp.min_rto_s), float(tp.max_rto_s), int(tp.max_retransmissions), n_conn)
+    s1, v1, s2, v2 = srtt.copy(), rttvar.copy(), srtt.copy(), rttvar.copy()
+    cols = (seg["arrived"], seg["at"], seg["tries"], seg["cd"], seg["seq"])
+    want = sk.segments_settle(ok, rd, ad, ra, aa, *(c.copy() for c in cols), s1, v1, *lims)
+    got = sk.segments_rows(ok, rd, ad, ra, aa, msgs, seg, s2, v2, *lims)
+    first, arr, a_lo, a_hi, f_cd, f_seq, lost, r_cd, r_seq, r_due, r_k, r_arr = want[:12]
+    assert got[0].tobytes() == msgs.take(first).tobytes() and got[4].tobytes() == msgs.take(lost).tobytes()
+    for name, w in zip(("cd", "seq", "at"), (f_cd, f_seq, arr)):
+        assert np.array_equal(got[1][name], w)
+    for name, w in zip(("cd", "seq", "at", "tries", "arrived"), (r_cd, r_seq, r_due, r_k, r_arr)):
+        assert np.array_equal(got[5][name], w)
+    assert got[2:4] == (a_lo, a_hi) and got[6:8] == want[12:14]
+    assert np.array_equal(got[8], want[14]) and got[9:] == want[15:]
+    assert np.array_equal(s1, s2, equal_nan=True) and np.array_equal(v1, v2)
+
+
+def test_live_segments_is_live_rows():
+    rng = np.random.default_rng(12)
+    seg = _segments(rng, 40, 20)
+    broken = rng.random(10) < 0.3
+    state = np.zeros(10, np.int8)
+    rows, lo = sk.live_segments(seg, broken)
+    want = sk.live_rows(seg["cd"] // 2, seg["at"], broken, state, -1)
+    assert np.array_equal(rows, want[0]) and lo == want[1]
+    assert sk.live_segments(seg[:0], broken)[1] == np.inf
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_release_rows_is_release_present_taken(seed):
+    rng = np.random.default_rng(seed)
+    n, n_cd = 120, 30
+    msgs, seg = _messages(rng, n), _segments(rng, n, n_cd)
+    msgs["dst"] = rng.choice([1, 2, 4, 10**9, 10**9 + 7], n)
+    ids = np.array([1, 2, 3, 10**9, 10**9 + 1], np.int64)
+    broken = rng.random(n_cd // 2) < 0.2
+    next_exp = rng.integers(0, 3, n_cd).astype(float)
+    last_rel = np.where(rng.random(n_cd) < 0.5, -np.inf, rng.uniform(0, 5, n_cd))
+    ne, lr = next_exp.copy(), last_rel.copy()
+    rows, rel, held, wake, dead, absent, rsu_bytes = sk.release_present(
+        seg["cd"], seg["seq"], seg["at"], msgs["dst"], msgs["size"], ids, broken, ne, lr, 6.0, 10**9
+    )
+    got = sk.release_rows(msgs, seg, ids, broken, next_exp, last_rel, 6.0, 10**9)
+    out = msgs.take(rows)
+    out["recv"] = rel
+    assert got[0].tobytes() == out.tobytes() and np.array_equal(got[1], rel - out["sent"])
+    assert got[2].tobytes() == msgs.take(held).tobytes() and got[3].tobytes() == seg.take(held).tobytes()
+    h = seg["at"][held]
+    assert got[4:6] == ((h.min(), h.max()) if h.size else (np.inf, -np.inf))
+    assert got[6:] == (wake, dead, absent, rsu_bytes)
+    assert np.array_equal(ne, next_exp) and np.array_equal(lr, last_rel)
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_deliveries_is_the_joined_sort_taken(seed):
+    from v2i.comm.pending import join
+
+    rng = np.random.default_rng(seed)
+    ids = np.array([1, 2, 3], np.int64)
+    u, tcp = _messages(rng, 40), _messages(rng, int(rng.integers(0, 25)))
+    u["recv"], tcp["recv"] = np.round(rng.uniform(0, 1, u.size), 1), np.round(rng.uniform(0, 1, tcp.size), 1)
+    for uu in (u, u[:0], np.sort(u[np.isin(u["dst"], ids)], order="recv")):
+        keep, order = sk.delivery_order(ids, uu["dst"], uu["recv"], tcp["recv"])
+        want = join([uu.take(keep), tcp], MESSAGE_DTYPE)
+        if order.size:
+            want = want.take(order)
+        got, lost = sk.deliveries(ids, uu, tcp)
+        assert got.dtype == MESSAGE_DTYPE and got.tobytes() == want.tobytes() and lost == uu.size - keep.size

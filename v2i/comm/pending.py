@@ -25,6 +25,13 @@ _MIN, _MAX = np.minimum.reduce, np.maximum.reduce
 #: Operations a row can wait for.
 BROADCAST, UNICAST, SEND = 0, 1, 2
 
+#: The TCP state of a segment, one record per message row (the statistical model's segments, pending
+#: retransmissions and in-order pool): connection-direction (``2 conn + 1`` from the connection's
+#: destination end), sequence number, a time (s: hand-over, retransmission due or arrival, by where the
+#: row waits), retransmissions so far, and whether it has reached the peer. One record array moves with
+#: one copy where five columns took five.
+SEGMENT_DTYPE = np.dtype([("cd", "i8"), ("seq", "i8"), ("at", "f8"), ("tries", "i8"), ("arrived", "?")])
+
 
 def join(parts: list[np.ndarray], dtype=None) -> np.ndarray:
     """The rows of ``parts`` (arrays of one dtype) in one array, in order.

@@ -54,7 +54,7 @@ from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
 from .propagation import PropagationParams
-from .pending import BROADCAST, SEND, UNICAST, PendingRows, RowPool, join, take_rows
+from .pending import BROADCAST, SEGMENT_DTYPE, SEND, UNICAST, PendingRows, RowPool, join, take_rows
 from .radio import RadioModel, check_time, connect_args, position_args
 
 #: dB below the sensitivity beyond which the mean power is ignored as a candidate:
@@ -71,6 +71,7 @@ HIDDEN_MARGIN_DB = 6.0
 _EMPTY = Delivered.empty()
 _NO_INT = np.zeros(0, np.int64)
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
+_NO_SEG = np.zeros(0, SEGMENT_DTYPE)
 _NO_RETRIES = np.zeros((4, 0, 0))  # the retries' uniforms when no frame is retried
 _NO_FLOAT = np.zeros(0)
 #: np.sum of a 1-D array without its Python wrapper (the same pairwise sum).
@@ -267,10 +268,10 @@ class Statistical80211p(RadioModel):
         self._p_sum = 0.0
         # Pending work: deliveries, in-order pool, retransmissions, handshakes, events.
         self._udp = RowPool("msg.recv", msg=MESSAGE_DTYPE)
-        self._pool = RowPool("arr", msg=MESSAGE_DTYPE, cd=np.int64, seq=np.int64, arr=float)
-        self._retx = RowPool(
-            "due", msg=MESSAGE_DTYPE, cd=np.int64, seq=np.int64, due=float, tries=np.int64, arrived=bool
-        )
+        # Segments as (message, SEGMENT_DTYPE) rows: "at" is the arrival in the in-order pool, the due
+        # time among the retransmissions.
+        self._pool = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
+        self._retx = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
         self._hs = RowPool("due", conn=np.int64, due=float, tries=np.int64)
         self._ev = RowPool("t", conn=np.int64, event=np.int8, t=float)
         self._app = PendingRows(_time_order)  # application rows waiting for their hand-over time
@@ -765,10 +766,8 @@ class Statistical80211p(RadioModel):
         st = self._stats
         st.tcp_sent += msgs.size
         cn = self.conns
-        rows, dst, cd, seq, at, tries, arrived, vb, oversize, unusable = sk.send_segments(
-            msgs["conn"],
-            msgs["src"],
-            msgs["size"],
+        out, seg, vb, oversize, unusable = sk.send_batch(
+            msgs,
             at,
             t0,
             phy.MAX_PAYLOAD_B["tcp"],
@@ -783,13 +782,11 @@ class Statistical80211p(RadioModel):
         st.tcp_bytes_sent_by_vehicles += vb
         st.extra["oversize"] += oversize
         st.dropped += oversize + unusable
-        if rows.size == 0:
+        if out.size == 0:
             return
         # Sequence numbers per (connection, direction) in row order: the rows come sorted by
         # hand-over time, so that is the order the application handed them to TCP.
-        msgs = msgs.take(rows)
-        msgs["dst"] = dst
-        self._queue("seg", (msgs, cd, seq, at, tries, arrived), float(at[0]))
+        self._queue("seg", (out, seg), float(seg["at"][0]))
 
     # -- the batch of one instant -------------------------------------------------
     def _queue(self, kind: str, cols: tuple, at_min: float) -> None:
@@ -825,7 +822,7 @@ class Statistical80211p(RadioModel):
         bc = cols("bc", 2)
         if bc is not None:
             self._draw_broadcasts(*bc)
-        hs, seg, uc = cols("hs", 3), cols("seg", 6), cols("uc", 2)
+        hs, seg, uc = cols("hs", 3), cols("seg", 2), cols("uc", 2)
         if hs is None and seg is None and uc is None:
             return
         st = self._stats
@@ -837,7 +834,7 @@ class Statistical80211p(RadioModel):
             cn.src,
             cn.dst,
             seg[0] if seg is not None else _NO_MSG,
-            seg[1] if seg is not None else _NO_INT,
+            (seg[1] if seg is not None else _NO_SEG)["cd"],
             self._broken,
             uc[0] if uc is not None else _NO_MSG,
             self._air["tcp"],
@@ -909,42 +906,21 @@ class Statistical80211p(RadioModel):
         self._ev.put(ev_c, ev_k, ev_t, lo=ev_lo, hi=ev_hi)
         self._hs.put(re_c, re_t, re_k, lo=re_lo, hi=re_hi)
 
-    def _segments_done(self, msgs, cd, seq, at, tries, arrived, ok, rd, ad, ra, aa) -> None:
+    def _segments_done(self, msgs, seg, ok, rd, ad, ra, aa) -> None:
         """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission.
 
         ``rd``, ``ad`` (``ra``, ``aa``): per segment sent (``ok``), whether
         its data frame (its TCP ACK) reached the peer, and when (s).
         """
         tp = self.tcp_params
-        (
-            first,
-            arr,
-            a_lo,
-            a_hi,
-            f_cd,
-            f_seq,
-            lost,
-            r_cd,
-            r_seq,
-            r_due,
-            r_k,
-            r_arr,
-            d_lo,
-            d_hi,
-            broken,
-            t_break,
-            not_ok,
-        ) = sk.segments_settle(
+        p_msg, p_seg, a_lo, a_hi, r_msg, r_seg, d_lo, d_hi, broken, t_break, not_ok = sk.segments_rows(
             ok,
             rd,
             ad,
             ra,
             aa,
-            arrived,
-            at,
-            tries,
-            cd,
-            seq,
+            msgs,
+            seg,
             self._srtt.ravel(),
             self._rttvar.ravel(),
             float(tp.initial_rto_s),
@@ -953,13 +929,13 @@ class Statistical80211p(RadioModel):
             int(tp.max_retransmissions),
             self.conns.n,
         )
-        if first.size:
-            self._pool.put(msgs.take(first), f_cd, f_seq, arr, lo=a_lo, hi=a_hi)
+        if p_msg.size:
+            self._pool.put(p_msg, p_seg, lo=a_lo, hi=a_hi)
             self._pool_wake = min(self._pool_wake, a_lo)
         if broken.size:
             self._break_at(broken, t_break)
-        if lost.size:
-            self._retx.put(msgs.take(lost), r_cd, r_seq, r_due, r_k, r_arr, lo=d_lo, hi=d_hi)
+        if r_msg.size:
+            self._retx.put(r_msg, r_seg, lo=d_lo, hi=d_hi)
         self._stats.dropped += not_ok
 
     def close(self, conns, t) -> None:
@@ -1045,14 +1021,14 @@ class Statistical80211p(RadioModel):
                 self._queue("hs", (conn, due, tries), lo)
         if self._retx.min_key <= until:
             r = self._retx.take_due(until)
-            cols = (r["msg"], r["cd"], r["seq"], r["due"], r["tries"], r["arrived"])
-            live, lo = sk.live_rows(cols[1] // 2, cols[3], self._broken, self.conns.state, -1)
+            msg, seg = r["msg"], r["seg"]
+            live, lo = sk.live_segments(seg, self._broken)
             if live.size:
                 busy = True
                 self._stats.extra["tcp_retransmissions"] += live.size
-                if live.size < cols[0].size:
-                    cols = tuple(c.take(live) for c in cols)
-                self._queue("seg", cols, lo)
+                if live.size < msg.size:
+                    msg, seg = msg.take(live), seg.take(live)
+                self._queue("seg", (msg, seg), lo)
         return busy
 
     def advance(self, until) -> Delivered:
@@ -1068,14 +1044,9 @@ class Statistical80211p(RadioModel):
         if not (u.size or tcp_out.size):
             return Delivered(_EMPTY.messages, events)
         # Datagrams to nodes gone meanwhile are lost; the rest by reception time (stable).
-        keep, order = sk.delivery_order(self.nodes.ids, u["dst"], u["recv"], tcp_out["recv"])
-        if keep.size < u.size:
-            self._stats.dropped += u.size - keep.size
-            u = u.take(keep)
-        self._stats.udp_received += u.size
-        msgs = join([p for p in (u, tcp_out) if p.size], MESSAGE_DTYPE)
-        if order.size:
-            msgs = msgs.take(order)
+        msgs, lost = sk.deliveries(self.nodes.ids, u, tcp_out)
+        self._stats.dropped += lost
+        self._stats.udp_received += u.size - lost
         return Delivered(msgs, events)
 
     def _events_due(self, until: float) -> np.ndarray:
@@ -1108,13 +1079,9 @@ class Statistical80211p(RadioModel):
         if self._pool_wake > until:
             return _NO_MSG
         pool = self._pool.take()
-        p_msg, p_cd, p_seq, p_arr = pool["msg"], pool["cd"], pool["seq"], pool["arr"]
-        rows, rel, held, wake, dead, absent, rsu_bytes = sk.release_present(
-            p_cd,
-            p_seq,
-            p_arr,
-            p_msg["dst"],
-            p_msg["size"],
+        out, delay, h_msg, h_seg, h_lo, h_hi, wake, dead, absent, rsu_bytes = sk.release_rows(
+            pool["msg"],
+            pool["seg"],
             self.nodes.ids,
             self._broken,
             self._next_exp.ravel(),
@@ -1124,13 +1091,11 @@ class Statistical80211p(RadioModel):
         )
         st = self._stats
         st.dropped += dead + absent
-        if held.size:
-            self._pool.put(p_msg.take(held), p_cd[held], p_seq[held], p_arr[held])
+        if h_msg.size:
+            self._pool.put(h_msg, h_seg, lo=h_lo, hi=h_hi)
         self._pool_wake = wake
-        out = p_msg.take(rows)
-        out["recv"] = rel
         st.tcp_delivered += out.size
-        st.tcp_delay_sum += float(_SUM(rel - out["sent"]))
+        st.tcp_delay_sum += float(_SUM(delay))
         st.tcp_bytes_received_by_rsus += rsu_bytes
         return out
 

@@ -18,7 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from v2i.comm.pending import SEGMENT_DTYPE
 from v2i.sortedsearch import lower_bound
+from v2i.types import MESSAGE_DTYPE
 
 
 @njit(cache=True)
@@ -895,3 +897,194 @@ def event_rows(conn, kind, t, state, established, failed, opening, open_state, c
         out[y]["src"] = c_src[c]
         out[y]["dst"] = c_dst[c]
     return rows.size, n_est, n_failed
+
+
+# -- segments as record rows (a message array and a SEGMENT_DTYPE array per batch) ----------------------
+# Each kernel below is the kernels above followed by the ``take`` of the rows they select, done in
+# the same loop: a record is copied whole (``out[y] = msgs[x]``: the same bytes as ``ndarray.take``),
+# so one array comes back where the columns and a numpy ``take`` per column did.
+
+
+@njit(cache=True)
+def _segment_rows(msgs, rows, cd, seq, at, tries, arrived):  # pragma: no cover - compiled
+    """``msgs.take(rows)`` and the SEGMENT_DTYPE rows ``(cd, seq, at, tries, arrived)`` (one value per row)."""
+    m = rows.size
+    out = np.empty(m, MESSAGE_DTYPE)
+    meta = np.empty(m, SEGMENT_DTYPE)
+    for y in range(m):
+        out[y] = msgs[rows[y]]
+        meta[y]["cd"] = cd[y]
+        meta[y]["seq"] = seq[y]
+        meta[y]["at"] = at[y]
+        meta[y]["tries"] = tries[y]
+        meta[y]["arrived"] = arrived[y]
+    return out, meta
+
+
+@njit(cache=True)
+def send_batch(msgs, at, t0, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base):  # noqa: PLR0913  # pragma: no cover
+    """:func:`send_segments` as rows: the segments' messages (addressee set) and their SEGMENT_DTYPE rows.
+
+    Returns ``(messages, segments, bytes sent by vehicles, oversize rows,
+    unusable rows)``.
+    """
+    rows, dst, cd, seq, at_out, tries, arrived, vb, oversize, unusable = send_segments(
+        msgs["conn"],
+        msgs["src"],
+        msgs["size"],
+        at,
+        t0,
+        max_payload,
+        n_conns,
+        c_src,
+        c_dst,
+        c_state,
+        open_state,
+        next_seq,
+        vehicle_base,
+    )
+    out, meta = _segment_rows(msgs, rows, cd, seq, at_out, tries, arrived)
+    for y in range(rows.size):
+        out[y]["dst"] = dst[y]
+    return out, meta, vb, oversize, unusable
+
+
+@njit(cache=True)
+def segments_rows(ok, rd, ad, ra, aa, msgs, meta, srtt, rttvar, initial_rto, min_rto, max_rto, max_retx, n_conns):  # noqa: PLR0913  # pragma: no cover
+    """:func:`segments_settle` of the segments ``msgs``, ``meta`` (SEGMENT_DTYPE), as rows.
+
+    Returns ``(in-order pool messages, their rows (``at``: arrival, s), the
+    smallest and largest arrival, retransmitted messages, their rows
+    (``at``: due, s), the smallest and largest due time, connections broken
+    (sorted), the time they break (s), segments not sent)``.
+    """
+    (
+        first,
+        arr,
+        a_lo,
+        a_hi,
+        f_cd,
+        f_seq,
+        lost,
+        r_cd,
+        r_seq,
+        r_due,
+        r_k,
+        r_arr,
+        d_lo,
+        d_hi,
+        broken,
+        t_break,
+        not_ok,
+    ) = segments_settle(
+        ok,
+        rd,
+        ad,
+        ra,
+        aa,
+        meta["arrived"],
+        meta["at"],
+        meta["tries"],
+        meta["cd"],
+        meta["seq"],
+        srtt,
+        rttvar,
+        initial_rto,
+        min_rto,
+        max_rto,
+        max_retx,
+        n_conns,
+    )
+    p_msg, p_meta = _segment_rows(
+        msgs, first, f_cd, f_seq, arr, np.zeros(first.size, np.int64), np.ones(first.size, np.bool_)
+    )
+    r_msg, r_meta = _segment_rows(msgs, lost, r_cd, r_seq, r_due, r_k, r_arr)
+    return p_msg, p_meta, a_lo, a_hi, r_msg, r_meta, d_lo, d_hi, broken, t_break, not_ok
+
+
+@njit(cache=True)
+def live_segments(meta, broken):  # pragma: no cover - compiled
+    """:func:`live_rows` of segment rows (SEGMENT_DTYPE): those whose connection is not ``broken``."""
+    rows = np.empty(meta.size, np.int64)
+    lo = np.inf
+    m = 0
+    for x in range(meta.size):
+        if broken[meta[x]["cd"] // 2]:
+            continue
+        rows[m] = x
+        m += 1
+        due = meta[x]["at"]
+        if due < lo:
+            lo = due
+    return rows[:m], lo
+
+
+@njit(cache=True)
+def release_rows(msgs, meta, ids, broken, next_exp, last_rel, until, vehicle_base):  # noqa: PLR0913  # pragma: no cover
+    """:func:`release_present` of the in-order pool ``msgs``, ``meta`` (SEGMENT_DTYPE, ``at``: arrival), as rows.
+
+    Returns ``(messages released, with their release time as ``recv``;
+    their delays (s, release minus ``sent``); messages held and their rows;
+    the smallest and largest arrival held; wake; dead; absent; bytes
+    released to RSUs)``.
+    """
+    rows, rel, held, wake, dead, absent, rsu_bytes = release_present(
+        meta["cd"],
+        meta["seq"],
+        meta["at"],
+        msgs["dst"],
+        msgs["size"],
+        ids,
+        broken,
+        next_exp,
+        last_rel,
+        until,
+        vehicle_base,
+    )
+    m = rows.size
+    out = np.empty(m, MESSAGE_DTYPE)
+    delay = np.empty(m)
+    for y in range(m):
+        out[y] = msgs[rows[y]]
+        out[y]["recv"] = rel[y]
+        delay[y] = rel[y] - out[y]["sent"]
+    nh = held.size
+    h_msg = np.empty(nh, MESSAGE_DTYPE)
+    h_meta = np.empty(nh, SEGMENT_DTYPE)
+    lo = np.inf
+    hi = -np.inf
+    for y in range(nh):
+        h_msg[y] = msgs[held[y]]
+        h_meta[y] = meta[held[y]]
+        v = h_meta[y]["at"]
+        if v < lo:
+            lo = v
+        if v > hi:
+            hi = v
+    return out, delay, h_msg, h_meta, lo, hi, wake, dead, absent, rsu_bytes
+
+
+@njit(cache=True)
+def deliveries(ids, u, tcp):  # pragma: no cover - compiled
+    """One instant's deliveries: the datagrams ``u`` to nodes among ``ids`` (sorted), then the TCP messages ``tcp``, in the stable order of their ``recv``.
+
+    The rows of :func:`delivery_order` taken from the two batches joined.
+    Returns the messages and how many datagrams were dropped.
+    """
+    keep, order = delivery_order(ids, u["dst"], u["recv"], tcp["recv"])
+    m = keep.size
+    n = m + tcp.size
+    out = np.empty(n, MESSAGE_DTYPE)
+    if order.size == 0:
+        for y in range(m):
+            out[y] = u[keep[y]]
+        for y in range(tcp.size):
+            out[m + y] = tcp[y]
+    else:
+        for z in range(n):
+            j = order[z]
+            if j < m:
+                out[z] = u[keep[j]]
+            else:
+                out[z] = tcp[j - m]
+    return out, u.size - m

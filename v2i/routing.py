@@ -31,6 +31,11 @@ NO_PRED = -9999
 #: batch with many origins on a large network stays within a few tens of MB.
 MAX_CELLS = 4_000_000
 
+#: Fewest edges for which the compiled search uses the edges' ends (see
+#: :class:`EdgeRouter`): on smaller graphs a search is over in microseconds
+#: and the bounds would cost as much as they save.
+GUIDE_MIN = 400
+
 #: Largest batch whose routes are walked back in Python (:meth:`EdgeRouter._walk`);
 #: larger batches are read back with numpy (:meth:`EdgeRouter._read_back`).
 WALK_MAX = 64
@@ -45,10 +50,20 @@ class EdgeRouter:
         Number of network edges (graph nodes).
     movements : sequence of (int, int)
         Allowed ``(from_edge, to_edge)`` pairs (duplicates are ignored).
+    ends : ndarray of float, shape (n_edges, 2), optional
+        m, the end point of each edge. On a graph of at least
+        :data:`GUIDE_MIN` edges the compiled search then skips the edges
+        that cannot be on a fastest path (:mod:`v2i.routekernel`): the same
+        routes, far less of a large graph searched.
     """
 
-    def __init__(self, n_edges: int, movements: Sequence[tuple[int, int]]) -> None:
+    def __init__(self, n_edges: int, movements: Sequence[tuple[int, int]], ends: np.ndarray | None = None) -> None:
         self.n = int(n_edges)
+        if ends is not None and self.n >= GUIDE_MIN:
+            ends = np.asarray(ends, dtype=np.float64).reshape(self.n, 2)
+            self._ex, self._ey = np.ascontiguousarray(ends[:, 0]), np.ascontiguousarray(ends[:, 1])
+        else:
+            self._ex = self._ey = np.zeros(0, np.float64)
         mv = np.unique(np.asarray(movements, dtype=np.int64).reshape(-1, 2), axis=0)
         mv = mv[mv[:, 0] != mv[:, 1]]  # a self-loop never shortens a path
         self._src = mv[:, 0]
@@ -118,7 +133,8 @@ class EdgeRouter:
         if compiled:
             from .routekernel import routes
 
-            return routes(self._indptr, self._indices, np.asarray(weights, dtype=np.float64), origins, destinations)
+            w = np.asarray(weights, dtype=np.float64)
+            return routes(self._indptr, self._indices, w, origins, destinations, self._ex, self._ey)
         g = self.graph(weights)
         if k <= WALK_MAX:
             return self._walk(g, origins, destinations)

@@ -128,6 +128,11 @@ from .ca_depart import SPEED_LAST, SPEED_RANDOM, SPEED_ZERO, LaneOccupancy, conf
 _SIG = {GREEN: 0, YELLOW: 1, RED: 2}
 _BIG = np.int32(1 << 29)  # "no obstacle ahead" gap, in cells
 _EPS = 1e-9
+#: Trips times edges from which ``compiled=None`` runs the compiled rule and route search from the
+#: start: scipy's search costs about 75 ns per edge and trip, so above this the searches alone cost
+#: more than the 1.5 s of CPU that loading numba and its kernels takes (the 50 x 50 grid in 300 s
+#: has 4,881 trips on 5,100 edges; the 32 x 32 has 3,146 on 2,112 and stays numpy for 300 s).
+COMPILE_ROUTE_WORK = 20_000_000
 #: Per-vehicle state arrays, all in the same row order (by lane, then position).
 _STATE = ("_vid", "_lane", "_key", "_v", "_rp", "_prev")
 
@@ -208,11 +213,14 @@ class CellularAutomaton:
     compiled : bool or None
         Whether the update rule runs as the compiled kernel of
         :mod:`v2i.traffic.ca_kernel` (numba) rather than as numpy code; the
-        results are the same to the bit. ``None`` (default): compiled once
-        numba is loaded in the process (by the radio models, from the tick it
-        is on if that happens during the run), numpy until then: loading
-        numba costs about a CPU second per process, more than the kernel
-        saves in a run on any grid up to 50 x 50 (docs/performance.md).
+        results are the same to the bit. ``None`` (default): compiled from
+        the start when the trips due within the run times the edges reach
+        :data:`COMPILE_ROUTE_WORK` (the routes' searches then cost more than
+        loading numba), else once numba is loaded in the process (by the
+        radio models, from the tick it is on if that happens during the
+        run), numpy until then: loading numba costs about a CPU second per
+        process, more than the kernel saves on smaller runs
+        (docs/performance.md, "Cost against network size").
         Networks with lane connections (read from SUMO) always run the
         numpy code.
     """
@@ -252,6 +260,7 @@ class CellularAutomaton:
         self._rng = rng
         tick = float(self.tick if self.tick is not None else scenario.step_length)
         self._dt = tick
+        self._duration = float(scenario.duration)
         n_e = len(net.edges)
         length = np.array([e.length for e in net.edges], dtype=float)
         limit = np.array([e.speed_limit for e in net.edges], dtype=float)
@@ -304,7 +313,7 @@ class CellularAutomaton:
             for eid in j.incoming:
                 self._set_edge_colour(net.edge_index[eid], _SIG[GREEN if eid in green else RED])
         self._geometry(net)
-        self._router = EdgeRouter(n_e, net.movements)
+        self._router = EdgeRouter(n_e, net.movements, ends=np.array([e.shape[-1] for e in net.edges], dtype=float))
         self._check_trips(trips, n_e)
         self._trips = trips
         self._lane_groups(net)
@@ -368,7 +377,10 @@ class CellularAutomaton:
         if self._lane_choice:
             use = False  # lane groups, per-movement signals and yielding are numpy only
         elif use is None:
-            use = "numba" in sys.modules
+            # scipy's full search per insertion costs about 75 ns per edge, the compiled bounded one a
+            # fraction of it; loading numba about 1.5 s of CPU once (docs/performance.md)
+            due = int(np.searchsorted(self._trips.depart, self._duration, side="right"))
+            use = "numba" in sys.modules or due * self._router.n >= COMPILE_ROUTE_WORK
             self._kernel_pending = not use
         if not use:
             return None
@@ -1071,7 +1083,8 @@ class CellularAutomaton:
             self._q_head, self._q_edge, self._q_ptr, self._q_end, self._q_dep, self._q_rows, self._Lc, self._veh,
             self._t_orig, self._t_dest, self._lane_off, self._tt_free, self._lane_edge, self._cell_l, self._dt,
             self._length, self._vfree, self._nlanes, float(self.jam_speed), float(self.vehicle_length),
-            self._router._indptr, self._router._indices, self._pool, self._pool_n, self._log_in,
+            self._router._indptr, self._router._indices, self._router._ex, self._router._ey,
+            self._pool, self._pool_n, self._log_in,
         )  # fmt: skip
         d = self.__dict__  # past attrs' validating __setattr__, as _assemble
         d["_vid"], d["_lane"], d["_key"], d["_v"], d["_rp"], d["_prev"], d["_prot"] = vid, lane, key, v, rp, prev, prot
@@ -1224,7 +1237,8 @@ class CellularAutomaton:
             self._tt_free, self._lane, self._v, self._q_rows[:0] if all_rows else keep, all_rows,
             self._lane_edge, self._cell_l, self._dt, self._length, self._vfree, self._nlanes,
             float(self.jam_speed), float(self.vehicle_length),
-            self._router._indptr, self._router._indices, self._pool, self._pool_n, self._log_in,
+            self._router._indptr, self._router._indices, self._router._ex, self._router._ey,
+            self._pool, self._pool_n, self._log_in,
         )  # fmt: skip
         if rows.size == 0:
             return None

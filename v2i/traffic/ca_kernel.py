@@ -307,7 +307,7 @@ def travel_times(tt_free, lane, v, keep, lane_edge, cell_l, dt, length, vfree, n
 def insert(
     t, q_head, q_edge, q_ptr, q_end, q_dep, q_rows, first_new, Lc, prot, veh, t_orig, t_dest, lane_off,
     tt_free, lane, v, keep, all_rows, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed, vehicle_length,
-    indptr, indices, pool, pool_n, log_in,
+    indptr, indices, ex, ey, pool, pool_n, log_in,
 ):  # fmt: skip
     """``CellularAutomaton._insert`` on a network of one-lane edges without depart rules, in one call.
 
@@ -359,7 +359,7 @@ def insert(
     if all_rows:
         keep = np.arange(lane.size)
     tt = travel_times(tt_free, lane, v, keep, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed, vehicle_length)
-    flat, lens = routes(indptr, indices, tt, orig, dest)
+    flat, lens = routes(indptr, indices, tt, orig, dest, ex, ey)
     last = q_dep.size - 1
     for i in range(m):
         q = qi[i]
@@ -392,7 +392,7 @@ def finish(
     key, lane, speed, rp, prev, vid, lead_row, lead_last, lead_lane, arriving, entering, entry_lane, first_new,
     t_new, log_arr, q_head, q_edge, q_ptr, q_end, q_dep, q_rows, Lc, veh, t_orig, t_dest, lane_off,
     tt_free, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed, vehicle_length,
-    indptr, indices, pool, pool_n, log_in,
+    indptr, indices, ex, ey, pool, pool_n, log_in,
 ):  # fmt: skip
     """The rest of a tick after :func:`rule` (and a merge's draw), in one call, where :func:`insert` applies.
 
@@ -428,7 +428,7 @@ def finish(
     rows, lanes, keys, speeds, rps, prevs, pool, pool_n = insert(
         t_new, q_head, q_edge, q_ptr, q_end, q_dep, q_rows, first_new, Lc, prot, veh, t_orig, t_dest, lane_off,
         tt_free, lane_new, speed, keep, False, lane_edge, cell_l, dt, length, vfree, nlanes, jam_speed,
-        vehicle_length, indptr, indices, pool, pool_n, log_in,
+        vehicle_length, indptr, indices, ex, ey, pool, pool_n, log_in,
     )  # fmt: skip
     nk = keep.size
     m = rows.size

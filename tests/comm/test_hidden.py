@@ -148,3 +148,42 @@ def test_link_rates_remembered_within_the_update():
         want = dense_link_rates(hid_in, hid_out, n_rsu, s_idx, r_idx, load, own)
         assert np.array_equal(h.link_rates(n_rsu, s_idx, r_idx, load, own), want)
     assert np.any(~np.isnan(h._memo))
+
+
+@pytest.mark.parametrize("same", [True, False])
+def test_rows_keep_the_columns_that_offer_frames(same):
+    """A row other than an RSU's holds only the columns of nodes offering frames; the sums are those of all."""
+    rng = np.random.default_rng(13)
+    n, n_rsu = 120, 6
+    pairs = pairs_within(rng.uniform(0, 500, (n, 2)), 130.0)
+    i, j = np.ascontiguousarray(pairs[:, 0]), np.ascontiguousarray(pairs[:, 1])
+    q = rng.uniform(0, 1, i.size)
+    c = q if same else rng.uniform(0, 1, i.size)
+    rate = rng.exponential(20.0, n) * (rng.uniform(size=n) < 0.5)
+    rate[1] = 0.0  # an RSU offering no frames keeps its row
+    ptr, col, qv, cv, a_sum, q_rate = _csr(n, n_rsu, i, j, q, c, same, rate)
+    rows = np.concatenate([i, j, np.arange(n)])
+    cols = np.concatenate([j, i, np.arange(n)])
+    kept = (rows < n_rsu) | (rate[cols] > 0)
+    order = np.lexsort((cols[kept], rows[kept]))
+    assert np.array_equal(ptr, np.searchsorted(rows[kept][order], np.arange(n + 1)))
+    assert np.array_equal(col, cols[kept][order])
+    assert np.array_equal(qv, np.concatenate([q, q, np.ones(n)])[kept][order])
+    assert np.array_equal(cv, np.concatenate([c, c, np.ones(n)])[kept][order])
+    full = _csr(n, n_rsu, i, j, q, c, same, np.where(rate > 0, rate, 1.0))  # every column kept
+    assert full[1].size == 2 * i.size + n
+    # Leaving out the pairs of two vehicles that offer no frames (the search's keep) changes no rate.
+    hid_in, hid_out = dense_tables(n, n_rsu, i, j, q, c, rate)
+    act = (rate > 0) | (np.arange(n) < n_rsu)
+    some = act[i] | act[j]
+    cs = c[some] if not same else None
+    h = HiddenTables(n, n_rsu, i[some], j[some], q[some], cs if cs is not None else q[some], rate)
+    s = np.repeat(np.arange(n), n_rsu)
+    r = np.tile(np.arange(n_rsu), n)
+    assert np.array_equal(h.to_rsu(s, r), hid_in[s, r])
+    assert np.array_equal(h.from_rsu(r, s), hid_out[s, r])
+    ls, lr = rng.integers(0, n, 400), rng.integers(0, n, 400)
+    load, own = rng.uniform(0, 50, n), rng.uniform(0, 5, n)
+    want = dense_link_rates(hid_in, hid_out, n_rsu, ls, lr, load, own)
+    assert np.array_equal(h.link_rates(n_rsu, ls, lr, load, own), want)
+    assert np.array_equal(h.link_rates(n_rsu, ls, lr, load, own), want)  # the remembered entries

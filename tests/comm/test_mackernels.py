@@ -17,18 +17,57 @@ def graph(seed, n=150, side=700.0, r=150.0):
 
 def test_neighbour_sum_is_bincount():
     rng, i, j = graph(0)
-    v = np.log1p(-rng.uniform(0, 0.2, 150))
-    assert np.array_equal(mk.neighbour_sum(150, i, j, v), np.bincount(i, weights=v[j], minlength=150))
-    assert np.array_equal(mk.neighbour_sum(4, i[:0], j[:0], v), np.zeros(4))
+    rate = rng.choice([0.0, 4.0], 150)
+    v = np.where(rate > 0, np.log1p(-rng.uniform(0, 0.2, 150)), 0.0)
+    none = i[:0]
+    act, place, ptr, nbr, _, _ = mk.active_graph(150, i, j, none, none, rate, 0.0, 1.0)
+    got = mk.neighbour_sum(ptr, nbr, v[act], np.empty(150))
+    assert np.array_equal(got, np.bincount(i, weights=v[j], minlength=150))
+    act, place, ptr, nbr, _, _ = mk.active_graph(4, none, none, none, none, rate[:4], 0.0, 1.0)
+    assert np.array_equal(mk.neighbour_sum(ptr, nbr, v[act], np.full(4, np.nan)), np.zeros(4))
 
 
-def test_load_stretch_is_numpy():
-    rng, i, j = graph(1)
-    rate = rng.choice([0.0, 1.0, 50.0, 5000.0], 150)
-    load, stretch = mk.load_stretch(150, i, j, rate, 2.1e-4, 0.95)
+def test_active_graph_keeps_the_pairs_to_stations_with_frames():
+    rng, i, j = graph(3)
+    rate = rng.choice([0.0, 4.0, 900.0], 150)
+    none = i[:0]
+    act, place, ptr, nbr, load, stretch = mk.active_graph(150, i, j, none, none, rate, 2.1e-4, 0.95)
+    assert np.array_equal(act, np.flatnonzero(rate > 0)) and np.array_equal(place[act], np.arange(act.size))
+    assert np.all(place[rate == 0] == -1)
+    keep = rate[j] > 0
+    # Row x: the neighbours of x that offer frames, in the order of the pairs.
+    order = np.argsort(i[keep], kind="stable")
+    assert np.array_equal(ptr, np.concatenate([[0], np.cumsum(np.bincount(i[keep], minlength=150))]))
+    assert np.array_equal(act[nbr], j[keep][order])
     want = np.bincount(i, weights=rate[j], minlength=150)
     assert np.array_equal(load, want)
     assert np.array_equal(stretch, 1.0 / (1.0 - np.minimum(want * 2.1e-4, 0.95)))
+
+
+def test_cs_graph_is_the_graph_of_the_directed_pairs():
+    rng = np.random.default_rng(4)
+    xy = rng.uniform(0, 700.0, (150, 2))
+    i, j = pairs_within_directed(xy, 150.0)
+    rate = rng.choice([0.0, 0.0, 4.0, 900.0], 150)
+    none = i[:0]
+    want = mk.active_graph(150, i, j, none, none, rate, 2.1e-4, 0.95)
+    found, *got = mk.cs_graph(xy, 150.0, rate, 2.1e-4, 0.95)
+    assert found == i.size // 2
+    for w, g in zip(want, got):
+        assert np.array_equal(w, g)
+    # No station offers frames: the search still counts its pairs, the graph has none.
+    found, act, _, ptr, _, load, _ = mk.cs_graph(xy, 150.0, np.zeros(150), 2.1e-4, 0.95)
+    assert found == i.size // 2 and act.size == 0 and ptr[-1] == 0 and not load.any()
+
+
+def test_start_is_numpy_clip():
+    p0 = np.array([-0.0, 0.0, np.nan, -1.0, 2.0, 0.5, 1.0, np.inf, -np.inf, 1e-320, -1e-320, 1 - 1e-10])
+    act = np.arange(p0.size)
+    p, pm, base = np.empty(p0.size), np.empty(p0.size), np.empty(p0.size)
+    mk.start(p0, p, act, pm, base)
+    want = np.clip(p0, 0.0, 1.0)
+    assert np.array_equal(p, want, equal_nan=True) and np.array_equal(np.signbit(p), np.signbit(want))
+    assert np.array_equal(pm, np.minimum(want, 1 - 1e-9), equal_nan=True)
 
 
 def test_step_and_respond_are_numpy():
@@ -51,9 +90,8 @@ def test_step_and_respond_are_numpy():
     rate = rng.choice([0.0, 3.0, 3000.0], n)
     p[:2] = [0.5, 0.5 + 1e-7]  # the limit of eq. 7 and its neighbourhood
     rate[:2] = 3.0
-    act, place, _, _ = mk.offering(rate, np.zeros(0, np.int64), np.zeros(0, np.int64))
-    assert np.array_equal(act, np.flatnonzero(rate > 0)) and np.array_equal(place[act], np.arange(act.size))
-    assert np.all(place[rate == 0] == -1)
+    none = np.zeros(0, np.int64)
+    act, place, _, _, _, _ = mk.active_graph(n, none, none, none, none, rate, 0.0, 1.0)
     pm, base = np.empty(act.size), np.empty(act.size)
     mk.clip_p(p, act, pm, base)
     assert np.array_equal(pm, np.minimum(p[act], 1 - 1e-9)) and np.array_equal(base, 2.0 * pm)
@@ -76,17 +114,6 @@ def test_step_and_respond_are_numpy():
     p_nan = p.copy()
     p_nan[5] = np.nan
     assert np.isnan(mk.respond(p_nan, pm, base**m, place, rate, *args, p_old, out, arg))
-
-
-def test_offering_keeps_the_pairs_to_stations_with_frames():
-    rng, i, j = graph(3)
-    rate = rng.choice([0.0, 4.0], 150)
-    act, place, ai, aj = mk.offering(rate, i, j)
-    keep = rate[j] > 0
-    assert np.array_equal(ai, i[keep]) and np.array_equal(act[aj], j[keep])
-    # The neighbours' sums over the kept pairs are those over all pairs of values 0 where no frames are offered.
-    v = np.where(rate > 0, np.log1p(-rng.uniform(0, 0.3, 150)), -0.0)
-    assert np.array_equal(mk.neighbour_sum(150, ai, aj, v[act]), np.bincount(i, weights=v[j], minlength=150))
 
 
 @pytest.mark.parametrize("seed", range(6))

@@ -31,6 +31,11 @@ def test_differences_and_directed_pairs(spread):
         assert np.array_equal(pi, want[:, 0]) and np.array_equal(pj, want[:, 1])
         assert np.array_equal(dx, xy[want[:, 0], 0] - xy[want[:, 1], 0])
         assert np.array_equal(dy, xy[want[:, 0], 1] - xy[want[:, 1], 1])
+        keep = rng.uniform(size=xy.shape[0]) < 0.3
+        kept = keep[want[:, 0]] | keep[want[:, 1]]
+        ki, kj, kx, ky = pairs_within_dxy(xy, r, keep)
+        assert np.array_equal(ki, pi[kept]) and np.array_equal(kj, pj[kept])
+        assert np.array_equal(kx, dx[kept]) and np.array_equal(ky, dy[kept])
         i, j = pairs_within_directed(xy, r)
         assert np.array_equal(i, np.concatenate([want[:, 0], want[:, 1]]))
         assert np.array_equal(j, np.concatenate([want[:, 1], want[:, 0]]))

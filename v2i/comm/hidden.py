@@ -23,39 +23,56 @@ from v2i.sortedsearch import lower_bound
 
 @njit(cache=True)
 def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
-    """Symmetric CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c`` (``same``: ``c`` is ``q``).
+    """CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c`` (``same``: ``c`` is ``q``).
 
-    Without a sort: the entries are first grouped by column (in any order
-    within a column), then handed to their rows column by column, so each
-    row receives its columns in ascending order. The row sums are added as
-    the entries arrive, so in ascending column order: ``sum_k A[k, j]`` per
-    RSU ``j`` (``A[k, j] = rate_k q(k, j)``, ``rate_j`` on the diagonal) and
-    ``(Q rate)[r]`` per node.
+    An RSU's row holds every column, another row only the columns of the
+    nodes that offer frames (``rate > 0``): every sum is of terms ``x(., k)
+    rate_k`` over the columns ``k``, where a node offering no frames adds
+    an exact zero (the terms are products of non-negative numbers), so
+    leaving it out changes no sum, and the RSUs' rows keep the places of
+    the entries kept for the later lookups (``memo``). Without a sort: the entries are first grouped
+    by column (in any order within a column), then handed to their rows
+    column by column, so each row receives its columns in ascending order.
+    The row sums are added as the entries arrive, so in ascending column
+    order: ``sum_k A[k, j]`` per RSU ``j`` (``A[k, j] = rate_k q(k, j)``,
+    ``rate_j`` on the diagonal) and ``(Q rate)[r]`` per node.
     """
-    cnt = np.ones(n + 1, np.int64)
-    cnt[n] = 0
+    cnt = np.zeros(n + 1, np.int64)  # entries per row
+    ccnt = np.zeros(n + 1, np.int64)  # off-diagonal entries per column
+    for b in range(n):
+        if b < n_rsu or rate[b] > 0.0:
+            cnt[b] += 1
     for p in range(i.size):
-        cnt[i[p]] += 1
-        cnt[j[p]] += 1
+        a, b = i[p], j[p]
+        if a < n_rsu or rate[b] > 0.0:  # row a, column b
+            cnt[a] += 1
+            ccnt[b] += 1
+        if b < n_rsu or rate[a] > 0.0:  # row b, column a
+            cnt[b] += 1
+            ccnt[a] += 1
     ptr = np.zeros(n + 1, np.int64)
+    cptr = np.zeros(n + 1, np.int64)
     for r in range(n):
         ptr[r + 1] = ptr[r] + cnt[r]
-    # The off-diagonal entries grouped by column (the matrix is symmetric: the same counts as the rows),
-    # each as the row that holds it and its values: (i, j) in column j, (j, i) in column i.
-    fill = ptr[:n].copy()
-    m = ptr[n]
+        cptr[r + 1] = cptr[r] + ccnt[r]
+    # The off-diagonal entries grouped by column, each as the row that holds it and its values: (i, j)
+    # in column j, (j, i) in column i.
+    fill = cptr[:n].copy()
+    m = cptr[n]
     g_row = np.empty(m, np.int64)
     g_q = np.empty(m)
     g_c = g_q if same else np.empty(m)
     for p in range(i.size):
         for end in range(2):  # (i, j) in column j, then (j, i) in column i
             a, b = (i[p], j[p]) if end == 0 else (j[p], i[p])
-            y = fill[b]
-            g_row[y] = a
-            g_q[y] = q[p]
-            if not same:
-                g_c[y] = c[p]
-            fill[b] = y + 1
+            if a < n_rsu or rate[b] > 0.0:
+                y = fill[b]
+                g_row[y] = a
+                g_q[y] = q[p]
+                if not same:
+                    g_c[y] = c[p]
+                fill[b] = y + 1
+    m = ptr[n]
     col = np.empty(m, np.int64)
     qv = np.empty(m)
     cv = qv if same else np.empty(m)
@@ -65,15 +82,16 @@ def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
     for b in range(n):
         # Column b: the diagonal of row b, then the rows that hold b.
         rb = rate[b]
-        x = out[b]
-        col[x] = b
-        qv[x] = 1.0
-        cv[x] = 1.0
-        out[b] = x + 1
-        q_rate[b] += 1.0 * rb
-        if b < n_rsu:
-            a_sum[b] += rb
-        for y in range(ptr[b], fill[b]):
+        if b < n_rsu or rb > 0.0:
+            x = out[b]
+            col[x] = b
+            qv[x] = 1.0
+            cv[x] = 1.0
+            out[b] = x + 1
+            q_rate[b] += 1.0 * rb
+            if b < n_rsu:
+                a_sum[b] += rb
+        for y in range(cptr[b], fill[b]):
             a = g_row[y]
             x = out[a]
             col[x] = b

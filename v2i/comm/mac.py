@@ -237,40 +237,61 @@ def _half_windows(w: int, m: int, attempts: int) -> np.ndarray:
 
 
 def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, iterations, p0) -> dict:
-    """:func:`finite_load_fixed_point` with the arithmetic of each iteration in compiled loops.
+    """:func:`finite_load_fixed_point` with the arithmetic of each iteration in compiled loops (:func:`solve_graph`)."""
+    from . import mackernels as mk  # numba: imported where first needed
+
+    rate_hz = np.ascontiguousarray(rate_hz, float)
+    pair_i = np.ascontiguousarray(pair_i, np.int64)
+    pair_j = np.ascontiguousarray(pair_j, np.int64)
+    none = pair_i[:0]
+    act, place, ptr, nbr, _, _ = mk.active_graph(rate_hz.size, pair_i, pair_j, none, none, rate_hz, 0.0, 1.0)
+    out, p = solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterations, p0)
+    return _solution(out[3], p, out[0], out[2], out[1])
+
+
+def solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterations=30, p0=None):
+    """The iterations of :func:`finite_load_fixed_point` over the graph of :func:`~v2i.comm.mackernels.active_graph`.
 
     The same iterations in the same order (:mod:`~v2i.comm.mackernels`):
     ``log1p``, ``exp`` and eq. 7's power stay numpy calls on whole arrays
     (the logarithm and the power of the stations that offer frames), and
     the dot products that decide the damping stay ``np.dot``.
+
+    Returns
+    -------
+    out : (5, n) array
+        Rows: mean slot (s), service time (s), ``rho``, ``tau`` and
+        ``-min(tau, 1 - 1e-12)``.
+    p : (n,) array
+        The collision probabilities.
     """
     from . import mackernels as mk  # numba: imported where first needed
 
     n = rate_hz.size
-    rate_hz = np.ascontiguousarray(rate_hz, float)
-    pair_i = np.ascontiguousarray(pair_i, np.int64)
-    pair_j = np.ascontiguousarray(pair_j, np.int64)
     tau_half = 2.0 / (w + 1.0 + m * w / 2.0)
     half_w = _half_windows(w, m, attempts)
     slot_s = phy.SLOT_S
-    p = np.zeros(n) if p0 is None else np.clip(np.asarray(p0, float), 0.0, 1.0)
-    # The logarithm and the power run over the stations that offer frames (mackernels.offering).
-    act, place, pair_i, pair_j = mk.offering(rate_hz, pair_i, pair_j)
     na = act.size
     # The kernels write into buffers: the response (slot, service, rho, tau, log1p's argument), the
-    # offering stations' min(p, P_CLIP), power base, power, log1p's argument and logarithm, and two of
-    # each iterate that outlives an iteration (p and p_old, the move and the last one).
+    # offering stations' min(p, P_CLIP), power base, power, log1p's argument and logarithm, the
+    # neighbours' sums, and two of each iterate that outlives an iteration (p and p_old, the move and
+    # the last one).
     out = np.empty((5, n))
-    pm, base, pw, arg, lg = (np.empty(na) for _ in range(5))
-    mk.clip_p(p, act, pm, base)
+    pm, base, pw, arg, lg = np.empty((5, na))
+    s = np.empty(n)
+    if p0 is None:
+        p = np.zeros(n)
+        mk.clip_p(p, act, pm, base)
+    else:
+        p = np.empty(n)
+        mk.start(np.ascontiguousarray(p0, float), p, act, pm, base)
     respond_args = (place, rate_hz, half_w, slot_s, t_busy_s, w, tau_half)
     mk.respond(p, pm, np.power(base, m, out=pw), *respond_args, p[:0], out, arg)
     spare_p, move, last = np.empty(n), np.empty(n), None
     damped, mm_last = False, 0.0
     for _ in range(iterations):
         p_old, p = p, spare_p
-        s = mk.neighbour_sum(n, pair_i, pair_j, np.log1p(arg, out=lg))
-        e = np.exp(s, out=s)
+        e = np.exp(mk.neighbour_sum(ptr, nbr, np.log1p(arg, out=lg), s), out=s)
         mk.step(e, p_old, damped, move, p, act, pm, base)
         if not damped:
             # np.dot(last, last) is the previous iteration's np.dot(move, move): the same call on the same values.
@@ -285,4 +306,4 @@ def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, ite
         spare_p = p_old
         if moved < 1e-6:
             break
-    return _solution(out[3], p, out[0], out[2], out[1])
+    return out, p

@@ -7,7 +7,7 @@ compiled loops around the three numpy calls it cannot do without, whose
 compiled (libm) versions could round differently from numpy's vectorised
 ones: ``log1p`` of ``-min(tau, 1 - 1e-12)``, ``exp`` of the neighbours' sum
 and the power ``(2 min(p, 1 - 1e-9))**m`` of Bianchi's eq. 7 (the logarithm
-and the power only for the stations that offer frames, :func:`offering`;
+and the power only for the stations that offer frames, :func:`active_graph`;
 numpy's results do not depend on an element's place in the array). Every other
 operation is an addition, multiplication, division or comparison done in
 the order of the numpy code, so the iterates (and the number of iterations)
@@ -19,24 +19,34 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .neighbours import _pairs_dxy
+
 #: Upper clips of the numpy formulation: ``p`` before Bianchi's eq. 7, ``tau`` before the logarithm.
 P_CLIP = 1 - 1e-9
 TAU_CLIP = 1 - 1e-12
 
 
 @njit(cache=True)
-def offering(rate, pair_i, pair_j):  # pragma: no cover - compiled
-    """The stations that offer frames (``rate > 0``) and the pairs whose second end is one of them.
+def active_graph(n, src, dst, src2, dst2, rate, half_busy, x_max):  # pragma: no cover - compiled
+    """Each station's neighbours that offer frames, as rows of a CSR, and the frames/s heard around it.
 
-    A station offering no frames has ``tau = 0``, so its ``log1p(-tau)``
-    (0) adds nothing to its neighbours' sums, and its power of eq. 7 is
-    not needed: the iteration's logarithm and power run over the stations
-    that offer frames only. Returns ``act`` (their rows, ascending),
-    ``place`` (per station, its index in ``act``, -1 if none) and the pairs
-    ``(i, place[j])`` with ``place[j] >= 0``, in their order (so each
-    station's sum adds the same non-zero terms in the same order).
+    The directed pairs are ``(src[k], dst[k])`` for every ``k``, then
+    ``(src2[k], dst2[k])`` (empty, or the same pairs the other way round:
+    the undirected pairs of a search taken both ways without writing the
+    reversed copy). A station offering no frames has ``tau = 0``, so its
+    ``log1p(-tau)`` (0) adds nothing to its neighbours' sums, and its power
+    of eq. 7 is not needed: the iteration's logarithm and power run over
+    the stations that offer frames only. Returns ``act`` (their rows,
+    ascending), ``place`` (per station, its index in ``act``, -1 if none),
+    ``ptr`` and ``nbr`` (row ``x`` of the CSR: the ``place`` of each
+    neighbour of ``x`` offering frames, in the order of the pairs, so that
+    a row's sum adds the non-zero terms of ``np.bincount(pair_i,
+    weights=v[pair_j])`` in its order), the frames/s heard around each
+    station (that sum of ``rate``: the pairs to stations offering none add
+    exact zeros to a non-negative sum) and the backoff stretch ``1 / (1 -
+    min(load half_busy, x_max))``, ``half_busy`` (s) being half a busy
+    period.
     """
-    n = rate.size
     place = np.full(n, -1, np.int64)
     na = 0
     for x in range(n):
@@ -47,20 +57,66 @@ def offering(rate, pair_i, pair_j):  # pragma: no cover - compiled
     for x in range(n):
         if place[x] >= 0:
             act[place[x]] = x
-    k = 0
-    for e in range(pair_i.size):
-        if place[pair_j[e]] >= 0:
-            k += 1
-    ai = np.empty(k, np.int64)
-    aj = np.empty(k, np.int64)
-    k = 0
-    for e in range(pair_i.size):
-        pj = place[pair_j[e]]
+    ptr = np.zeros(n + 1, np.int64)
+    for e in range(src.size):
+        if place[dst[e]] >= 0:
+            ptr[src[e] + 1] += 1
+    for e in range(src2.size):
+        if place[dst2[e]] >= 0:
+            ptr[src2[e] + 1] += 1
+    for x in range(n):
+        ptr[x + 1] += ptr[x]
+    fill = ptr[:n].copy()
+    nbr = np.empty(ptr[n], np.int64)
+    for e in range(src.size):
+        pj = place[dst[e]]
         if pj >= 0:
-            ai[k] = pair_i[e]
-            aj[k] = pj
-            k += 1
-    return act, place, ai, aj
+            nbr[fill[src[e]]] = pj
+            fill[src[e]] += 1
+    for e in range(src2.size):
+        pj = place[dst2[e]]
+        if pj >= 0:
+            nbr[fill[src2[e]]] = pj
+            fill[src2[e]] += 1
+    load = np.empty(n)
+    stretch = np.empty(n)
+    for x in range(n):
+        acc = 0.0
+        for e in range(ptr[x], ptr[x + 1]):
+            acc += rate[act[nbr[e]]]
+        load[x] = acc
+        v = acc * half_busy
+        if v > x_max:  # np.minimum keeps a nan
+            v = x_max
+        stretch[x] = 1.0 / (1.0 - v)
+    return act, place, ptr, nbr, load, stretch
+
+
+@njit(cache=True)
+def cs_graph(xy, r, rate, half_busy, x_max):  # pragma: no cover - compiled
+    """:func:`active_graph` of the pairs within ``r`` (m) of the positions ``xy``, each both ways.
+
+    The pairs of :func:`~v2i.comm.neighbours.pairs_within_directed` (those of
+    the search, then the same the other way round) without writing them
+    out, nor those between two stations offering no frames (they add
+    nothing); also returns how many pairs the search found.
+    """
+    pi, pj, _, _, found = _pairs_dxy(xy, r, rate > 0.0)
+    act, place, ptr, nbr, load, stretch = active_graph(xy.shape[0], pi, pj, pj, pi, rate, half_busy, x_max)
+    return found, act, place, ptr, nbr, load, stretch
+
+
+@njit(cache=True)
+def start(p0, p, act, pm, base):  # pragma: no cover - compiled
+    """``np.clip(p0, 0, 1)`` into ``p`` (a nan and -0.0 kept, as numpy's), then :func:`clip_p` of it."""
+    for x in range(p0.size):
+        v = p0[x]
+        if v < 0.0:
+            v = 0.0
+        elif v > 1.0:
+            v = 1.0
+        p[x] = v
+    clip_p(p, act, pm, base)
 
 
 @njit(cache=True)
@@ -83,7 +139,7 @@ def respond(p, pm, pw, place, rate, half_w, slot_s, t_busy, w, tau_half, p_old, 
 
     ``pm`` and ``pw`` are ``min(p, P_CLIP)`` and ``(2 pm)**m`` (numpy's
     power) of the stations that offer frames, at their ``place``
-    (:func:`offering`); ``tau_half`` is the limit of eq. 7 at ``p = 1/2``.
+    (:func:`active_graph`); ``tau_half`` is the limit of eq. 7 at ``p = 1/2``.
     Writes into the rows of ``out`` (5, n): the mean slot (s), the service
     time (s), ``rho``, ``tau`` (0 for a station offering no frames: ``rho``
     is 0 and eq. 7 positive) and ``-min(tau, TAU_CLIP)``; into ``arg``, per
@@ -135,11 +191,18 @@ def respond(p, pm, pw, place, rate, half_w, slot_s, t_busy, w, tau_half, p_old, 
 
 
 @njit(cache=True)
-def neighbour_sum(n, pair_i, pair_j, v):  # pragma: no cover - compiled
-    """``np.bincount(pair_i, weights=v[pair_j], minlength=n)``: the same sums, added in the same order."""
-    out = np.zeros(n)
-    for k in range(pair_i.size):
-        out[pair_i[k]] += v[pair_j[k]]
+def neighbour_sum(ptr, nbr, v, out):  # pragma: no cover - compiled
+    """Row sums of the CSR of :func:`active_graph` over ``v`` (one entry per station offering frames), into ``out``.
+
+    Each row adds its terms in the order of the pairs, from 0: the sums of
+    ``np.bincount(pair_i, weights=v[pair_j])`` over all the pairs, those to
+    stations without frames contributing nothing.
+    """
+    for x in range(out.size):
+        acc = 0.0
+        for e in range(ptr[x], ptr[x + 1]):
+            acc += v[nbr[e]]
+        out[x] = acc
     return out
 
 
@@ -156,20 +219,3 @@ def step(e, p_old, damped, move, p, act, pm, base):  # pragma: no cover - compil
         move[x] = pn - p_old[x]
         p[x] = 0.5 * p_old[x] + 0.5 * pn if damped else pn
     clip_p(p, act, pm, base)
-
-
-@njit(cache=True)
-def load_stretch(n, pair_i, pair_j, rate, half_busy, x_max):  # pragma: no cover - compiled
-    """Frames/s heard around each station (:func:`neighbour_sum` of ``rate``) and its backoff stretch.
-
-    The stretch is ``1 / (1 - min(load half_busy, x_max))``, ``half_busy``
-    (s) being half a busy period.
-    """
-    load = neighbour_sum(n, pair_i, pair_j, rate)
-    stretch = np.empty(n)
-    for x in range(n):
-        v = load[x] * half_busy
-        if v > x_max:  # np.minimum keeps a nan
-            v = x_max
-        stretch[x] = 1.0 / (1.0 - v)
-    return load, stretch

@@ -13,10 +13,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+#: ``keep`` of :func:`_pairs_dxy` that keeps every pair.
+_ALL = np.zeros(0, np.bool_)
+
 
 @njit(cache=True)
-def _pairs_dxy(xy, r):  # pragma: no cover - compiled
-    """The pairs ``(i, j)`` of :func:`pairs_within_compiled` as two columns, and their ``xy[i] - xy[j]`` (m)."""
+def _pairs_dxy(xy, r, keep):  # pragma: no cover - compiled
+    """The pairs ``(i, j)`` of :func:`pairs_within_compiled` as two columns, and their ``xy[i] - xy[j]`` (m).
+
+    Only the pairs with ``keep`` true at one end or both are written (all
+    of them when ``keep`` is empty), in their order; the last value
+    returned is the number of pairs found, written or not.
+    """
     n = xy.shape[0]
     c0 = np.empty(n, np.int64)
     c1 = np.empty(n, np.int64)
@@ -87,28 +95,33 @@ def _pairs_dxy(xy, r):  # pragma: no cover - compiled
     dx = np.empty(total)
     dy = np.empty(total)
     m = 0
+    found = 0
+    every = keep.size == 0
     for kk in range(5):
         for row in range(n):
             a = order[row]
             xa0 = xy[a, 0]
             xa1 = xy[a, 1]
+            ka = every or keep[a]
             for x in range(lo[kk, row], hi[kk, row]):
                 b = order[x]
                 d0 = xa0 - xy[b, 0]
                 d1 = xa1 - xy[b, 1]
                 if d0 * d0 + d1 * d1 <= r2:
-                    pi[m] = a
-                    pj[m] = b
-                    dx[m] = d0
-                    dy[m] = d1
-                    m += 1
+                    found += 1
+                    if ka or keep[b]:
+                        pi[m] = a
+                        pj[m] = b
+                        dx[m] = d0
+                        dy[m] = d1
+                        m += 1
     # Views of the first m candidates: their buffers are freed with them.
-    return pi[:m], pj[:m], dx[:m], dy[:m]
+    return pi[:m], pj[:m], dx[:m], dy[:m], found
 
 
 @njit(cache=True)
 def _pairs(xy, r):  # pragma: no cover - compiled
-    pi, pj, _, _ = _pairs_dxy(xy, r)
+    pi, pj, _, _, _ = _pairs_dxy(xy, r, _ALL)
     res = np.empty((pi.size, 2), np.int64)
     res[:, 0] = pi
     res[:, 1] = pj
@@ -117,7 +130,7 @@ def _pairs(xy, r):  # pragma: no cover - compiled
 
 @njit(cache=True)
 def _directed(xy, r):  # pragma: no cover - compiled
-    pi, pj, _, _ = _pairs_dxy(xy, r)
+    pi, pj, _, _, _ = _pairs_dxy(xy, r, _ALL)
     k = pi.size
     i = np.empty(2 * k, np.int64)
     j = np.empty(2 * k, np.int64)
@@ -158,16 +171,21 @@ def pairs_within_directed(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndar
     return _directed(xy, float(r))
 
 
-def pairs_within_dxy(xy: np.ndarray, r: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+def pairs_within_dxy(
+    xy: np.ndarray, r: float, keep: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The pairs of :func:`pairs_within_compiled` as ``i, j`` (int64) and ``xy[i] - xy[j]`` per coordinate (m).
 
     The differences are those the search compares with ``r``; ``np.hypot``
-    of them is the pair's distance, as computed from the rows.
+    of them is the pair's distance, as computed from the rows. ``keep``
+    (bool per point): only the pairs with ``keep`` true at one end or both,
+    in their order.
     """
     xy = np.ascontiguousarray(xy, float).reshape(-1, 2)
     if xy.shape[0] < 2 or not r > 0:
         return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0), np.zeros(0)
-    return _pairs_dxy(xy, float(r))
+    keep = _ALL if keep is None else np.ascontiguousarray(keep, np.bool_)
+    return _pairs_dxy(xy, float(r), keep)[:4]
 
 
 @njit(cache=True)

@@ -345,38 +345,29 @@ class Statistical80211p(RadioModel):
             self._fp_stretch = np.ones(n)
             self._fp_load = np.zeros(n)
             return
-        _, _, mk, nb, _ = _position_kernels()
-        # The carrier-sense pairs of pairs_within, each both ways.
-        i, j = nb.pairs_within_directed(self.nodes.xy, self.cs_range)
-        if i.size == 0:
+        mk = _position_kernels()[2]
+        # The carrier-sense pairs of pairs_within, each both ways, as each station's neighbours that offer
+        # frames; frames/s heard around each station (np.bincount's sums, in its order). Backoff slots are
+        # stretched by the neighbours' frames that start while a station counts down: x = share of time
+        # the medium is busy (half an exchange per frame heard, at most 0.95), and the busy periods per
+        # unit of idle time, x / (1 - x), each of one time unit: 1 / (1 - x). Bianchi's mean slot
+        # (1 - p) sigma + p T_busy takes p, the collision probability of a saturated chain, as the chance
+        # a slot is busy, which at the V2I loads overstates it.
+        pairs, act, place, ptr, nbr, load, stretch = mk.cs_graph(
+            self.nodes.xy, self.cs_range, rate, 0.5 * self.t_busy, 0.95
+        )
+        if pairs == 0:
             self._fp_p = np.zeros(n)
             self._fp_stretch = np.ones(n)
             self._fp_load = np.zeros(n)
             return
-
-        fp = mac.finite_load_fixed_point(
-            rate,
-            i,
-            j,
-            w=self.w,
-            m=self.m_stages,
-            t_busy_s=self.t_busy,
-            attempts=self.mac_params.retry_limit,
-            p0=p0,
-            compiled=True,
+        _, p = mac.solve_graph(
+            rate, act, place, ptr, nbr, self.w, self.m_stages, self.t_busy, self.mac_params.retry_limit, 30, p0
         )
-        p = fp["collision_probability"]
         self._fp_p = p
-        # frames/s heard around each station (np.bincount's sums, in its order). Backoff slots are
-        # stretched by the neighbours' frames that start while a station counts down: x = share of
-        # time the medium is busy (half an exchange per frame heard, at most 0.95), and the busy
-        # periods per unit of idle time, x / (1 - x), each of one time unit: 1 / (1 - x). Bianchi's
-        # mean slot (1 - p) sigma + p T_busy takes p, the collision probability of a saturated
-        # chain, as the chance a slot is busy, which at the V2I loads overstates it.
-        self._fp_load, self._fp_stretch = mk.load_stretch(n, i, j, rate, 0.5 * self.t_busy, 0.95)
-        active = rate > 0
-        self._p_sum += float(p[active].sum())
-        self._p_samples += int(np.count_nonzero(active))
+        self._fp_load, self._fp_stretch = load, stretch
+        self._p_sum += float(p[act].sum())
+        self._p_samples += act.size
         self._hidden_tables(rate)
 
     def _hidden_tables(self, rate: np.ndarray) -> None:
@@ -406,8 +397,9 @@ class Statistical80211p(RadioModel):
         if n_rsu == 0 or n < 2:
             return
         hidden, _, _, nb, _ = _position_kernels()
-        # The distances from the coordinate differences the search compared (those of the rows).
-        i, j, dx, dy = nb.pairs_within_dxy(self.nodes.xy, self.hidden_range)
+        # The distances from the coordinate differences the search compared (those of the rows). A pair
+        # of vehicles that offer no frames adds nothing to any rate (hidden.HiddenTables): left out.
+        i, j, dx, dy = nb.pairs_within_dxy(self.nodes.xy, self.hidden_range, (rate > 0) | self._is_rsu)
         d = np.hypot(dx, dy)
         q = self._reception(i, j, d)  # reciprocal path loss: one value per pair
         c = q if self.cs_dbm == self.sens_dbm else self._reception(i, j, d, self.cs_dbm - self.sens_dbm)

@@ -57,7 +57,8 @@ def test_mac_attempts_are_the_numpy_draws(seed, a):
         return u2.setdefault(m, rng.random((4, m, a - 1)))
 
     want = links_numpy(u1, draw2, q, pc, cw1, np.arange(a), a)
-    got = list(lk.first_attempts(u1, q, pc, float(cw1[0])))
+    got = [np.empty(n, bool), np.empty(n, np.int64), np.full(n, -1), np.empty(n), np.empty(n), np.empty(n, np.int64)]
+    lk.first_attempts(u1, q, pc, float(cw1[0]), *got)
     rest = np.flatnonzero(~got[0])
     if rest.size and a > 1:
         lk.retries(u2[rest.size], rest, q, pc, cw1, *got)
@@ -72,9 +73,10 @@ def test_mac_attempts_are_the_numpy_draws(seed, a):
     st = phy.SLOT_S * stretch
     delay = wait + tries * air + (tries - 1) * gap + slots * st
     arrival = wait + reach * air + np.maximum(reach - 1, 0) * gap + reach_slots * st
-    d, r = lk.timings(
+    d, r = np.empty(n), np.empty(n)
+    lk.timings(
         tries, reach, slots, reach_slots, air, load, stretch, np.arange(n), 0.5 * t_busy, aifs, 0.5 * phy.SLOT_S,
-        phy.SLOT_S, gap,
+        phy.SLOT_S, gap, d, r,
     )  # fmt: skip
     assert np.array_equal(d, delay) and np.array_equal(r, arrival)
 
@@ -166,3 +168,14 @@ def test_link_terms_are_the_rates_and_differences(same):
         assert np.array_equal(dx, xy[s_idx, 0] - xy[r_idx, 0]) and np.array_equal(dy, xy[s_idx, 1] - xy[r_idx, 1])
         assert np.array_equal(expo, -lam * 2.0 * air)
     assert np.all(h._mark == -1) and np.all(h._head == -1)
+
+
+def test_exp_of_a_concatenation_is_elementwise():
+    """``_links`` takes one ``np.exp`` of two exponents' rows: each element's value does not depend on its place."""
+    rng = np.random.default_rng(7)
+    for n in (1, 3, 7, 8, 9, 31, 300, 1001):
+        a = -rng.exponential(3.0, n) * rng.choice([1e-6, 1e-2, 1.0, 30.0], n)
+        b = -rng.exponential(0.1, n)
+        both = np.exp(np.stack([a, b]))
+        assert np.array_equal(both[0], np.exp(a)) and np.array_equal(both[1], np.exp(b))
+        assert np.array_equal(np.exp(np.concatenate([b[1:], a]))[n - 1 :], np.exp(a))

@@ -248,28 +248,25 @@ def _link_rates(
 
 @njit(cache=True)
 def _link_terms(
-    xy, s_idx, r_idx, airtime, window, ptr, col, q, c, a_sum, q_rate, rate, n_rsu, load, own, mark, head, memo
+    xy, s_idx, r_idx, airtime, window, ptr, col, q, c, a_sum, q_rate, rate, n_rsu, load, own, mark, head, memo, work
 ):  # noqa: PLR0913  # pragma: no cover
-    """Per link: the coordinate differences ``xy[s] - xy[r]`` (m) and ``-lambda window airtime``.
+    """Per link, into the rows of ``work`` (4, n): ``xy[s] - xy[r]`` (m) in 0 and 1, ``-lambda window airtime`` in 3.
 
     ``lambda`` is the hidden-terminal rate of :func:`_link_rates`, the
     exponent that of the overlap ``1 - exp(-lambda window airtime)``, in
     that order of operations.
     """
     n = s_idx.size
-    dx = np.empty(n)
-    dy = np.empty(n)
     for x in range(n):
         s, r = s_idx[x], r_idx[x]
-        dx[x] = xy[s, 0] - xy[r, 0]
-        dy[x] = xy[s, 1] - xy[r, 1]
+        work[0, x] = xy[s, 0] - xy[r, 0]
+        work[1, x] = xy[s, 1] - xy[r, 1]
     lam = _link_rates(ptr, col, q, c, a_sum, q_rate, rate, n_rsu, s_idx, r_idx, load, own, mark, head, memo)
     for x in range(n):
-        lam[x] = -lam[x] * window * airtime[x]
-    return dx, dy, lam
+        work[3, x] = -lam[x] * window * airtime[x]
 
 
-def link_terms(tables, xy, n_rsu, s_idx, r_idx, airtime, window, load, own):
+def link_terms(tables, xy, n_rsu, s_idx, r_idx, airtime, window, load, own, work=None):
     """What a batch of unicast links needs from the positions and the MAC state, in one compiled call.
 
     Parameters
@@ -289,18 +286,24 @@ def link_terms(tables, xy, n_rsu, s_idx, r_idx, airtime, window, load, own):
         The vulnerable window, in airtimes.
     load, own : float arrays
         frames/s heard around each node, and its own.
+    work : (4, links) float array, optional
+        Where to write them (rows 0, 1 and 3; row 2 is left as it is).
 
     Returns
     -------
     dx, dy, exponent : float arrays
         ``xy[s] - xy[r]`` (m) per coordinate, and ``-lambda window airtime``
-        with ``lambda`` (frames/s) of :meth:`HiddenTables.link_rates`.
+        with ``lambda`` (frames/s) of :meth:`HiddenTables.link_rates`
+        (rows 0, 1 and 3 of ``work``).
     """
     h = tables if tables is not None else _no_tables()
-    return _link_terms(
+    if work is None:
+        work = np.empty((4, s_idx.size))
+    _link_terms(
         xy, s_idx, r_idx, airtime, float(window), h.ptr, h.col, h.q, h.c, h.a_sum, h.q_rate, h.rate,
-        n_rsu if tables is not None else 0, load, own, h._mark, h._head, h._memo,
+        n_rsu if tables is not None else 0, load, own, h._mark, h._head, h._memo, work,
     )  # fmt: skip
+    return work[0], work[1], work[3]
 
 
 _NO_TABLES = []

@@ -17,34 +17,31 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from .statkernels import free_space_series
+
 
 @njit(cache=True)
-def first_attempts(u, q, pc, cw1_0):  # pragma: no cover - compiled
-    """The first attempt of each unicast frame, from its uniforms ``u`` (n, 4).
+def first_attempts(u, q, pc, cw1_0, delivered, reach, tries, slots, reach_slots, clashes):  # pragma: no cover
+    """The first attempt of each unicast frame, from its uniforms ``u`` (n, 4), into the arrays given.
 
     Columns of ``u``: fading of the frame, collision, backoff, fading of the
-    MAC ACK. Returns ``(delivered, reach, tries, slots, reach_slots,
-    clashes)``: acknowledged, attempt at which the frame first reached the
-    addressee (0: not yet), attempts made, backoff slots so far, the slots up
-    to the attempt that reached, and the attempts that collided.
+    MAC ACK. Writes ``delivered`` (acknowledged), ``reach`` (attempt at
+    which the frame first reached the addressee, 0: not yet), ``tries``
+    (attempts made), ``slots`` (backoff slots so far), ``reach_slots`` (the
+    slots up to the attempt that reached) and ``clashes`` (the attempts
+    that collided).
     """
     n = q.size
-    delivered = np.empty(n, np.bool_)
-    reach = np.empty(n, np.int64)
-    tries = np.ones(n, np.int64)
-    slots = np.empty(n)
-    reach_slots = np.empty(n)
-    clashes = np.empty(n, np.int64)
     for x in range(n):
         clash = u[x, 1] < pc[x]
         hit = (u[x, 0] < q[x]) and not clash
         delivered[x] = hit and (u[x, 3] < q[x])
         reach[x] = 1 if hit else 0
+        tries[x] = 1
         s = np.floor(u[x, 2] * cw1_0)
         slots[x] = s
         reach_slots[x] = s if hit else 0.0
         clashes[x] = 1 if clash else 0
-    return delivered, reach, tries, slots, reach_slots, clashes
 
 
 @njit(cache=True)
@@ -92,17 +89,16 @@ def retries(u, rest, q, pc, cw1, delivered, reach, tries, slots, reach_slots, cl
 
 @njit(cache=True)
 def timings(
-    tries, reach, slots, reach_slots, airtime, load, stretch, s_idx, busy_k, aifs, half_slot, slot_s, retry_gap
-):  # noqa: PLR0913  # pragma: no cover
-    """s, per frame: delay to the end of the last attempt, and arrival at the end of the attempt that reached.
+    tries, reach, slots, reach_slots, airtime, load, stretch, s_idx, busy_k, aifs, half_slot, slot_s, retry_gap,
+    delay, arrival,
+):  # fmt: skip  # noqa: PLR0913  # pragma: no cover
+    """s, per frame, into ``delay`` and ``arrival``: to the end of the last attempt, and of the attempt that reached.
 
     ``load`` and ``stretch`` are per node (indexed by the sender row
     ``s_idx``): the heard frame rate (frames/s) and the backoff stretch;
     ``busy_k`` (s) is half a busy period (see ``_first_wait``).
     """  # pragma: no cover - compiled
     n = tries.size
-    delay = np.empty(n)
-    arrival = np.empty(n)
     for x in range(n):
         busy = load[s_idx[x]] * busy_k
         if busy > 1.0:
@@ -114,27 +110,49 @@ def timings(
         delay[x] = wait + t * airtime[x] + (t - 1) * retry_gap + slots[x] * st
         r1 = r - 1 if r > 1 else 0
         arrival[x] = wait + r * airtime[x] + r1 * retry_gap + reach_slots[x] * st
-    return delay, arrival
 
 
 @njit(cache=True)
-def first_pass(u, q, e_hidden, s_idx, r_idx, p_node, cw1_0):  # pragma: no cover - compiled
+def series_terms(work, k, c, m):  # pragma: no cover - compiled
+    """The free-space reception series of the distances in ``work[0]``: ``-y`` into ``work[2]``, the sum into ``work[1]``.
+
+    :func:`~v2i.comm.statkernels.free_space_series` (the arithmetic of
+    ``Statistical80211p._reception``, free space with an integer shape
+    ``m``), written where :meth:`~v2i.comm.statistical.Statistical80211p._links`
+    takes one ``exp`` of ``work[2:]``: the series' exponent and the
+    hidden-terminal one (``work[3]``) together.
+    """
+    neg_y, acc = free_space_series(work[0], k, c, 1.0, False, m)
+    for x in range(neg_y.size):
+        work[2, x] = neg_y[x]
+        work[1, x] = acc[x]
+
+
+@njit(cache=True)
+def first_pass(u, q, acc, e_hidden, s_idx, r_idx, p_node, cw1_0, flt, ints, flags):  # pragma: no cover - compiled
     """The collision probability of each frame and its first attempt (:func:`first_attempts`).
 
-    In place: ``q`` (the reception probabilities) becomes 0 for a frame to
-    its own sender, and ``e_hidden`` (``exp`` of the hidden-terminal
-    exponent) the frame's collision probability ``1 - (1 - p[s]) (1 - h)``
-    with ``h = 1 - e_hidden`` (``p_node``: the fixed point's per node).
-    Returns :func:`first_attempts`' arrays and the frames not acknowledged
-    (ascending).
+    In place: ``q`` (the reception probabilities; times ``acc`` first when
+    ``acc`` is not empty: ``exp(-y)`` times the series of
+    :func:`series_terms`) becomes 0 for a frame to its own sender, and
+    ``e_hidden`` (``exp`` of the hidden-terminal exponent) the frame's
+    collision probability ``1 - (1 - p[s]) (1 - h)`` with ``h = 1 -
+    e_hidden`` (``p_node``: the fixed point's per node). Writes
+    :func:`first_attempts`' arrays into the rows of ``flt`` (slots,
+    reach_slots), ``ints`` (reach, tries, clashes) and ``flags``
+    (delivered); returns the frames not acknowledged (ascending).
     """
     n = q.size
+    scaled = acc.size > 0
     for x in range(n):
+        if scaled:
+            q[x] = q[x] * acc[x]
         if s_idx[x] == r_idx[x]:
             q[x] = 0.0
         h = 1.0 - e_hidden[x]
         e_hidden[x] = 1.0 - (1.0 - p_node[s_idx[x]]) * (1.0 - h)
-    delivered, reach, tries, slots, reach_slots, clashes = first_attempts(u, q, e_hidden, cw1_0)
+    delivered = flags[0]
+    first_attempts(u, q, e_hidden, cw1_0, delivered, ints[0], ints[1], flt[0], flt[1], ints[2])
     m = 0
     for x in range(n):
         if not delivered[x]:
@@ -145,22 +163,27 @@ def first_pass(u, q, e_hidden, s_idx, r_idx, p_node, cw1_0):  # pragma: no cover
         if not delivered[x]:
             rest[m] = x
             m += 1
-    return delivered, reach, tries, slots, reach_slots, clashes, rest
+    return rest
 
 
 @njit(cache=True)
 def last_pass(  # noqa: PLR0913
-    u, rest, q, pc, cw1, delivered, reach, tries, slots, reach_slots, clashes,
-    airtime, load, stretch, s_idx, busy_k, aifs, half_slot, slot_s, retry_gap,
+    u, rest, q, pc, cw1, flt, ints, flags, airtime, load, stretch, s_idx, busy_k, aifs, half_slot, slot_s, retry_gap,
 ):  # fmt: skip  # pragma: no cover - compiled
-    """The retries (:func:`retries`, when ``u`` holds any), then :func:`timings` and the frames that reached."""
+    """The retries (:func:`retries`, when ``u`` holds any), then :func:`timings` and the frames that reached.
+
+    ``flt``, ``ints`` and ``flags`` as :func:`first_pass` left them; writes
+    the delays and arrivals (s) into ``flt[2]`` and ``flt[3]``, whether the
+    frame reached into ``flags[1]``.
+    """
+    delivered, reach, tries, clashes = flags[0], ints[0], ints[1], ints[2]
+    slots, reach_slots = flt[0], flt[1]
     if u.size:
         retries(u, rest, q, pc, cw1, delivered, reach, tries, slots, reach_slots, clashes)
-    delay, arrival = timings(
-        tries, reach, slots, reach_slots, airtime, load, stretch, s_idx, busy_k, aifs, half_slot, slot_s, retry_gap
-    )
-    n = reach.size
-    reached = np.empty(n, np.bool_)
-    for x in range(n):
+    timings(
+        tries, reach, slots, reach_slots, airtime, load, stretch, s_idx, busy_k, aifs, half_slot, slot_s, retry_gap,
+        flt[2], flt[3],
+    )  # fmt: skip
+    reached = flags[1]
+    for x in range(reach.size):
         reached[x] = reach[x] > 0
-    return delay, arrival, reached

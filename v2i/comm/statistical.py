@@ -499,9 +499,11 @@ class Statistical80211p(RadioModel):
         s_idx = np.ascontiguousarray(s_idx, np.int64)
         r_idx = np.ascontiguousarray(r_idx, np.int64)
         airtime = np.ascontiguousarray(airtime, float)
-        # Per link, in one compiled call: the coordinate differences and the hidden-terminal overlap's
-        # exponent (_hidden: rates from the tables where an RSU is at one end, else the load difference).
-        dx, dy, expo = hidden.link_terms(
+        # Per link, in one compiled call, into the rows of work: the coordinate differences (0, 1) and the
+        # hidden-terminal overlap's exponent (3; _hidden: rates from the tables where an RSU is at one end,
+        # else the load difference).
+        work = np.empty((4, n))
+        hidden.link_terms(
             self._hid,
             self.nodes.xy,
             self.nodes.rsu_ids.size,
@@ -511,39 +513,50 @@ class Statistical80211p(RadioModel):
             self.hidden_window,
             self._fp_load,
             self._fp_rate,
+            work,
         )
         # An attempt is acknowledged when the frame and its MAC ACK both survive the fading
         # (independent draws, reciprocal mean power) and nothing collides; the frame reaches the
         # addressee (which hands it up once) at the first attempt whose frame survives, even
         # when its MAC ACK is then lost and the sender tries again. A frame to its own sender
         # never gets through (q = 0, in first_pass).
-        q = self._reception(s_idx, r_idx, np.hypot(dx, dy))
-        e_hidden = np.exp(expo, out=expo)
+        d = np.hypot(work[0], work[1], out=work[0])
+        if self._fs_k is not None and self._m_int is not None and self.prop_params.fading != "none":
+            # _reception's free-space series into work[2] (its exponent) and work[1] (the sum), then one
+            # exp for both exponents: numpy gives an element the same value wherever it sits in an array.
+            k, c = self._fs_k
+            lk.series_terms(work, k, c, self._m_int)
+            np.exp(work[2:], out=work[2:])
+            q, acc = work[2], work[1]
+        else:
+            q, acc = self._reception(s_idx, r_idx, d), _NO_FLOAT
+            np.exp(work[3], out=work[3])
+        e_hidden = work[3]
         # Most frames get through at the first attempt: draw it for every frame, and the
         # retries only for those that need them (the same trials, far fewer draws).
         # Uniform columns: fading of the frame, collision, backoff, fading of the MAC ACK.
         u = self.rng.random((n, 4))
-        delivered, reach, tries, slots, reach_slots, clashes, rest = lk.first_pass(
-            u, q, e_hidden, s_idx, r_idx, self._fp_p, float(self._cw1[0])
-        )
+        # The passes' arrays: slots, slots to the reaching attempt, delay and arrival (s); the attempt
+        # that reached, attempts, collisions; acknowledged, reached.
+        flt = np.empty((4, n))
+        ints = np.empty((3, n), np.int64)
+        flags = np.empty((2, n), bool)
+        rest = lk.first_pass(u, q, acc, e_hidden, s_idx, r_idx, self._fp_p, float(self._cw1[0]), flt, ints, flags)
         pc = e_hidden  # now each frame's collision probability
         # Attempts 2 .. a of the frames still unacknowledged: one (m, b) block per kind of draw.
         u = self.rng.random((4, rest.size, a - 1)) if rest.size and a > 1 else _NO_RETRIES
         # The frame reaches its addressee at the end of the attempt that got through (its MAC ACK
         # follows, but the data is handed up at the frame's end); each failed attempt adds the ACK
         # timeout.
-        delay, arrival, reached = lk.last_pass(
+        lk.last_pass(
             u,
             rest,
             q,
             pc,
             self._cw1,
-            delivered,
-            reach,
-            tries,
-            slots,
-            reach_slots,
-            clashes,
+            flt,
+            ints,
+            flags,
             airtime,
             self._fp_load,
             self._fp_stretch,
@@ -554,7 +567,7 @@ class Statistical80211p(RadioModel):
             phy.SLOT_S,
             self.retry_gap,
         )
-        return delivered, delay, tries, clashes, reached, arrival
+        return flags[0], flt[2], ints[1], ints[2], flags[1], flt[3]
 
     def _first_wait(self, s_idx) -> np.ndarray:
         """s, mean wait before the backoff of a frame's first attempt starts counting.

@@ -85,7 +85,7 @@ def test_csr_rows_ascending(same):
     c = q if same else rng.uniform(0, 1, i.size)
     rate = rng.exponential(20.0, n)
     n_rsu = 7
-    ptr, col, qv, cv, a_sum, q_rate = _csr(n, n_rsu, i, j, q, c, same, rate)
+    ptr, col, qv, cv, a_sum, q_rate = _csr(n, n_rsu, i, j, q, c, same, rate, np.zeros(0))
     rows = np.concatenate([i, j, np.arange(n)])
     cols = np.concatenate([j, i, np.arange(n)])
     order = np.lexsort((cols, rows))
@@ -161,7 +161,7 @@ def test_rows_keep_the_columns_that_offer_frames(same):
     c = q if same else rng.uniform(0, 1, i.size)
     rate = rng.exponential(20.0, n) * (rng.uniform(size=n) < 0.5)
     rate[1] = 0.0  # an RSU offering no frames keeps its row
-    ptr, col, qv, cv, a_sum, q_rate = _csr(n, n_rsu, i, j, q, c, same, rate)
+    ptr, col, qv, cv, a_sum, q_rate = _csr(n, n_rsu, i, j, q, c, same, rate, np.zeros(0))
     rows = np.concatenate([i, j, np.arange(n)])
     cols = np.concatenate([j, i, np.arange(n)])
     kept = (rows < n_rsu) | (rate[cols] > 0)
@@ -170,7 +170,7 @@ def test_rows_keep_the_columns_that_offer_frames(same):
     assert np.array_equal(col, cols[kept][order])
     assert np.array_equal(qv, np.concatenate([q, q, np.ones(n)])[kept][order])
     assert np.array_equal(cv, np.concatenate([c, c, np.ones(n)])[kept][order])
-    full = _csr(n, n_rsu, i, j, q, c, same, np.where(rate > 0, rate, 1.0))  # every column kept
+    full = _csr(n, n_rsu, i, j, q, c, same, np.where(rate > 0, rate, 1.0), np.zeros(0))  # every column kept
     assert full[1].size == 2 * i.size + n
     # Leaving out the pairs of two vehicles that offer no frames (the search's keep) changes no rate.
     hid_in, hid_out = dense_tables(n, n_rsu, i, j, q, c, rate)
@@ -187,3 +187,18 @@ def test_rows_keep_the_columns_that_offer_frames(same):
     want = dense_link_rates(hid_in, hid_out, n_rsu, ls, lr, load, own)
     assert np.array_equal(h.link_rates(n_rsu, ls, lr, load, own), want)
     assert np.array_equal(h.link_rates(n_rsu, ls, lr, load, own), want)  # the remembered entries
+
+
+def test_scaled_values_are_the_products():
+    """``scale``: the table of ``q * scale``, the product taken as the table fills (the model's exp times series)."""
+    rng = np.random.default_rng(14)
+    n, n_rsu = 100, 5
+    pairs = pairs_within(rng.uniform(0, 500, (n, 2)), 140.0)
+    i, j = pairs[:, 0], pairs[:, 1]
+    e, acc = rng.uniform(0, 1, i.size), rng.uniform(1, 3, i.size)
+    rate = rng.exponential(20.0, n) * (rng.uniform(size=n) < 0.6)
+    a = HiddenTables(n, n_rsu, i, j, e, e, rate, scale=acc)
+    q = e * acc
+    b = HiddenTables(n, n_rsu, i, j, q, q, rate)
+    for name in ("ptr", "col", "q", "c", "a_sum", "q_rate"):
+        assert np.array_equal(getattr(a, name), getattr(b, name)), name

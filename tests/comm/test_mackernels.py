@@ -114,6 +114,19 @@ def test_step_and_respond_are_numpy():
     p_nan = p.copy()
     p_nan[5] = np.nan
     assert np.isnan(mk.respond(p_nan, pm, base**m, place, rate, *args, p_old, out, arg))
+    # The iterations' response: the argument of the logarithm of the stations that offer frames alone.
+    mk.respond(p, pm, base**m, place, rate, *args, p_old, out, arg)
+    got = np.full(act.size, np.nan)
+    mk.respond_active(p, pm, base**m, act, rate, *args, got)
+    assert np.array_equal(got, arg)
+    # The step's move of p is respond's.
+    e = rng.uniform(0, 1, n)
+    for damped in (False, True):
+        move, p2 = np.empty(n), np.empty(n)
+        moved = mk.step(e, p_old, damped, move, p2, act, pm, base)
+        assert moved == np.max(np.abs(p2 - p_old))
+    p_old[7] = np.nan
+    assert np.isnan(mk.step(e, p_old, False, move, p2, act, pm, base))
 
 
 @pytest.mark.parametrize("seed", range(6))

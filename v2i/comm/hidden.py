@@ -22,8 +22,11 @@ from v2i.sortedsearch import lower_bound
 
 
 @njit(cache=True)
-def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
+def _csr(n, n_rsu, i, j, q, c, same, rate, scale):  # pragma: no cover - compiled
     """CSR (diagonal 1, columns ascending) of the pair values ``q`` and ``c`` (``same``: ``c`` is ``q``).
+
+    ``scale`` (empty, or one factor per pair): the values are ``q * scale``
+    (and ``c * scale``), the product taken here.
 
     An RSU's row holds every column, another row only the columns of the
     nodes that offer frames (``rate > 0``): every sum is of terms ``x(., k)
@@ -37,41 +40,52 @@ def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
     order: ``sum_k A[k, j]`` per RSU ``j`` (``A[k, j] = rate_k q(k, j)``,
     ``rate_j`` on the diagonal) and ``(Q rate)[r]`` per node.
     """
+    # 1 where a node's column is kept in every row (it offers frames), and where its row keeps every
+    # column (an RSU); the entries are counted and placed by these, without a branch (half the nodes
+    # offer frames: a branch on it is mispredicted half the time).
+    act = np.empty(n, np.int64)
+    full = np.empty(n, np.int64)
+    for b in range(n):
+        act[b] = 1 if rate[b] > 0.0 else 0
+        full[b] = 1 if b < n_rsu else 0
     cnt = np.zeros(n + 1, np.int64)  # entries per row
     ccnt = np.zeros(n + 1, np.int64)  # off-diagonal entries per column
     for b in range(n):
-        if b < n_rsu or rate[b] > 0.0:
-            cnt[b] += 1
+        cnt[b] += act[b] | full[b]
     for p in range(i.size):
         a, b = i[p], j[p]
-        if a < n_rsu or rate[b] > 0.0:  # row a, column b
-            cnt[a] += 1
-            ccnt[b] += 1
-        if b < n_rsu or rate[a] > 0.0:  # row b, column a
-            cnt[b] += 1
-            ccnt[a] += 1
+        ab = full[a] | act[b]  # row a, column b
+        ba = full[b] | act[a]  # row b, column a
+        cnt[a] += ab
+        ccnt[b] += ab
+        cnt[b] += ba
+        ccnt[a] += ba
     ptr = np.zeros(n + 1, np.int64)
     cptr = np.zeros(n + 1, np.int64)
     for r in range(n):
         ptr[r + 1] = ptr[r] + cnt[r]
         cptr[r + 1] = cptr[r] + ccnt[r]
     # The off-diagonal entries grouped by column, each as the row that holds it and its values: (i, j)
-    # in column j, (j, i) in column i.
+    # in column j, (j, i) in column i; an entry left out is written to a spare last place.
     fill = cptr[:n].copy()
     m = cptr[n]
-    g_row = np.empty(m, np.int64)
-    g_q = np.empty(m)
-    g_c = g_q if same else np.empty(m)
+    g_row = np.empty(m + 1, np.int64)
+    g_q = np.empty(m + 1)
+    g_c = g_q if same else np.empty(m + 1)
+    scaled = scale.size > 0
     for p in range(i.size):
+        qp = q[p] * scale[p] if scaled else q[p]
+        cp = c[p] * scale[p] if scaled else c[p]
         for end in range(2):  # (i, j) in column j, then (j, i) in column i
             a, b = (i[p], j[p]) if end == 0 else (j[p], i[p])
-            if a < n_rsu or rate[b] > 0.0:
-                y = fill[b]
-                g_row[y] = a
-                g_q[y] = q[p]
-                if not same:
-                    g_c[y] = c[p]
-                fill[b] = y + 1
+            keep = full[a] | act[b]
+            f = fill[b]
+            y = f * keep + m * (1 - keep)
+            g_row[y] = a
+            g_q[y] = qp
+            if not same:
+                g_c[y] = cp
+            fill[b] = f + keep
     m = ptr[n]
     col = np.empty(m, np.int64)
     qv = np.empty(m)
@@ -82,7 +96,7 @@ def _csr(n, n_rsu, i, j, q, c, same, rate):  # pragma: no cover - compiled
     for b in range(n):
         # Column b: the diagonal of row b, then the rows that hold b.
         rb = rate[b]
-        if b < n_rsu or rb > 0.0:
+        if act[b] | full[b]:
             x = out[b]
             col[x] = b
             qv[x] = 1.0
@@ -307,6 +321,7 @@ def link_terms(tables, xy, n_rsu, s_idx, r_idx, airtime, window, load, own, work
 
 
 _NO_TABLES = []
+_NO_SCALE = np.zeros(0)
 
 
 def _no_tables() -> HiddenTables:
@@ -331,15 +346,22 @@ class HiddenTables:
         sensed by (``c``) the other.
     rate : float array
         frames/s offered by each node.
+    scale : float array, optional
+        A factor per pair: the values are ``q * scale`` and ``c * scale``
+        (the product of the reception probability's two factors, taken
+        while the table fills).
     """
 
-    def __init__(self, n: int, n_rsu: int, i, j, q, c, rate) -> None:
+    def __init__(self, n: int, n_rsu: int, i, j, q, c, rate, scale=None) -> None:
         i = np.ascontiguousarray(i, np.int64)
         j = np.ascontiguousarray(j, np.int64)
         q = np.ascontiguousarray(q, float)
         c = q if c is q else np.ascontiguousarray(c, float)
+        scale = _NO_SCALE if scale is None else np.ascontiguousarray(scale, float)
         self.rate = np.ascontiguousarray(rate, float)
-        self.ptr, self.col, self.q, self.c, self.a_sum, self.q_rate = _csr(n, n_rsu, i, j, q, c, c is q, self.rate)
+        self.ptr, self.col, self.q, self.c, self.a_sum, self.q_rate = _csr(
+            n, n_rsu, i, j, q, c, c is q, self.rate, scale
+        )
         self._mark = np.full(n, -1, np.int64)  # scratch of _link_rates
         self._head = np.full(n_rsu, -1, np.int64)  # scratch of _link_rates
         self._memo = np.full((2, self.ptr[n_rsu]), np.nan)  # the entries computed so far (_link_rates)

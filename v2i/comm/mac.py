@@ -245,23 +245,26 @@ def _fixed_point_compiled(rate_hz, pair_i, pair_j, w, m, t_busy_s, attempts, ite
     pair_j = np.ascontiguousarray(pair_j, np.int64)
     none = pair_i[:0]
     act, place, ptr, nbr, _, _ = mk.active_graph(rate_hz.size, pair_i, pair_j, none, none, rate_hz, 0.0, 1.0)
-    out, p = solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterations, p0)
+    out, p = solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterations, p0, answer=True)
     return _solution(out[3], p, out[0], out[2], out[1])
 
 
-def solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterations=30, p0=None):
+def solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterations=30, p0=None, answer=False):
     """The iterations of :func:`finite_load_fixed_point` over the graph of :func:`~v2i.comm.mackernels.active_graph`.
 
     The same iterations in the same order (:mod:`~v2i.comm.mackernels`):
     ``log1p``, ``exp`` and eq. 7's power stay numpy calls on whole arrays
     (the logarithm and the power of the stations that offer frames), and
-    the dot products that decide the damping stay ``np.dot``.
+    the dot products that decide the damping stay ``np.dot``. An iteration
+    computes only what the next one reads (``tau`` of the stations that
+    offer frames); the response of every station to the solution is
+    computed once, when ``answer`` is asked for.
 
     Returns
     -------
-    out : (5, n) array
-        Rows: mean slot (s), service time (s), ``rho``, ``tau`` and
-        ``-min(tau, 1 - 1e-12)``.
+    out : (5, n) array or None
+        With ``answer``, rows: mean slot (s), service time (s), ``rho``,
+        ``tau`` and ``-min(tau, 1 - 1e-12)``; else None.
     p : (n,) array
         The collision probabilities.
     """
@@ -272,11 +275,9 @@ def solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterati
     half_w = _half_windows(w, m, attempts)
     slot_s = phy.SLOT_S
     na = act.size
-    # The kernels write into buffers: the response (slot, service, rho, tau, log1p's argument), the
-    # offering stations' min(p, P_CLIP), power base, power, log1p's argument and logarithm, the
-    # neighbours' sums, and two of each iterate that outlives an iteration (p and p_old, the move and
-    # the last one).
-    out = np.empty((5, n))
+    # The kernels write into buffers: the offering stations' min(p, P_CLIP), power base, power, log1p's
+    # argument and logarithm, the neighbours' sums, and two of each iterate that outlives an iteration
+    # (p and p_old, the move and the last one).
     pm, base, pw, arg, lg = np.empty((5, na))
     s = np.empty(n)
     if p0 is None:
@@ -285,25 +286,29 @@ def solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterati
     else:
         p = np.empty(n)
         mk.start(np.ascontiguousarray(p0, float), p, act, pm, base)
-    respond_args = (place, rate_hz, half_w, slot_s, t_busy_s, w, tau_half)
-    mk.respond(p, pm, np.power(base, m, out=pw), *respond_args, p[:0], out, arg)
+    respond_args = (act, rate_hz, half_w, slot_s, t_busy_s, w, tau_half, arg)
+    mk.respond_active(p, pm, np.power(base, m, out=pw), *respond_args)
     spare_p, move, last = np.empty(n), np.empty(n), None
     damped, mm_last = False, 0.0
-    for _ in range(iterations):
+    for k in range(iterations):
         p_old, p = p, spare_p
         e = np.exp(mk.neighbour_sum(ptr, nbr, np.log1p(arg, out=lg), s), out=s)
-        mk.step(e, p_old, damped, move, p, act, pm, base)
+        moved = mk.step(e, p_old, damped, move, p, act, pm, base)
         if not damped:
             # np.dot(last, last) is the previous iteration's np.dot(move, move): the same call on the same values.
             mm = np.dot(move, move)
             if last is not None and (np.dot(move, last) < 0 or mm > mm_last):
                 damped = True
-                mk.step(e, p_old, True, move, p, act, pm, base)
+                moved = mk.step(e, p_old, True, move, p, act, pm, base)
             if last is None:
                 last = np.empty(n)
             last, move, mm_last = move, last, mm
-        moved = mk.respond(p, pm, np.power(base, m, out=pw), *respond_args, p_old, out, arg)
         spare_p = p_old
-        if moved < 1e-6:
+        if moved < 1e-6 or k == iterations - 1:  # the last iterate: no response needed for another one
             break
+        mk.respond_active(p, pm, np.power(base, m, out=pw), *respond_args)
+    if not answer:
+        return None, p
+    out = np.empty((5, n))
+    mk.respond(p, pm, np.power(base, m, out=pw), place, *respond_args[1:7], p[:0], out, np.empty(na))
     return out, p

@@ -101,7 +101,7 @@ def cs_graph(xy, r, rate, half_busy, x_max):  # pragma: no cover - compiled
     out, nor those between two stations offering no frames (they add
     nothing); also returns how many pairs the search found.
     """
-    pi, pj, _, _, found = _pairs_dxy(xy, r, rate > 0.0)
+    pi, pj, _, _, found = _pairs_dxy(xy, r, rate > 0.0, False)
     act, place, ptr, nbr, load, stretch = active_graph(xy.shape[0], pi, pj, pj, pi, rate, half_busy, x_max)
     return found, act, place, ptr, nbr, load, stretch
 
@@ -133,6 +133,32 @@ def clip_p(p, act, pm, base):  # pragma: no cover - compiled
         base[k] = 2.0 * v
 
 
+@njit(cache=True, inline="always")
+def _response(px, rate_x, pmx, pwx, active, half_w, slot_s, t_busy, w, tau_half):  # pragma: no cover - compiled
+    """One station's mean slot (s), service time (s), ``rho`` and ``tau`` at collision probability ``px``."""
+    last = half_w.size - 1
+    # sum_k p**k (W_k - 1) / 2 and sum_k p**k by Horner's rule.
+    backoff = half_w[last]
+    tries = 1.0
+    for k in range(last - 1, -1, -1):
+        backoff = backoff * px + half_w[k]
+        tries = tries * px + 1.0
+    s = (1.0 - px) * slot_s + px * t_busy
+    sv = backoff * s + tries * t_busy
+    r = rate_x * sv
+    if r > 1.0:
+        r = 1.0
+    t = 0.0
+    if active:
+        q = 1.0 - 2.0 * pmx
+        if abs(q) < 1e-6:
+            bt = tau_half
+        else:
+            bt = 2.0 * q / (q * (w + 1.0) + pmx * w * (1.0 - pwx))
+        t = r * bt
+    return s, sv, r, t
+
+
 @njit(cache=True)
 def respond(p, pm, pw, place, rate, half_w, slot_s, t_busy, w, tau_half, p_old, out, arg):  # pragma: no cover
     """The stations' response to ``p``, the logarithm's argument and how far ``p`` moved.
@@ -148,29 +174,10 @@ def respond(p, pm, pw, place, rate, half_w, slot_s, t_busy, w, tau_half, p_old, 
     ``p_old`` is empty).
     """
     n = p.size
-    last = half_w.size - 1
     for x in range(n):
-        px = p[x]
-        # sum_k p**k (W_k - 1) / 2 and sum_k p**k by Horner's rule.
-        backoff = half_w[last]
-        tries = 1.0
-        for k in range(last - 1, -1, -1):
-            backoff = backoff * px + half_w[k]
-            tries = tries * px + 1.0
-        s = (1.0 - px) * slot_s + px * t_busy
-        sv = backoff * s + tries * t_busy
-        r = rate[x] * sv
-        if r > 1.0:
-            r = 1.0
         a = place[x]
-        t = 0.0
-        if a >= 0:
-            q = 1.0 - 2.0 * pm[a]
-            if abs(q) < 1e-6:
-                bt = tau_half
-            else:
-                bt = 2.0 * q / (q * (w + 1.0) + pm[a] * w * (1.0 - pw[a]))
-            t = r * bt
+        pmx, pwx = (pm[a], pw[a]) if a >= 0 else (0.0, 0.0)
+        s, sv, r, t = _response(p[x], rate[x], pmx, pwx, a >= 0, half_w, slot_s, t_busy, w, tau_half)
         out[0, x] = s
         out[1, x] = sv
         out[2, x] = r
@@ -178,15 +185,33 @@ def respond(p, pm, pw, place, rate, half_w, slot_s, t_busy, w, tau_half, p_old, 
         out[4, x] = -(TAU_CLIP if t > TAU_CLIP else t)
         if a >= 0:
             arg[a] = out[4, x]
+    return _moved(p, p_old)
+
+
+@njit(cache=True)
+def respond_active(p, pm, pw, act, rate, half_w, slot_s, t_busy, w, tau_half, arg):  # pragma: no cover
+    """:func:`respond`'s ``arg`` alone: ``-min(tau, TAU_CLIP)`` of each station of ``act`` (they offer frames).
+
+    What the next iteration needs; the other stations' ``tau`` is 0, and
+    the slots, service times and loads only make the answer, computed once
+    at the end (:func:`respond`).
+    """
+    for k in range(act.size):
+        x = act[k]
+        t = _response(p[x], rate[x], pm[k], pw[k], True, half_w, slot_s, t_busy, w, tau_half)[3]
+        arg[k] = -(TAU_CLIP if t > TAU_CLIP else t)
+
+
+@njit(cache=True, inline="always")
+def _moved(p, p_old):  # pragma: no cover - compiled
+    """``np.max(np.abs(p - p_old))`` (nan if a difference is nan; 0 when ``p_old`` is empty)."""
     moved = 0.0
-    if p_old.size:
-        for x in range(n):
-            d = abs(p[x] - p_old[x])
-            if d != d:
-                moved = d
-                break
-            if d > moved:
-                moved = d
+    for x in range(p_old.size):
+        d = abs(p[x] - p_old[x])
+        if d != d:
+            return d
+        if d > moved:
+            moved = d
     return moved
 
 
@@ -212,10 +237,12 @@ def step(e, p_old, damped, move, p, act, pm, base):  # pragma: no cover - compil
 
     Written into ``move`` and ``p``: the next ``p`` is ``p_new``, or ``0.5
     p_old + 0.5 p_new`` when ``damped``; into ``pm`` and ``base`` for the
-    stations ``act``: :func:`clip_p` of the next ``p``.
+    stations ``act``: :func:`clip_p` of the next ``p``. Returns ``max |p -
+    p_old|`` (:func:`respond`'s).
     """
     for x in range(e.size):
         pn = 1.0 - e[x]
         move[x] = pn - p_old[x]
         p[x] = 0.5 * p_old[x] + 0.5 * pn if damped else pn
     clip_p(p, act, pm, base)
+    return _moved(p, p_old)

@@ -18,12 +18,13 @@ _ALL = np.zeros(0, np.bool_)
 
 
 @njit(cache=True)
-def _pairs_dxy(xy, r, keep):  # pragma: no cover - compiled
+def _pairs_dxy(xy, r, keep, diffs=True):  # pragma: no cover - compiled
     """The pairs ``(i, j)`` of :func:`pairs_within_compiled` as two columns, and their ``xy[i] - xy[j]`` (m).
 
     Only the pairs with ``keep`` true at one end or both are written (all
     of them when ``keep`` is empty), in their order; the last value
-    returned is the number of pairs found, written or not.
+    returned is the number of pairs found, written or not. Without
+    ``diffs`` the differences are not written (two empty arrays).
     """
     n = xy.shape[0]
     c0 = np.empty(n, np.int64)
@@ -92,31 +93,36 @@ def _pairs_dxy(xy, r, keep):  # pragma: no cover - compiled
     r2 = r * r
     pi = np.empty(total, np.int64)
     pj = np.empty(total, np.int64)
-    dx = np.empty(total)
-    dy = np.empty(total)
+    dx = np.empty(total if diffs else 0)
+    dy = np.empty(total if diffs else 0)
     m = 0
     found = 0
-    every = keep.size == 0
+    # 1 where a pair with that end is kept: every pair is written and the count moves on by its test,
+    # without a branch (half the nodes offer frames: a branch on it is mispredicted half the time).
+    k8 = np.ones(n, np.int64)
+    if keep.size:
+        for a in range(n):
+            k8[a] = 1 if keep[a] else 0
     for kk in range(5):
         for row in range(n):
             a = order[row]
             xa0 = xy[a, 0]
             xa1 = xy[a, 1]
-            ka = every or keep[a]
+            ka = k8[a]
             for x in range(lo[kk, row], hi[kk, row]):
                 b = order[x]
                 d0 = xa0 - xy[b, 0]
                 d1 = xa1 - xy[b, 1]
                 if d0 * d0 + d1 * d1 <= r2:
                     found += 1
-                    if ka or keep[b]:
-                        pi[m] = a
-                        pj[m] = b
+                    pi[m] = a
+                    pj[m] = b
+                    if diffs:
                         dx[m] = d0
                         dy[m] = d1
-                        m += 1
+                    m += ka | k8[b]
     # Views of the first m candidates: their buffers are freed with them.
-    return pi[:m], pj[:m], dx[:m], dy[:m], found
+    return pi[:m], pj[:m], dx[: m if diffs else 0], dy[: m if diffs else 0], found
 
 
 @njit(cache=True)

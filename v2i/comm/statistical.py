@@ -400,11 +400,19 @@ class Statistical80211p(RadioModel):
         # The distances from the coordinate differences the search compared (those of the rows). A pair
         # of vehicles that offer no frames adds nothing to any rate (hidden.HiddenTables): left out.
         i, j, dx, dy = nb.pairs_within_dxy(self.nodes.xy, self.hidden_range, (rate > 0) | self._is_rsu)
-        d = np.hypot(dx, dy)
-        q = self._reception(i, j, d)  # reciprocal path loss: one value per pair
-        c = q if self.cs_dbm == self.sens_dbm else self._reception(i, j, d, self.cs_dbm - self.sens_dbm)
+        d = np.hypot(dx, dy, out=dx)
         # The entries of the links drawn are computed when asked for (docs/performance.md): the
         # dense nodes x RSUs products cost O(pairs x RSUs) per update.
+        if self.cs_dbm == self.sens_dbm and self._fs_k is not None and self._m_int is not None:
+            if self.prop_params.fading != "none":
+                # _reception's free-space series, its exp in numpy, and the product taken by the table.
+                k, c = self._fs_k
+                neg_y, acc = sk.free_space_series(d, k, c, 1.0, False, self._m_int)
+                e = np.exp(neg_y, out=neg_y)
+                self._hid = hidden.HiddenTables(n, n_rsu, i, j, e, e, rate, scale=acc)
+                return
+        q = self._reception(i, j, d)  # reciprocal path loss: one value per pair
+        c = q if self.cs_dbm == self.sens_dbm else self._reception(i, j, d, self.cs_dbm - self.sens_dbm)
         self._hid = hidden.HiddenTables(n, n_rsu, i, j, q, c, rate)
 
     def _index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -38,7 +38,7 @@ from .comm.base import CommBackend
 from .control.base import Decision, Zones, program_timing
 from .control.fixed import FixedCycle
 from .control.program import Program
-from .control.signal import SignalHead, approach_colors
+from .control.signal import DueBank, SignalHead, approach_colors
 from .control.sources import Observer, PerfectSource, view_reads
 from .errors import ConfigError, SimulationError, V2IError
 from .faults import FaultInjector
@@ -213,10 +213,10 @@ class Simulation:
         self._shown: list[dict[str, str] | None] = [None] * len(self.scenario.network.junctions)
         # s, each head's next transition (kept by the heads), and whose colours changed since last shown:
         # the loop touches only the heads that have something to do.
-        self._head_due = np.empty(len(self.heads))
+        self._heads_due = DueBank(np.empty(len(self.heads)))
         for k, h in enumerate(self.heads):
-            h.bind(self._head_due, k)
-        self._head_changed = np.ones(len(self.heads), bool)
+            h.bind(self._heads_due, k)
+        self._head_changed = set(range(len(self.heads)))
         self._vs = None
         self._observe()
         self.elections = 0
@@ -471,20 +471,26 @@ class Simulation:
         return self._vs
 
     def _advance_heads(self, t: float) -> None:
-        for k in (self._head_due <= t + 1e-9).nonzero()[0].tolist():  # the heads' own tolerance
+        bank = self._heads_due
+        if bank.earliest() > t + 1e-9:  # the heads' own tolerance
+            return  # no head's transition has come: most calls
+        traced = self._trace is not None  # without a trace the colours of each transition are not needed
+        for k in (bank.due <= t + 1e-9).nonzero()[0].tolist():
             h = self.heads[k]
-            changes = h.advance(t)
+            changes = h.advance(t, colours=traced)
             if changes:
-                self._head_changed[k] = True
-            if self._native[k]:
-                continue  # its trace records what the backend shows (_record_native_signals)
+                self._head_changed.add(k)
+            if not traced or self._native[k]:
+                continue  # a light the backend runs: its trace records what the backend shows (_record_native_signals)
             for tc, colors in changes:
                 self._record({"kind": "signal", "t": round(tc, 9), "junction": h.junction.id, "state": colors})
 
     def _show_signals(self, t: float) -> None:
         # A head's colours change only at its transitions (advance), so only those heads are looked at.
-        changed = self._head_changed.nonzero()[0].tolist()
-        self._head_changed[:] = False
+        if not self._head_changed:
+            return
+        changed = sorted(self._head_changed)  # junction order, as the trace records them
+        self._head_changed.clear()
         for k in changed:
             h = self.heads[k]
             colors = h.colors(t)
@@ -576,12 +582,16 @@ class Simulation:
         requests = self.protocol.take_requests()
         if not requests:
             return
-        phase_of, takes = self._request_phase, self._takes_requests
+        phase_of, takes, heads = self._request_phase, self._takes_requests, self.heads
         for j, edge, t in requests:
             if takes[j]:
                 phase = phase_of.get((j, edge))  # None: not one of the junction's approaches
                 if phase is not None:
-                    self.heads[j].request(phase, t)
+                    h = heads[j]
+                    # Most requests change nothing (a clearance running, or the state asked for running
+                    # with nothing pending: SignalHead.request returns at once): no call for those.
+                    if h.target is None and (phase != h.phase or h.pending is not None):
+                        h.request(phase, t)
 
     def _app_tick(self, tau: float) -> None:
         v2i = self.v2i_active

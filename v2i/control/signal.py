@@ -15,6 +15,8 @@ Transitions happen at their exact times, whatever the tick at which
 
 from __future__ import annotations
 
+import numpy as np
+
 from ..scenario import GREEN_LETTERS, Junction
 from .base import SignalTiming
 
@@ -44,6 +46,45 @@ def approach_colors(junction: Junction, links: str) -> dict[str, str]:
         elif c in "yY" and out[link.from_edge] == RED:
             out[link.from_edge] = YELLOW
     return out
+
+
+class DueBank:
+    """The next-transition times of a run's heads (:meth:`SignalHead.bind`), and the earliest of them.
+
+    The loop asks :meth:`earliest` at every instant and advances heads only
+    when one is due; the earliest is kept as the heads write their times,
+    recomputed (one array minimum) only when the head that held it moves
+    it later.
+
+    Parameters
+    ----------
+    due : ndarray of float
+        s, one slot per head (kept, not copied: ``due[slot]`` is the head's :attr:`SignalHead.due`).
+    """
+
+    __slots__ = ("due", "_min", "_stale")
+
+    def __init__(self, due: np.ndarray) -> None:
+        self.due = due
+        self._min = float("inf")
+        self._stale = True
+
+    def set(self, slot: int, t: float) -> None:
+        """Write head ``slot``'s next transition time ``t`` (s)."""
+        due = self.due
+        old = due[slot]
+        due[slot] = t
+        if t < self._min:
+            self._min = t
+        elif old <= self._min and t != old:
+            self._stale = True  # the earliest head moved later
+
+    def earliest(self) -> float:
+        """s, the earliest next transition of all heads (inf for none)."""
+        if self._stale:
+            self._min = float(self.due.min()) if self.due.size else float("inf")
+            self._stale = False
+        return self._min
 
 
 class SignalHead:
@@ -80,19 +121,22 @@ class SignalHead:
         #: s, earliest time at which :meth:`advance` changes anything (the next transition, as things stand).
         self.due = self._next_due()
 
-    def bind(self, bank, slot: int) -> None:
-        """Keep ``bank[slot]`` (a float array shared by all heads of a run) equal to :attr:`due`.
+    def bind(self, bank: DueBank | np.ndarray, slot: int) -> None:
+        """Keep ``bank.due[slot]`` (a :class:`DueBank`, or a float array, shared by all heads of a run) equal to :attr:`due`.
 
         The loop then advances only the heads whose transition has come,
-        with one array comparison instead of a call per junction.
+        with one array comparison instead of a call per junction, and none
+        while the bank's earliest time is still to come.
         """
+        if isinstance(bank, np.ndarray):
+            bank = DueBank(bank)
         self._bank, self._slot = bank, int(slot)
-        bank[self._slot] = self.due
+        bank.set(self._slot, self.due)
 
     def _set_due(self) -> None:
         self.due = self._next_due()
         if self._bank is not None:
-            self._bank[self._slot] = self.due
+            self._bank.set(self._slot, self.due)
 
     def _next_due(self) -> float:
         """The time of the next transition :meth:`advance` would run (the conditions it tests, in its order)."""
@@ -194,13 +238,20 @@ class SignalHead:
             raise ValueError(f"junction {self.junction.id!r}: phase {phase} out of range 0..{self.n - 1}")
         if self.target is not None:
             return  # a clearance is running; the next state is decided
+        if phase == self.phase and self.pending is None:
+            return  # the state asked for runs, nothing pending: nothing changes (the request time is read only with a pending one)
         self.pending = None if phase == self.phase else phase
         self._requested_at = t
         self._set_due()
 
-    def advance(self, t: float) -> list[tuple[float, dict[str, str]]]:
-        """Run every transition due by ``t``; return ``(time, colours)`` of each change, in order."""
-        changes: list[tuple[float, dict[str, str]]] = []
+    def advance(self, t: float, colours: bool = True) -> list[tuple[float, dict[str, str] | None]]:
+        """Run every transition due by ``t``; return ``(time, colours)`` of each change, in order.
+
+        With ``colours=False`` the colours are left out (``None``): the
+        same transitions, without building a dict per change for a caller
+        that only needs to know that something changed.
+        """
+        changes: list[tuple[float, dict[str, str] | None]] = []
         tm = self.timing
         eps = 1e-9
         while True:
@@ -221,12 +272,12 @@ class SignalHead:
                     return changes
                 self.target, self.clear_start, self.pending = target, start, None
                 self._red_shown = False
-                changes.append((start, self.colors(start)))
+                changes.append((start, self.colors(start) if colours else None))
                 continue
             red_at = self.clear_start + tm.yellow_after(self.phase)
             if tm.all_red_after(self.phase) > 0 and not self._red_shown and red_at <= t + eps:
                 self._red_shown = True
-                changes.append((red_at, self.colors(red_at)))
+                changes.append((red_at, self.colors(red_at) if colours else None))
             green_at = self.clear_start + tm.clearance_after(self.phase)
             if green_at > t + eps:
                 self._set_due()
@@ -235,4 +286,4 @@ class SignalHead:
             if self._next_timing is not None:
                 self.timing, self._next_timing = self._next_timing, None
             self.onsets.append(green_at)
-            changes.append((green_at, self.colors(green_at)))
+            changes.append((green_at, self.colors(green_at) if colours else None))

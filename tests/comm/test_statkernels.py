@@ -628,3 +628,96 @@ def test_deliveries_is_the_joined_sort_taken(seed):
             want = want.take(order)
         got, lost = sk.deliveries(ids, uu, tcp)
         assert got.dtype == MESSAGE_DTYPE and got.tobytes() == want.tobytes() and lost == uu.size - keep.size
+
+
+# -- handshakes, connection events and broadcasts as record rows ---------------------------------------
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_handshake_rows_is_handshake_settle_as_records(seed):
+    from v2i.comm.base import EVENT_DTYPE
+    from v2i.comm.pending import HANDSHAKE_DTYPE
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(0, 30))
+    hs = np.zeros(n, HANDSHAKE_DTYPE)
+    hs["conn"], hs["due"], hs["tries"] = rng.integers(0, 100, n), rng.uniform(0, 900, n), rng.integers(0, 7, n)
+    ok = rng.random(n) < 0.7
+    nh = int(ok.sum())
+    reached, arrival = rng.random(2 * nh + 3) < 0.8, rng.uniform(1e-4, 5e-3, 2 * nh + 3)
+    rest = (ok, reached, arrival, 1.0, 60.0, 5, 3, 4)
+    ev_c, ev_k, ev_t, ev_lo, ev_hi, re_c, re_t, re_k, re_lo, re_hi = sk.handshake_settle(
+        hs["conn"].copy(), hs["due"].copy(), hs["tries"].copy(), *rest
+    )
+    ev, lo, hi, re, r_lo, r_hi = sk.handshake_rows(hs, *rest)
+    want = np.zeros(ev_c.size, EVENT_DTYPE)
+    want["conn"], want["event"], want["t"] = ev_c, ev_k, ev_t
+    assert ev.tobytes() == want.tobytes() and (lo, hi, r_lo, r_hi) == (ev_lo, ev_hi, re_lo, re_hi)
+    assert re.dtype == HANDSHAKE_DTYPE and np.array_equal(re["conn"], re_c)
+    assert np.array_equal(re["due"], re_t) and np.array_equal(re["tries"], re_k)
+
+
+def test_live_handshakes_is_live_rows():
+    from v2i.comm.pending import HANDSHAKE_DTYPE
+
+    hs = np.zeros(5, HANDSHAKE_DTYPE)
+    hs["conn"], hs["due"] = [0, 1, 2, 3, 1], [5.0, 4.0, 3.0, 2.0, 1.0]
+    broken = np.array([False, False, True, False])
+    state = np.array([OPENING, OPEN, OPENING, OPENING], np.int8)
+    rows, lo = sk.live_handshakes(hs, broken, state, OPENING)
+    want = sk.live_rows(hs["conn"], hs["due"], broken, state, OPENING)
+    assert np.array_equal(rows, want[0]) and rows.tolist() == [0, 3] and lo == want[1] == 2.0
+    assert sk.live_handshakes(hs[:0], broken, state, OPENING)[1] == np.inf
+
+
+def test_event_records_is_event_rows():
+    from v2i.comm.base import EVENT_DTYPE
+
+    rng = np.random.default_rng(13)
+    n_conn, n = 15, 40
+    state = rng.choice([OPENING, OPEN, CLOSED], n_conn).astype(np.int8)
+    c_src, c_dst = rng.integers(0, 9, n_conn), 10**9 + rng.integers(0, 9, n_conn)
+    ev = np.zeros(n, EVENT_DTYPE)
+    ev["conn"] = rng.integers(0, n_conn, n)
+    ev["event"] = rng.choice([int(Event.ESTABLISHED), int(Event.FAILED), int(Event.CLOSED)], n)
+    ev["t"] = np.round(rng.uniform(0, 3, n), 1)
+    codes = (int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED)
+    s1, s2 = state.copy(), state.copy()
+    out = np.zeros(n, EVENT_DTYPE)
+    m, n_est, n_failed = sk.event_rows(ev["conn"], ev["event"], ev["t"], s1, *codes, c_src, c_dst, out)
+    got, g_est, g_failed = sk.event_records(ev, s2, *codes, c_src, c_dst)
+    assert got.tobytes() == out[:m].tobytes() and (g_est, g_failed) == (n_est, n_failed) and np.array_equal(s1, s2)
+
+
+def test_close_rows_are_the_numpy_masks():
+    rng = np.random.default_rng(14)
+    n_conn = 12
+    for _ in range(5):
+        state = rng.choice([OPENING, OPEN, CLOSED], 20).astype(np.int8)
+        conns = rng.integers(-2, n_conn + 2, 9)  # duplicates, ids out of range
+        s1, s2 = state.copy(), state.copy()
+        c = conns[(conns >= 0) & (conns < n_conn)]
+        c = c[s1[c] != CLOSED]
+        s1[c] = CLOSED
+        ev = sk.close_rows(conns, n_conn, s2, CLOSED, int(Event.CLOSED), 7.5)
+        assert np.array_equal(ev["conn"], c) and (ev["event"] == int(Event.CLOSED)).all() and (ev["t"] == 7.5).all()
+        assert not ev["src"].any() and not ev["dst"].any() and np.array_equal(s1, s2)
+
+
+def test_broadcast_messages_is_broadcast_rows_taken():
+    rng = np.random.default_rng(15)
+    nm, n_nodes = 8, 20
+    ids = np.sort(rng.choice(10**6, n_nodes, replace=False)).astype(np.int64)
+    s_idx = rng.permutation(n_nodes)[:nm]
+    mi = np.repeat(np.arange(nm), 3)
+    ri = rng.integers(0, n_nodes, mi.size)
+    q, hid = rng.random(mi.size), rng.random(mi.size) * 0.3
+    per = (rng.random(nm) * 0.2, rng.uniform(0, 1e-4, nm), rng.uniform(1, 3, nm), rng.uniform(1e-4, 5e-4, nm))
+    u, at = rng.random(2 * nm + 2 * mi.size), rng.uniform(0, 1, nm)
+    msgs = _messages(rng, nm)
+    f1, f2 = np.zeros(n_nodes), np.zeros(n_nodes)
+    rows, dst, recv, *rest = sk.broadcast_rows(u, at, s_idx, mi, ri, q, hid, *per, 16.0, phy.SLOT_S, f1, ids)
+    out, *got = sk.broadcast_messages(msgs, u, at, s_idx, mi, ri, q, hid, *per, 16.0, phy.SLOT_S, f2, ids)
+    want = msgs.take(rows)
+    want["dst"], want["recv"] = dst, recv
+    assert out.tobytes() == want.tobytes() and tuple(got) == tuple(rest) and np.array_equal(f1, f2)

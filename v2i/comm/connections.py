@@ -34,13 +34,13 @@ class ConnectionTable:
                 new = np.zeros(cap, old.dtype)
                 new[: self.n] = old[: self.n]
                 setattr(self, name, new)
-        ids = np.arange(self.n, self.n + k, dtype=np.int64)
-        self.src[ids] = src
-        self.dst[ids] = dst
-        self.state[ids] = OPENING
-        self.opened_at[ids] = t
-        self.n += k
-        return ids
+        a, b = self.n, self.n + k
+        self.src[a:b] = src
+        self.dst[a:b] = dst
+        self.state[a:b] = OPENING
+        self.opened_at[a:b] = t
+        self.n = b
+        return np.arange(a, b, dtype=np.int64)
 
     def valid(self, conn: np.ndarray) -> np.ndarray:
         """Mask of ids that name a connection at all."""

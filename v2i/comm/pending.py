@@ -32,6 +32,9 @@ BROADCAST, UNICAST, SEND = 0, 1, 2
 #: one copy where five columns took five.
 SEGMENT_DTYPE = np.dtype([("cd", "i8"), ("seq", "i8"), ("at", "f8"), ("tries", "i8"), ("arrived", "?")])
 
+#: A pending SYN (re)transmission of the statistical model: connection, due time (s), attempts so far.
+HANDSHAKE_DTYPE = np.dtype([("conn", "i8"), ("due", "f8"), ("tries", "i8")])
+
 
 def join(parts: list[np.ndarray], dtype=None) -> np.ndarray:
     """The rows of ``parts`` (arrays of one dtype) in one array, in order.

@@ -54,7 +54,7 @@ from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
 from .propagation import PropagationParams
-from .pending import BROADCAST, SEGMENT_DTYPE, SEND, UNICAST, PendingRows, RowPool, join, take_rows
+from .pending import BROADCAST, HANDSHAKE_DTYPE, SEGMENT_DTYPE, SEND, UNICAST, PendingRows, RowPool, join, take_rows
 from .radio import RadioModel, check_time, connect_args, position_args
 
 #: dB below the sensitivity beyond which the mean power is ignored as a candidate:
@@ -72,6 +72,7 @@ _EMPTY = Delivered.empty()
 _NO_INT = np.zeros(0, np.int64)
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
 _NO_SEG = np.zeros(0, SEGMENT_DTYPE)
+_NO_HS = np.zeros(0, HANDSHAKE_DTYPE)
 _NO_RETRIES = np.zeros((4, 0, 0))  # the retries' uniforms when no frame is retried
 _NO_FLOAT = np.zeros(0)
 #: np.sum of a 1-D array without its Python wrapper (the same pairwise sum).
@@ -272,8 +273,9 @@ class Statistical80211p(RadioModel):
         # time among the retransmissions.
         self._pool = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
         self._retx = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
-        self._hs = RowPool("due", conn=np.int64, due=float, tries=np.int64)
-        self._ev = RowPool("t", conn=np.int64, event=np.int8, t=float)
+        self._hs = RowPool("hs.due", hs=HANDSHAKE_DTYPE)
+        # Connection events as EVENT_DTYPE rows whose ends are filled when they are handed over.
+        self._ev = RowPool("ev.t", ev=EVENT_DTYPE)
         self._app = PendingRows(_time_order)  # application rows waiting for their hand-over time
         # Frame exchanges handed over but not drawn yet (see _flush), by kind, and their earliest time.
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
@@ -647,7 +649,8 @@ class Statistical80211p(RadioModel):
         air = self._air["udp"][msgs["size"]]
         mi, ri, q, hid, p_tx, wait, stretch = self._broadcast_terms(s_idx, air)
         u = self.rng.random(2 * nm + 2 * mi.size)
-        rows, dst, recv, lo, hi, nclash, nheard = sk.broadcast_rows(
+        out, lo, hi, nclash, nheard = sk.broadcast_messages(
+            msgs,
             u,
             at,
             s_idx,
@@ -668,9 +671,6 @@ class Statistical80211p(RadioModel):
         ex["frames"] += nm
         ex["mac_attempts"] += nm
         ex["collisions"] += nclash
-        out = msgs.take(rows)
-        out["dst"] = dst
-        out["recv"] = recv
         self._stats.dropped += lost + nm - nheard
         self._udp.put(out, lo=lo, hi=hi)
 
@@ -756,7 +756,9 @@ class Statistical80211p(RadioModel):
             self._grow(max(2 * self._cap, self.conns.n))
         self._stats.connections_opened += ids.size
         if ids.size:
-            self._queue("hs", (ids, np.full(ids.size, t), np.zeros(ids.size, np.int64)), t)
+            hs = np.empty(ids.size, HANDSHAKE_DTYPE)
+            hs["conn"], hs["due"], hs["tries"] = ids, t, 0
+            self._queue("hs", (hs,), t)
         return ids
 
     def send(self, msgs, t) -> None:
@@ -835,7 +837,7 @@ class Statistical80211p(RadioModel):
         bc = cols("bc", 2)
         if bc is not None:
             self._draw_broadcasts(*bc)
-        hs, seg, uc = cols("hs", 3), cols("seg", 2), cols("uc", 2)
+        hs, seg, uc = cols("hs", 1), cols("seg", 2), cols("uc", 2)
         if hs is None and seg is None and uc is None:
             return
         st = self._stats
@@ -843,7 +845,7 @@ class Statistical80211p(RadioModel):
         # The frames of every unicast exchange, kind by kind (see statkernels.unicast_frames).
         s_idx, r_idx, air, hs_ok, g_ok, u_ok, nh, ng, nu = sk.unicast_frames(
             self.nodes.ids,
-            hs[0] if hs is not None else _NO_INT,
+            (hs[0] if hs is not None else _NO_HS)["conn"],
             cn.src,
             cn.dst,
             seg[0] if seg is not None else _NO_MSG,
@@ -895,7 +897,7 @@ class Statistical80211p(RadioModel):
             out["recv"] = u_at[keep] + arrival[a : a + nu][got]
             self._udp.put(out)
 
-    def _handshake_done(self, conns, at, tries, ok, reached, arrival) -> None:
+    def _handshake_done(self, hs, ok, reached, arrival) -> None:
         """Outcome of SYN + SYN-ACK exchanges: established, or the SYN retransmitted or given up.
 
         ``ok``: the handshakes whose frames were drawn (their SYNs first in
@@ -903,10 +905,8 @@ class Statistical80211p(RadioModel):
         """
         tp = self.tcp_params
         # SYN retransmitted after 1, 2, 4, ... s (RFC 6298 (2.1) initial RTO, doubled).
-        ev_c, ev_k, ev_t, ev_lo, ev_hi, re_c, re_t, re_k, re_lo, re_hi = sk.handshake_settle(
-            conns,
-            at,
-            tries,
+        ev, ev_lo, ev_hi, re, re_lo, re_hi = sk.handshake_rows(
+            hs,
             ok,
             reached,
             arrival,
@@ -916,8 +916,8 @@ class Statistical80211p(RadioModel):
             int(Event.ESTABLISHED),
             int(Event.FAILED),
         )
-        self._ev.put(ev_c, ev_k, ev_t, lo=ev_lo, hi=ev_hi)
-        self._hs.put(re_c, re_t, re_k, lo=re_lo, hi=re_hi)
+        self._ev.put(ev, lo=ev_lo, hi=ev_hi)
+        self._hs.put(re, lo=re_lo, hi=re_hi)
 
     def _segments_done(self, msgs, seg, ok, rd, ad, ra, aa) -> None:
         """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission.
@@ -956,11 +956,9 @@ class Statistical80211p(RadioModel):
         t = check_time(t)
         self._due(t)
         conns = np.atleast_1d(np.asarray(conns, np.int64))
-        conns = conns[self.conns.valid(conns)]
-        conns = conns[self.conns.state[conns] != CLOSED]
-        self.conns.state[conns] = CLOSED
-        self._stats.extra["frames"] += 4 * conns.size  # FIN/ACK each way
-        self._ev.put(conns, np.full(conns.size, Event.CLOSED, np.int8), np.full(conns.size, t), lo=t, hi=t)
+        ev = sk.close_rows(conns, self.conns.n, self.conns.state, CLOSED, int(Event.CLOSED), t)
+        self._stats.extra["frames"] += 4 * ev.size  # FIN/ACK each way
+        self._ev.put(ev, lo=t, hi=t)
 
     def _break_at(self, ids: np.ndarray, t: float) -> None:
         ids = ids[~self._broken[ids]]
@@ -972,11 +970,11 @@ class Statistical80211p(RadioModel):
         self.conns.state[ids] = CLOSED
         self._pool_wake = -math.inf  # its held segments are dropped at the next release
         live = was_opening | was_open
-        self._ev.add(
-            conn=ids[live],
-            event=np.where(was_opening[live], Event.FAILED, Event.CLOSED).astype(np.int8),
-            t=np.full(int(live.sum()), t),
-        )
+        ev = np.zeros(int(live.sum()), EVENT_DTYPE)
+        ev["conn"] = ids[live]
+        ev["event"] = np.where(was_opening[live], Event.FAILED, Event.CLOSED)
+        ev["t"] = t
+        self._ev.put(ev, lo=t, hi=t)
 
     # -- time ----------------------------------------------------------------------
     def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
@@ -1024,14 +1022,13 @@ class Statistical80211p(RadioModel):
             return False
         busy = False
         if self._hs.min_key <= until:
-            h = self._hs.take_due(until)
-            conn, due, tries = h["conn"], h["due"], h["tries"]
-            live, lo = sk.live_rows(conn, due, self._broken, self.conns.state, OPENING)
+            hs = self._hs.take_due(until)["hs"]
+            live, lo = sk.live_handshakes(hs, self._broken, self.conns.state, OPENING)
             if live.size:
                 busy = True
-                if live.size < conn.size:
-                    conn, due, tries = conn[live], due[live], tries[live]
-                self._queue("hs", (conn, due, tries), lo)
+                if live.size < hs.size:
+                    hs = hs.take(live)
+                self._queue("hs", (hs,), lo)
         if self._retx.min_key <= until:
             r = self._retx.take_due(until)
             msg, seg = r["msg"], r["seg"]
@@ -1064,14 +1061,9 @@ class Statistical80211p(RadioModel):
 
     def _events_due(self, until: float) -> np.ndarray:
         """Connection events whose time has come by ``until`` (s), in time order; applied to the table."""
-        ev = self._ev.take_due(until)
-        conn = ev["conn"]
         cn = self.conns
-        events = np.zeros(conn.size, EVENT_DTYPE)
-        m, n_est, n_failed = sk.event_rows(
-            conn,
-            ev["event"],
-            ev["t"],
+        events, n_est, n_failed = sk.event_records(
+            self._ev.take_due(until)["ev"],
             cn.state,
             int(Event.ESTABLISHED),
             int(Event.FAILED),
@@ -1080,11 +1072,10 @@ class Statistical80211p(RadioModel):
             CLOSED,
             cn.src,
             cn.dst,
-            events,
         )
         self._stats.connections_established += n_est
         self._stats.connections_failed += n_failed
-        return events if m == conn.size else events[:m]
+        return events
 
     def _release(self, until: float) -> np.ndarray:
         # Segments held behind a missing one stay held until a new segment arrives (or a connection

@@ -18,9 +18,9 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from v2i.comm.pending import SEGMENT_DTYPE
+from v2i.comm.pending import HANDSHAKE_DTYPE, SEGMENT_DTYPE
 from v2i.sortedsearch import lower_bound
-from v2i.types import MESSAGE_DTYPE
+from v2i.types import EVENT_DTYPE, MESSAGE_DTYPE
 
 
 @njit(cache=True)
@@ -1088,3 +1088,115 @@ def deliveries(ids, u, tcp):  # pragma: no cover - compiled
             else:
                 out[z] = tcp[j - m]
     return out, u.size - m
+
+
+# -- handshakes and connection events as record rows ------------------------------------------------
+
+
+@njit(cache=True)
+def _event_records(conn, kind, t):  # pragma: no cover - compiled
+    """EVENT_DTYPE rows ``(conn, kind, t)`` with both ends 0 (the pool's rows; :func:`event_records` fills the ends)."""
+    out = np.empty(conn.size, EVENT_DTYPE)
+    for x in range(conn.size):
+        out[x]["conn"] = conn[x]
+        out[x]["event"] = kind[x]
+        out[x]["t"] = t[x]
+        out[x]["src"] = 0
+        out[x]["dst"] = 0
+    return out
+
+
+@njit(cache=True)
+def handshake_rows(hs, ok, reached, arrival, initial_rto, max_rto, syn_retries, established, failed):  # noqa: PLR0913  # pragma: no cover
+    """:func:`handshake_settle` of the handshakes ``hs`` (HANDSHAKE_DTYPE, ``due``: hand-over), as rows.
+
+    Returns ``(connection events (EVENT_DTYPE, ends 0), their smallest and
+    largest time, SYN retransmissions (HANDSHAKE_DTYPE), their smallest and
+    largest due time)``.
+    """
+    ev_c, ev_k, ev_t, ev_lo, ev_hi, re_c, re_t, re_k, re_lo, re_hi = handshake_settle(
+        hs["conn"], hs["due"], hs["tries"], ok, reached, arrival, initial_rto, max_rto, syn_retries, established, failed
+    )
+    re = np.empty(re_c.size, HANDSHAKE_DTYPE)
+    for y in range(re_c.size):
+        re[y]["conn"] = re_c[y]
+        re[y]["due"] = re_t[y]
+        re[y]["tries"] = re_k[y]
+    return _event_records(ev_c, ev_k, ev_t), ev_lo, ev_hi, re, re_lo, re_hi
+
+
+@njit(cache=True)
+def live_handshakes(hs, broken, state, opening):  # pragma: no cover - compiled
+    """:func:`live_rows` of handshake rows (HANDSHAKE_DTYPE): those whose connection is still ``opening``."""
+    rows = np.empty(hs.size, np.int64)
+    lo = np.inf
+    m = 0
+    for x in range(hs.size):
+        c = hs[x]["conn"]
+        if broken[c] or state[c] != opening:
+            continue
+        rows[m] = x
+        m += 1
+        due = hs[x]["due"]
+        if due < lo:
+            lo = due
+    return rows[:m], lo
+
+
+@njit(cache=True)
+def event_records(ev, state, established, failed, opening, open_state, closed, c_src, c_dst):  # noqa: PLR0913  # pragma: no cover
+    """:func:`event_rows` of pooled events ``ev`` (EVENT_DTYPE): the events handed to the application, with their ends.
+
+    Returns ``(events, connections established, connections failed)``.
+    """
+    n = ev.size
+    out = np.empty(n, EVENT_DTYPE)
+    m, n_est, n_failed = event_rows(
+        ev["conn"], ev["event"], ev["t"], state, established, failed, opening, open_state, closed, c_src, c_dst, out
+    )
+    return out[:m], n_est, n_failed
+
+
+@njit(cache=True)
+def close_rows(conns, n_conns, state, closed, closed_event, t):  # pragma: no cover - compiled
+    """Close the connections ``conns`` that exist and are not closed yet (``state`` set in place).
+
+    Every test reads the states from before the call (a connection named
+    twice gives two events, as numpy's masks did). Returns their CLOSED
+    events (EVENT_DTYPE, ends 0, at ``t``).
+    """
+    n = conns.size
+    rows = np.empty(n, np.int64)
+    m = 0
+    for x in range(n):
+        c = conns[x]
+        if c >= 0 and c < n_conns and state[c] != closed:
+            rows[m] = c
+            m += 1
+    out = np.empty(m, EVENT_DTYPE)
+    for y in range(m):
+        state[rows[y]] = closed
+        out[y]["conn"] = rows[y]
+        out[y]["event"] = closed_event
+        out[y]["t"] = t
+        out[y]["src"] = 0
+        out[y]["dst"] = 0
+    return out
+
+
+@njit(cache=True)
+def broadcast_messages(msgs, u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now, ids):  # noqa: PLR0913  # pragma: no cover
+    """:func:`broadcast_rows` as the messages received: a copy of the row of ``msgs`` per reception, with its receiver id as ``dst`` and its time as ``recv``.
+
+    Returns ``(messages, earliest and latest reception (s), frames that
+    collided, messages heard by at least one node)``.
+    """
+    rows, dst, recv, lo, hi, nclash, nheard = broadcast_rows(
+        u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, air, cw, slot_s, frames_now, ids
+    )
+    out = np.empty(rows.size, MESSAGE_DTYPE)
+    for y in range(rows.size):
+        out[y] = msgs[rows[y]]
+        out[y]["dst"] = dst[y]
+        out[y]["recv"] = recv[y]
+    return out, lo, hi, nclash, nheard

@@ -117,3 +117,44 @@ def test_pending_rows_with_a_compiled_order():
         q.add(SEND, _rows(4), np.array([3.0, 1.0, 2.0, 1.0]))
         ((op, m, tau),) = q.take(5.0)
         assert op == SEND and tau.tolist() == [1.0, 1.0, 2.0, 3.0] and m["src"].tolist() == [1, 3, 2, 0]
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_row_pool_take_due_is_the_joined_rows_masked(seed):
+    """Parts wholly due, wholly later and straddling, taken over many instants: the rows of one joined mask each time."""
+    from v2i.comm.pending import SEGMENT_DTYPE
+
+    rng = np.random.default_rng(seed)
+    pool = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
+    queued = []  # (key, msg row, seg row) in the order added
+    for step in range(40):
+        for _ in range(int(rng.integers(0, 3))):
+            n = int(rng.integers(1, 6))
+            seg = np.zeros(n, SEGMENT_DTYPE)
+            seg["at"], seg["cd"] = step + rng.choice([0.2, 0.7, 1.5, 3.0, 12.0], n), rng.integers(0, 99, n)
+            msg = _rows(n, 100.0 * step)
+            pool.put(msg, seg)
+            queued += list(zip(seg["at"], msg, seg))
+        until = step + 0.5
+        got = pool.take_due(until)
+        want = [(m, s) for k, m, s in queued if k <= until]
+        queued = [q for q in queued if q[0] > until]
+        assert got["msg"].tobytes() == b"".join(m.tobytes() for m, _ in want)
+        assert got["seg"].tobytes() == b"".join(s.tobytes() for _, s in want)
+        assert pool.size() == len(queued) and pool.min_key == min((q[0] for q in queued), default=np.inf)
+        assert len(pool._parts) <= 9
+
+
+def test_handover_batch_is_handover_rows_taken():
+    from v2i.comm import statkernels as sk
+
+    rng = np.random.default_rng(4)
+    rows = _rows(30)
+    rows["sent"] = rng.choice([np.nan, 1.0, 2.0, 2.5, 3.0, np.inf], 30)
+    rows["x"] = rng.random(30)
+    now_rows, later_rows, tau, invalid = sk.handover_rows(rows["sent"], 2.0)
+    now, later, tau2, lo, hi, invalid2 = sk.handover_batch(rows, 2.0)
+    want = rows.take(now_rows)
+    want["sent"][np.isnan(want["sent"])] = 2.0
+    assert now.tobytes() == want.tobytes() and later.tobytes() == rows.take(later_rows).tobytes()
+    assert np.array_equal(tau, tau2) and (lo, hi, invalid2) == (tau.min(), tau.max(), invalid)

@@ -51,8 +51,14 @@ def join(parts: list[np.ndarray], dtype=None) -> np.ndarray:
     dt = parts[0].dtype
     if dt.names is None:
         return np.concatenate(parts)
-    v = np.dtype((np.void, dt.itemsize))
+    v = _OPAQUE.get(dt)
+    if v is None:
+        v = _OPAQUE[dt] = np.dtype((np.void, dt.itemsize))
     return np.concatenate([p.view(v) for p in parts]).view(dt)
+
+
+#: The opaque record dtype of each structured dtype :func:`join` met (built once, not per call).
+_OPAQUE: dict[np.dtype, np.dtype] = {}
 
 
 def take_rows(rows: np.ndarray, idx: np.ndarray) -> np.ndarray:
@@ -164,7 +170,8 @@ class RowPool:
     def take_due(self, until: float) -> dict[str, np.ndarray]:
         """The rows whose key is at most ``until`` (s), column by column in the order they were added.
 
-        The others stay queued, in their order, as one part.
+        The others stay queued, in their order: a part wholly later stays as
+        it is, a part that straddles ``until`` keeps its later rows.
         """
         lows, highs = self._lo, self._hi
         if not lows or self.min_key > until:
@@ -174,21 +181,29 @@ class RowPool:
             self._parts, self._lo, self._hi = [], [], []
             self.min_key = math.inf
             return self._columns(parts)
-        # Some rows stay: split the rows of all parts at once (in their order), and keep the rest as one part.
-        cols = self._columns(parts)
-        kv = cols[self._names[self._key_i]]
-        if self._key_field:
-            kv = kv[self._key_field]
-        now = kv <= until
-        later = ~now
-        due, rest = {}, {}
-        for k, c in cols.items():
-            due[k], rest[k] = (c.compress(now), c.compress(later)) if c.dtype.names else (c[now], c[later])
-        kl = kv[later]
-        lo = float(_MIN(kl))
-        self._parts, self._lo, self._hi = [tuple(rest.values())], [lo], [float(_MAX(kl))]
-        self.min_key = lo
-        return due
+        due, rest, r_lo, r_hi = [], [], [], []
+        for cols, lo, hi in zip(parts, lows, highs):
+            if hi <= until:
+                due.append(cols)
+            elif lo > until:
+                rest.append(cols)
+                r_lo.append(lo)
+                r_hi.append(hi)
+            else:  # straddles: split its rows (in their order)
+                kv = self._key_of(cols)
+                now = kv <= until
+                later = ~now
+                due.append(tuple(c.compress(now) for c in cols))
+                rest.append(tuple(c.compress(later) for c in cols))
+                kl = kv[later]
+                r_lo.append(float(_MIN(kl)))
+                r_hi.append(float(_MAX(kl)))
+        if len(rest) > 8:  # keep the parts few: join what stays
+            rest = [tuple(join([p[i] for p in rest], dt) for i, dt in enumerate(self._dtypes))]
+            r_lo, r_hi = [min(r_lo)], [max(r_hi)]
+        self._parts, self._lo, self._hi = rest, r_lo, r_hi
+        self.min_key = min(r_lo)
+        return self._columns(due)  # not empty: some part holds the smallest key, at most ``until``
 
     def put_back(self, cols: dict[str, np.ndarray], mask: np.ndarray) -> None:
         """Queue again the rows of ``cols`` (as :meth:`take` gave them) where ``mask`` holds."""
@@ -252,11 +267,14 @@ class PendingRows:
     def __len__(self) -> int:
         return sum(p.size() for p in self._pools)
 
-    def add(self, op: int, msgs: np.ndarray, tau: np.ndarray) -> None:
-        """Queue rows ``msgs`` for operation ``op`` (broadcast, unicast, send), to be handed over at ``tau`` (s)."""
+    def add(self, op: int, msgs: np.ndarray, tau: np.ndarray, lo: float | None = None, hi: float | None = None) -> None:
+        """Queue rows ``msgs`` for operation ``op`` (broadcast, unicast, send), to be handed over at ``tau`` (s).
+
+        ``lo``, ``hi``: the smallest and largest of ``tau``, when the caller knows them.
+        """
         if msgs.size:
             pool = self._pools[op]
-            pool.put(msgs, np.asarray(tau, float))
+            pool.put(msgs, np.asarray(tau, float), lo=lo, hi=hi)
             self.min_tau = min(self.min_tau, pool.min_key)
 
     def take(self, until: float) -> list[tuple[int, np.ndarray, np.ndarray]]:

@@ -984,14 +984,10 @@ class Statistical80211p(RadioModel):
         nan, later = sk.handover_split(sent, t)
         if not (nan or later):  # every row handed over now: the usual case
             return msgs
-        now_rows, later_rows, tau, invalid = sk.handover_rows(sent, t)
-        now = take_rows(msgs, now_rows)
-        if nan:
-            s = now["sent"]
-            s[np.isnan(s)] = t
+        now, later, tau, lo, hi, invalid = sk.handover_batch(msgs, t)
         self._stats.dropped += invalid
-        if later_rows.size:
-            self._app.add(op, take_rows(msgs, later_rows), tau)
+        if later.size:
+            self._app.add(op, later, tau, lo, hi)
         return now
 
     def _due(self, until: float, drain: bool = False) -> None:

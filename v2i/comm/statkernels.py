@@ -1200,3 +1200,24 @@ def broadcast_messages(msgs, u, at, s_idx, mi, ri, q, hid, p_tx, wait, stretch, 
         out[y]["dst"] = dst[y]
         out[y]["recv"] = recv[y]
     return out, lo, hi, nclash, nheard
+
+
+@njit(cache=True)
+def handover_batch(msgs, t):  # pragma: no cover - compiled
+    """:func:`handover_rows` as rows: the messages handed over now (a nan ``sent`` set to ``t``), those later.
+
+    Returns ``(messages now, messages later, their hand-over times (s), the
+    smallest and largest of them, rows dropped for an infinite ``sent``)``.
+    """
+    now, later, tau, invalid = handover_rows(msgs["sent"], t)
+    out = np.empty(now.size, MESSAGE_DTYPE)
+    for y in range(now.size):
+        out[y] = msgs[now[y]]
+        s = out[y]["sent"]
+        if s != s:
+            out[y]["sent"] = t
+    rest = np.empty(later.size, MESSAGE_DTYPE)
+    for y in range(later.size):
+        rest[y] = msgs[later[y]]
+    lo, hi = _span(tau)
+    return out, rest, tau, lo, hi, invalid

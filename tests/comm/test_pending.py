@@ -119,13 +119,15 @@ def test_pending_rows_with_a_compiled_order():
         assert op == SEND and tau.tolist() == [1.0, 1.0, 2.0, 3.0] and m["src"].tolist() == [1, 3, 2, 0]
 
 
+@pytest.mark.parametrize("compiled", [False, True])
 @pytest.mark.parametrize("seed", range(5))
-def test_row_pool_take_due_is_the_joined_rows_masked(seed):
+def test_row_pool_take_due_is_the_joined_rows_masked(seed, compiled):
     """Parts wholly due, wholly later and straddling, taken over many instants: the rows of one joined mask each time."""
     from v2i.comm.pending import SEGMENT_DTYPE
+    from v2i.comm.statistical import _split_part
 
     rng = np.random.default_rng(seed)
-    pool = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
+    pool = RowPool("seg.at", _split_part if compiled else None, msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
     queued = []  # (key, msg row, seg row) in the order added
     for step in range(40):
         for _ in range(int(rng.integers(0, 3))):

@@ -721,3 +721,27 @@ def test_broadcast_messages_is_broadcast_rows_taken():
     want = msgs.take(rows)
     want["dst"], want["recv"] = dst, recv
     assert out.tobytes() == want.tobytes() and tuple(got) == tuple(rest) and np.array_equal(f1, f2)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_split_rows_are_the_masks(seed):
+    from v2i.comm.base import EVENT_DTYPE
+    from v2i.comm.pending import SEGMENT_DTYPE
+
+    rng = np.random.default_rng(seed)
+    n = int(rng.integers(0, 30))
+    msgs, seg = _messages(rng, n), _segments(rng, n, 20)
+    ev = np.zeros(n, EVENT_DTYPE)
+    ev["t"] = seg["at"]
+    for until in (-1.0, 3.0, 5.0, 99.0):
+        key = seg["at"]
+        now, later = key <= until, key > until
+        bounds = (key[later].min(), key[later].max()) if later.any() else (np.inf, -np.inf)
+        for a in (msgs, ev, key.copy()):
+            due, rest, lo, hi = sk.split_rows(a, key, until)
+            assert due.dtype == a.dtype and due.tobytes() == a.compress(now).tobytes()
+            assert rest.tobytes() == a.compress(later).tobytes() and (lo, hi) == bounds
+        a_due, b_due, a_rest, b_rest, lo, hi = sk.split_rows2(msgs, seg, key, until)
+        assert a_due.tobytes() == msgs.compress(now).tobytes() and b_due.tobytes() == seg.compress(now).tobytes()
+        assert a_rest.tobytes() == msgs.compress(later).tobytes() and b_rest.dtype == SEGMENT_DTYPE
+        assert b_rest.tobytes() == seg.compress(later).tobytes() and (lo, hi) == bounds

@@ -92,11 +92,17 @@ class RowPool:
     key : str
         The time column (s) the pool is queried by: a column name, or
         ``"column.field"`` for a field of a structured column.
+    split : callable, optional
+        ``split(cols, key, until)`` splits one part's columns by their key
+        (see :meth:`take_due`); numpy's masks by default.
     **dtypes
         Column name -> dtype.
     """
 
-    def __init__(self, key: str, **dtypes) -> None:
+    def __init__(self, key: str, split=None, **dtypes) -> None:
+        #: ``split(cols, key, until)``: ``(due columns, rest columns, rest's smallest key, largest key)`` of one
+        #: part (a compiled one gives the rows of the numpy masks below); None: numpy's masks.
+        self._split = split
         self._names = tuple(dtypes)
         self._dtypes = tuple(np.dtype(dt) for dt in dtypes.values())
         # Each part: a tuple of columns (in the order of ``_names``), with its smallest and largest key,
@@ -189,7 +195,13 @@ class RowPool:
                 rest.append(cols)
                 r_lo.append(lo)
                 r_hi.append(hi)
-            else:  # straddles: split its rows (in their order)
+            elif self._split is not None:  # straddles: split its rows (in their order)
+                d, r, lo, hi = self._split(cols, self._key_of(cols), until)
+                due.append(d)
+                rest.append(r)
+                r_lo.append(lo)
+                r_hi.append(hi)
+            else:
                 kv = self._key_of(cols)
                 now = kv <= until
                 later = ~now
@@ -256,10 +268,12 @@ class PendingRows:
         ``order(t)``: the stable order of the hand-over times ``t`` (s), or
         None (or an empty array) when they are in order already;
         :func:`time_order` by default (a compiled one gives the same order).
+    split : callable, optional
+        The pools' ``split`` (:class:`RowPool`).
     """
 
-    def __init__(self, order=None) -> None:
-        self._pools = [RowPool("tau", msg=MESSAGE_DTYPE, tau=float) for _ in (BROADCAST, UNICAST, SEND)]
+    def __init__(self, order=None, split=None) -> None:
+        self._pools = [RowPool("tau", split, msg=MESSAGE_DTYPE, tau=float) for _ in (BROADCAST, UNICAST, SEND)]
         self._order = order or time_order
         self.min_tau = math.inf
         """s, earliest hand-over time waiting (inf: none): lets callers skip :meth:`take`."""

@@ -115,6 +115,15 @@ def _position_kernels():
     return _POSITION_KERNELS[0]
 
 
+def _split_part(cols: tuple, key: np.ndarray, until: float) -> tuple:
+    """A pool part's rows due by ``until`` (s) and the rest, with the rest's key bounds, in one compiled call."""
+    if len(cols) == 1:
+        due, rest, lo, hi = sk.split_rows(cols[0], key, until)
+        return (due,), (rest,), lo, hi
+    a_due, b_due, a_rest, b_rest, lo, hi = sk.split_rows2(cols[0], cols[1], key, until)
+    return (a_due, b_due), (a_rest, b_rest), lo, hi
+
+
 def _time_order(t: np.ndarray) -> np.ndarray:
     """:func:`~v2i.comm.statkernels.time_order` (the stable order of ``t``; empty when in order)."""
     return sk.time_order(t)
@@ -268,15 +277,15 @@ class Statistical80211p(RadioModel):
         self._p_samples = 0.0
         self._p_sum = 0.0
         # Pending work: deliveries, in-order pool, retransmissions, handshakes, events.
-        self._udp = RowPool("msg.recv", msg=MESSAGE_DTYPE)
+        self._udp = RowPool("msg.recv", _split_part, msg=MESSAGE_DTYPE)
         # Segments as (message, SEGMENT_DTYPE) rows: "at" is the arrival in the in-order pool, the due
         # time among the retransmissions.
-        self._pool = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
-        self._retx = RowPool("seg.at", msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
-        self._hs = RowPool("hs.due", hs=HANDSHAKE_DTYPE)
+        self._pool = RowPool("seg.at", _split_part, msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
+        self._retx = RowPool("seg.at", _split_part, msg=MESSAGE_DTYPE, seg=SEGMENT_DTYPE)
+        self._hs = RowPool("hs.due", _split_part, hs=HANDSHAKE_DTYPE)
         # Connection events as EVENT_DTYPE rows whose ends are filled when they are handed over.
-        self._ev = RowPool("ev.t", ev=EVENT_DTYPE)
-        self._app = PendingRows(_time_order)  # application rows waiting for their hand-over time
+        self._ev = RowPool("ev.t", _split_part, ev=EVENT_DTYPE)
+        self._app = PendingRows(_time_order, _split_part)  # application rows waiting for their hand-over time
         # Frame exchanges handed over but not drawn yet (see _flush), by kind, and their earliest time.
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
         self._q_min = math.inf

@@ -1221,3 +1221,73 @@ def handover_batch(msgs, t):  # pragma: no cover - compiled
         rest[y] = msgs[later[y]]
     lo, hi = _span(tau)
     return out, rest, tau, lo, hi, invalid
+
+
+# -- the rows of a pool's part that straddles a time --------------------------------------------------
+
+
+@njit(cache=True)
+def _split_count(key, until):  # pragma: no cover - compiled
+    m = 0
+    for x in range(key.size):
+        if key[x] <= until:
+            m += 1
+    return m
+
+
+@njit(cache=True)
+def split_rows(a, key, until):  # pragma: no cover - compiled
+    """The rows of ``a`` whose ``key`` is at most ``until`` and the others, each in order, with the others' smallest and largest key.
+
+    ``a.compress(key <= until)``, ``a.compress(key > until)`` and the
+    bounds of ``key[key > until]`` (the same rows, copied whole).
+    """
+    m = _split_count(key, until)
+    due = np.empty(m, a.dtype)
+    rest = np.empty(key.size - m, a.dtype)
+    i = 0
+    j = 0
+    lo = np.inf
+    hi = -np.inf
+    for x in range(key.size):
+        k = key[x]
+        if k <= until:
+            due[i] = a[x]
+            i += 1
+        else:
+            rest[j] = a[x]
+            j += 1
+            if k < lo:
+                lo = k
+            if k > hi:
+                hi = k
+    return due, rest, lo, hi
+
+
+@njit(cache=True)
+def split_rows2(a, b, key, until):  # pragma: no cover - compiled
+    """:func:`split_rows` of two arrays of the same rows: ``(a due, b due, a rest, b rest, lo, hi)``."""
+    m = _split_count(key, until)
+    a_due = np.empty(m, a.dtype)
+    b_due = np.empty(m, b.dtype)
+    a_rest = np.empty(key.size - m, a.dtype)
+    b_rest = np.empty(key.size - m, b.dtype)
+    i = 0
+    j = 0
+    lo = np.inf
+    hi = -np.inf
+    for x in range(key.size):
+        k = key[x]
+        if k <= until:
+            a_due[i] = a[x]
+            b_due[i] = b[x]
+            i += 1
+        else:
+            a_rest[j] = a[x]
+            b_rest[j] = b[x]
+            j += 1
+            if k < lo:
+                lo = k
+            if k > hi:
+                hi = k
+    return a_due, b_due, a_rest, b_rest, lo, hi

@@ -745,3 +745,24 @@ def test_split_rows_are_the_masks(seed):
         assert a_due.tobytes() == msgs.compress(now).tobytes() and b_due.tobytes() == seg.compress(now).tobytes()
         assert a_rest.tobytes() == msgs.compress(later).tobytes() and b_rest.dtype == SEGMENT_DTYPE
         assert b_rest.tobytes() == seg.compress(later).tobytes() and (lo, hi) == bounds
+
+
+@pytest.mark.parametrize("late", [False, True])
+def test_send_call_is_handover_then_send_batch(late):
+    rng = np.random.default_rng(16)
+    n_conn, n = 10, 40
+    c_src, c_dst = rng.integers(0, 5, n_conn), 10**9 + rng.integers(0, 5, n_conn)
+    state = np.where(rng.random(n_conn) < 0.8, OPEN, OPENING).astype(np.int8)
+    msgs = _messages(rng, n)
+    msgs["conn"] = rng.integers(0, n_conn, n)
+    msgs["src"] = np.where(rng.random(n) < 0.5, c_src[msgs["conn"]], c_dst[msgs["conn"]])
+    msgs["sent"] = rng.choice([np.nan, 1.0, 2.0, 3.0, np.inf], n) if late else rng.choice([1.0, 2.0], n)
+    args = (1460, n_conn, c_src, c_dst, state, OPEN)
+    nxt0, nxt = np.zeros(2 * n_conn), np.zeros(2 * n_conn)
+    now, later, tau, lo, hi, invalid = sk.handover_batch(msgs, 2.0)
+    want = sk.send_batch(now, np.zeros(0), 2.0, *args, nxt0, 10**9)
+    got = sk.send_call(msgs, 2.0, *args, nxt, 10**9)
+    assert got[0].tobytes() == want[0].tobytes() and got[1].tobytes() == want[1].tobytes()
+    assert got[2] == now.size and got[3].tobytes() == later.tobytes() and np.array_equal(got[4], tau)
+    assert got[5:8] == ((lo, hi, invalid) if late else (np.inf, -np.inf, 0)) and got[8:] == want[2:]
+    assert np.array_equal(nxt, nxt0) and got[3].dtype == MESSAGE_DTYPE

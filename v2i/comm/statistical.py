@@ -775,9 +775,30 @@ class Statistical80211p(RadioModel):
         t = check_time(t)
         if msgs.size == 0:
             return
-        now = self._defer(SEND, msgs, t)
-        if now.size:
-            self._send(now, _NO_FLOAT, t)
+        self._due(t)
+        # _defer and _send in one compiled call.
+        cn = self.conns
+        out, seg, n_now, later, tau, lo, hi, invalid, vb, oversize, unusable = sk.send_call(
+            msgs,
+            t,
+            phy.MAX_PAYLOAD_B["tcp"],
+            cn.n,
+            cn.src,
+            cn.dst,
+            cn.state,
+            OPEN,
+            self._next_seq.ravel(),
+            VEHICLE_BASE,
+        )
+        st = self._stats
+        st.dropped += invalid + oversize + unusable
+        if later.size:
+            self._app.add(SEND, later, tau, lo, hi)
+        st.tcp_sent += n_now
+        st.tcp_bytes_sent_by_vehicles += vb
+        st.extra["oversize"] += oversize
+        if out.size:
+            self._queue("seg", (out, seg), t)
 
     def _send(self, msgs, at, t0: float = math.nan) -> None:
         """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing; empty: ``t0`` for all).

@@ -1291,3 +1291,26 @@ def split_rows2(a, b, key, until):  # pragma: no cover - compiled
             if k > hi:
                 hi = k
     return a_due, b_due, a_rest, b_rest, lo, hi
+
+
+@njit(cache=True)
+def send_call(msgs, t, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base):  # noqa: PLR0913  # pragma: no cover
+    """A ``send`` call at ``t`` (s) in one pass: :func:`handover_batch`, then :func:`send_batch` of the rows handed over now.
+
+    Returns ``(messages, segments, rows handed over now, rows handed over
+    later, their hand-over times (s), the smallest and largest of them,
+    rows with an infinite ``sent``, bytes sent by vehicles, oversize rows,
+    unusable rows)``.
+    """
+    at = np.empty(0)
+    nan, later = handover_split(msgs["sent"], t)
+    if nan == 0 and later == 0:  # every row handed over now: the usual case
+        out, seg, vb, oversize, unusable = send_batch(
+            msgs, at, t, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base
+        )
+        return out, seg, msgs.size, msgs[:0].copy(), at, np.inf, -np.inf, 0, vb, oversize, unusable
+    now, rest, tau, lo, hi, invalid = handover_batch(msgs, t)
+    out, seg, vb, oversize, unusable = send_batch(
+        now, at, t, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base
+    )
+    return out, seg, now.size, rest, tau, lo, hi, invalid, vb, oversize, unusable

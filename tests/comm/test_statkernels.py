@@ -766,3 +766,54 @@ def test_send_call_is_handover_then_send_batch(late):
     assert got[2] == now.size and got[3].tobytes() == later.tobytes() and np.array_equal(got[4], tau)
     assert got[5:8] == ((lo, hi, invalid) if late else (np.inf, -np.inf, 0)) and got[8:] == want[2:]
     assert np.array_equal(nxt, nxt0) and got[3].dtype == MESSAGE_DTYPE
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_unicast_settle_is_the_three_steps(seed):
+    from v2i.comm import tcp as tcpm
+    from v2i.comm.pending import HANDSHAKE_DTYPE
+
+    rng = np.random.default_rng(seed)
+    n_conn, n_nodes = 12, 15
+    hs = np.zeros(int(rng.integers(0, 6)), HANDSHAKE_DTYPE)
+    hs["conn"], hs["due"], hs["tries"] = rng.integers(0, n_conn, hs.size), rng.uniform(0, 9, hs.size), 0
+    hs_ok = rng.random(hs.size) < 0.8
+    msgs = _messages(rng, int(rng.integers(0, 20)))
+    seg = _segments(rng, msgs.size, 2 * n_conn)
+    g_ok = rng.random(msgs.size) < 0.9
+    nh, ng = int(hs_ok.sum()), int(g_ok.sum())
+    n = 2 * nh + 2 * ng + 3  # and three datagrams
+    s_idx, r_idx = rng.integers(0, n_nodes, n), rng.integers(0, n_nodes, n)
+    tries, clashes = rng.integers(1, 4, n), rng.integers(0, 2, n)
+    delivered, reached, arrival = rng.random(n) < 0.8, rng.random(n) < 0.85, rng.uniform(1e-4, 5e-3, n)
+    srtt = np.where(rng.random(2 * n_conn) < 0.5, np.nan, rng.uniform(0.001, 0.5, 2 * n_conn))
+    rttvar = rng.uniform(0, 0.1, 2 * n_conn)
+    tp = tcpm.TcpParams()
+    ini, lo_rto, hi_rto, retx = float(tp.initial_rto_s), float(tp.min_rto_s), float(tp.max_rto_s), 3
+    f1, f2, s1, v1, s2, v2 = (
+        np.zeros(n_nodes),
+        np.zeros(n_nodes),
+        srtt.copy(),
+        rttvar.copy(),
+        srtt.copy(),
+        rttvar.copy(),
+    )
+    sent = np.ones(n, bool)
+    a = 2 * nh
+    sent[a + ng : a + 2 * ng] = reached[a : a + ng]
+    want = (
+        *sk.count_links(s_idx, r_idx, tries, delivered, clashes, sent, f1),
+        *sk.handshake_rows(hs, hs_ok, reached, arrival, ini, hi_rto, 5, 3, 4),
+        *sk.segments_rows(
+            g_ok, reached[a : a + ng], arrival[a : a + ng], reached[a + ng : a + 2 * ng],
+            arrival[a + ng : a + 2 * ng], msgs, seg, s1, v1, ini, lo_rto, hi_rto, retx, n_conn,
+        ),
+    )  # fmt: skip
+    got = sk.unicast_settle(
+        s_idx, r_idx, tries, delivered, clashes, reached, arrival, nh, ng, f2,
+        hs, hs_ok, ini, hi_rto, 5, 3, 4, msgs, seg, g_ok, s2, v2, lo_rto, retx, n_conn,
+    )  # fmt: skip
+    assert len(got) == len(want)
+    for w, g in zip(want, got):
+        assert (w.tobytes() == g.tobytes() and w.dtype == g.dtype) if isinstance(w, np.ndarray) else w == g
+    assert np.array_equal(f1, f2) and np.array_equal(s1, s2, equal_nan=True) and np.array_equal(v1, v2)

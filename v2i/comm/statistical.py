@@ -601,16 +601,6 @@ class Statistical80211p(RadioModel):
         busy = np.minimum(1.0, self._fp_load[s_idx] * (0.5 * self.t_busy))
         return busy * self.aifs + (1.0 - busy) * (0.5 * phy.SLOT_S)
 
-    def _count_link(self, s_idx, r_idx, tries, delivered, clashes, sent) -> None:
-        """Count the unicast frames ``sent``; add their attempts and MAC ACKs to the next fixed point's load."""
-        n, nt, nd, ncl = sk.count_links(s_idx, r_idx, tries, delivered, clashes, sent, self._frames_now)
-        ex = self._stats.extra
-        ex["mac_attempts"] += nt
-        ex["mac_retries"] += nt - n
-        ex["mac_failures"] += n - nd
-        ex["collisions"] += ncl
-        ex["frames"] += nt + nd
-
     # -- UDP ---------------------------------------------------------------------
     def _valid_sizes(self, msgs: np.ndarray, transport: str) -> np.ndarray | None:
         """The rows of ``msgs`` whose size fits one ``transport`` datagram (None: all); the others are counted."""
@@ -900,23 +890,37 @@ class Statistical80211p(RadioModel):
             delivered = reached = np.zeros(0, bool)
             arrival = np.zeros(0)
             tries = clashes = np.zeros(0, np.int64)
-        # A TCP ACK is sent only for a data frame that reached the peer.
-        sent = np.ones(s_idx.size, bool)
+        # Counters, handshakes and segments settled in one compiled call (see statkernels.unicast_settle).
+        tp = self.tcp_params
+        (n_sent, nt, nd, ncl, ev, ev_lo, ev_hi, re, re_lo, re_hi,
+         p_msg, p_seg, a_lo, a_hi, r_msg, r_seg, d_lo, d_hi, broken, t_break, not_ok) = sk.unicast_settle(
+            s_idx, r_idx, tries, delivered, clashes, reached, arrival, nh, ng, self._frames_now,
+            hs[0] if hs is not None else _NO_HS, hs_ok,
+            float(tp.initial_rto_s), float(tp.max_rto_s), int(tp.syn_retries),
+            int(Event.ESTABLISHED), int(Event.FAILED),
+            seg[0] if seg is not None else _NO_MSG, seg[1] if seg is not None else _NO_SEG, g_ok,
+            self._srtt.ravel(), self._rttvar.ravel(), float(tp.min_rto_s), int(tp.max_retransmissions),
+            cn.n,
+        )  # fmt: skip
+        ex = st.extra
+        ex["mac_attempts"] += nt
+        ex["mac_retries"] += nt - n_sent
+        ex["mac_failures"] += n_sent - nd
+        ex["collisions"] += ncl
+        ex["frames"] += nt + nd
+        # The rows queued, in the order of the steps: connection events and SYN retransmissions, then
+        # the segments' in-order pool, broken connections and retransmissions.
+        self._ev.put(ev, lo=ev_lo, hi=ev_hi)
+        self._hs.put(re, lo=re_lo, hi=re_hi)
+        if p_msg.size:
+            self._pool.put(p_msg, p_seg, lo=a_lo, hi=a_hi)
+            self._pool_wake = min(self._pool_wake, a_lo)
+        if broken.size:
+            self._break_at(broken, t_break)
+        if r_msg.size:
+            self._retx.put(r_msg, r_seg, lo=d_lo, hi=d_hi)
+        st.dropped += not_ok
         a = 2 * nh
-        if ng:
-            sent[a + ng : a + 2 * ng] = reached[a : a + ng]
-        self._count_link(s_idx, r_idx, tries, delivered, clashes, sent)
-        if hs is not None:
-            self._handshake_done(*hs, hs_ok, reached, arrival)
-        if seg is not None:
-            self._segments_done(
-                *seg,
-                g_ok,
-                reached[a : a + ng],
-                arrival[a : a + ng],
-                reached[a + ng : a + 2 * ng],
-                arrival[a + ng : a + 2 * ng],
-            )
         if uc is not None:
             u_msg, u_at = uc
             a += 2 * ng
@@ -926,60 +930,6 @@ class Statistical80211p(RadioModel):
             out = take_rows(u_msg, keep)
             out["recv"] = u_at[keep] + arrival[a : a + nu][got]
             self._udp.put(out)
-
-    def _handshake_done(self, hs, ok, reached, arrival) -> None:
-        """Outcome of SYN + SYN-ACK exchanges: established, or the SYN retransmitted or given up.
-
-        ``ok``: the handshakes whose frames were drawn (their SYNs first in
-        ``reached``, ``arrival``, then their SYN-ACKs).
-        """
-        tp = self.tcp_params
-        # SYN retransmitted after 1, 2, 4, ... s (RFC 6298 (2.1) initial RTO, doubled).
-        ev, ev_lo, ev_hi, re, re_lo, re_hi = sk.handshake_rows(
-            hs,
-            ok,
-            reached,
-            arrival,
-            float(tp.initial_rto_s),
-            float(tp.max_rto_s),
-            int(tp.syn_retries),
-            int(Event.ESTABLISHED),
-            int(Event.FAILED),
-        )
-        self._ev.put(ev, lo=ev_lo, hi=ev_hi)
-        self._hs.put(re, lo=re_lo, hi=re_hi)
-
-    def _segments_done(self, msgs, seg, ok, rd, ad, ra, aa) -> None:
-        """Outcome of one TCP transmission of each segment: in-order pool, RTT, RTO retransmission.
-
-        ``rd``, ``ad`` (``ra``, ``aa``): per segment sent (``ok``), whether
-        its data frame (its TCP ACK) reached the peer, and when (s).
-        """
-        tp = self.tcp_params
-        p_msg, p_seg, a_lo, a_hi, r_msg, r_seg, d_lo, d_hi, broken, t_break, not_ok = sk.segments_rows(
-            ok,
-            rd,
-            ad,
-            ra,
-            aa,
-            msgs,
-            seg,
-            self._srtt.ravel(),
-            self._rttvar.ravel(),
-            float(tp.initial_rto_s),
-            float(tp.min_rto_s),
-            float(tp.max_rto_s),
-            int(tp.max_retransmissions),
-            self.conns.n,
-        )
-        if p_msg.size:
-            self._pool.put(p_msg, p_seg, lo=a_lo, hi=a_hi)
-            self._pool_wake = min(self._pool_wake, a_lo)
-        if broken.size:
-            self._break_at(broken, t_break)
-        if r_msg.size:
-            self._retx.put(r_msg, r_seg, lo=d_lo, hi=d_hi)
-        self._stats.dropped += not_ok
 
     def close(self, conns, t) -> None:
         """Close connections ``conns`` at ``t`` (s) (FIN); each peer gets an ``Event.CLOSED``."""

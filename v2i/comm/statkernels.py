@@ -1314,3 +1314,50 @@ def send_call(msgs, t, max_payload, n_conns, c_src, c_dst, c_state, open_state, 
         now, at, t, max_payload, n_conns, c_src, c_dst, c_state, open_state, next_seq, vehicle_base
     )
     return out, seg, now.size, rest, tau, lo, hi, invalid, vb, oversize, unusable
+
+
+@njit(cache=True)
+def unicast_settle(  # noqa: PLR0913
+    s_idx, r_idx, tries, delivered, clashes, reached, arrival, nh, ng, frames_now,
+    hs, hs_ok, initial_rto, max_rto, syn_retries, established, failed,
+    msgs, seg, g_ok, srtt, rttvar, min_rto, max_retx, n_conns,
+):  # fmt: skip  # pragma: no cover - compiled
+    """The outcome of one flush's unicast frames (rows of :func:`unicast_frames`), in one pass.
+
+    A TCP ACK counts as sent only for a data frame that reached the peer;
+    then :func:`count_links`, :func:`handshake_rows` of the handshakes
+    ``hs`` (``hs_ok``: those whose frames were drawn) and
+    :func:`segments_rows` of the segments ``msgs``, ``seg`` (``g_ok``), in
+    that order. Returns the four counts of :func:`count_links`, then what
+    the other two return.
+    """
+    n = s_idx.size
+    sent = np.ones(n, np.bool_)
+    a = 2 * nh
+    for y in range(ng):
+        sent[a + ng + y] = reached[a + y]
+    n_sent, nt, nd, ncl = count_links(s_idx, r_idx, tries, delivered, clashes, sent, frames_now)
+    ev, ev_lo, ev_hi, re, re_lo, re_hi = handshake_rows(
+        hs, hs_ok, reached, arrival, initial_rto, max_rto, syn_retries, established, failed
+    )
+    p_msg, p_seg, a_lo, a_hi, r_msg, r_seg, d_lo, d_hi, broken, t_break, not_ok = segments_rows(
+        g_ok,
+        reached[a : a + ng],
+        arrival[a : a + ng],
+        reached[a + ng : a + 2 * ng],
+        arrival[a + ng : a + 2 * ng],
+        msgs,
+        seg,
+        srtt,
+        rttvar,
+        initial_rto,
+        min_rto,
+        max_rto,
+        max_retx,
+        n_conns,
+    )
+    return (
+        n_sent, nt, nd, ncl,
+        ev, ev_lo, ev_hi, re, re_lo, re_hi,
+        p_msg, p_seg, a_lo, a_hi, r_msg, r_seg, d_lo, d_hi, broken, t_break, not_ok,
+    )  # fmt: skip

@@ -817,3 +817,46 @@ def test_unicast_settle_is_the_three_steps(seed):
     for w, g in zip(want, got):
         assert (w.tobytes() == g.tobytes() and w.dtype == g.dtype) if isinstance(w, np.ndarray) else w == g
     assert np.array_equal(f1, f2) and np.array_equal(s1, s2, equal_nan=True) and np.array_equal(v1, v2)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_deliver_is_events_release_and_deliveries(seed):
+    from v2i.comm.base import EVENT_DTYPE
+
+    rng = np.random.default_rng(seed)
+    n_conn, n = 15, 60
+    state = rng.choice([OPENING, OPEN, CLOSED], n_conn).astype(np.int8)
+    c_src, c_dst = rng.integers(0, 4, n_conn), 10**9 + rng.integers(0, 2, n_conn)
+    ev = np.zeros(int(rng.integers(0, 10)), EVENT_DTYPE)
+    ev["conn"], ev["event"] = rng.integers(0, n_conn, ev.size), int(Event.ESTABLISHED)
+    ev["t"] = np.round(rng.uniform(0, 3, ev.size), 1)
+    codes = (int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED, c_src, c_dst)
+    msgs, seg = _messages(rng, n), _segments(rng, n, 2 * n_conn)
+    msgs["dst"] = rng.choice([1, 2, 4, 10**9, 10**9 + 7], n)
+    u = _messages(rng, int(rng.integers(0, 30)))
+    u["recv"] = np.round(rng.uniform(0, 9, u.size), 1)
+    ids = np.array([1, 2, 3, 10**9, 10**9 + 1], np.int64)
+    broken = rng.random(n_conn) < 0.2
+    next_exp = rng.integers(0, 3, 2 * n_conn).astype(float)
+    last_rel = np.where(rng.random(2 * n_conn) < 0.5, -np.inf, rng.uniform(0, 5, 2 * n_conn))
+    for release in (True, False):
+        s1, s2, e1, e2, l1, l2 = (
+            state.copy(),
+            state.copy(),
+            next_exp.copy(),
+            next_exp.copy(),
+            last_rel.copy(),
+            last_rel.copy(),
+        )
+        events, n_est, n_failed = sk.event_records(ev, s1, *codes)
+        if release:
+            rel = sk.release_rows(msgs, seg, ids, broken, e1, l1, 6.0, 10**9)
+        else:
+            rel = (msgs[:0], np.zeros(0), msgs[:0], seg[:0], np.inf, -np.inf, np.inf, 0, 0, 0)
+        out, lost = sk.deliveries(ids, u, rel[0])
+        got = sk.deliver(ev, u, msgs, seg, release, s2, *codes, ids, broken, e2, l2, 6.0, 10**9)
+        want = (events, n_est, n_failed, out, lost, *rel[1:], rel[0].size)
+        assert len(got) == len(want)
+        for w, g in zip(want, got):
+            assert (w.tobytes() == g.tobytes() and w.dtype == g.dtype) if isinstance(w, np.ndarray) else w == g
+        assert np.array_equal(s1, s2) and np.array_equal(e1, e2) and np.array_equal(l1, l2)

@@ -73,6 +73,7 @@ _NO_INT = np.zeros(0, np.int64)
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
 _NO_SEG = np.zeros(0, SEGMENT_DTYPE)
 _NO_HS = np.zeros(0, HANDSHAKE_DTYPE)
+_NO_EV = np.zeros(0, EVENT_DTYPE)
 _NO_RETRIES = np.zeros((4, 0, 0))  # the retries' uniforms when no frame is retried
 _NO_FLOAT = np.zeros(0)
 #: np.sum of a 1-D array without its Python wrapper (the same pairwise sum).
@@ -289,7 +290,7 @@ class Statistical80211p(RadioModel):
         # Frame exchanges handed over but not drawn yet (see _flush), by kind, and their earliest time.
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
         self._q_min = math.inf
-        self._pool_wake = math.inf  # s, see _release
+        self._pool_wake = math.inf  # s, see advance
         self._rsu_heard = None  # see _heard_by
         self._bc_terms = {}  # see _broadcast_terms
 
@@ -1023,61 +1024,40 @@ class Statistical80211p(RadioModel):
         self._due(until)
         if min(self._ev.min_key, self._udp.min_key, self._pool_wake) > until:
             return _EMPTY
-        events = self._events_due(until) if self._ev.min_key <= until else _EMPTY.events
+        ev = self._ev.take_due(until)["ev"] if self._ev.min_key <= until else _NO_EV
         u = self._udp.take_due(until)["msg"] if self._udp.min_key <= until else _NO_MSG
-        # TCP: in-order release (head-of-line blocking).
-        tcp_out = self._release(until)
-        if not (u.size or tcp_out.size):
-            return Delivered(_EMPTY.messages, events)
-        # Datagrams to nodes gone meanwhile are lost; the rest by reception time (stable).
-        msgs, lost = sk.deliveries(self.nodes.ids, u, tcp_out)
-        self._stats.dropped += lost
-        self._stats.udp_received += u.size - lost
-        return Delivered(msgs, events)
-
-    def _events_due(self, until: float) -> np.ndarray:
-        """Connection events whose time has come by ``until`` (s), in time order; applied to the table."""
+        # TCP: in-order release (head-of-line blocking). Segments held behind a missing one stay held
+        # until a new segment arrives (or a connection breaks): _pool_wake is the earliest time anything
+        # in the pool can change.
+        release = self._pool_wake <= until
+        if release:
+            pool = self._pool.take()
+            p_msg, p_seg = pool["msg"], pool["seg"]
+        else:
+            p_msg, p_seg = _NO_MSG, _NO_SEG
+        # The events applied to the table, the release, and the datagrams to nodes gone meanwhile
+        # dropped, the rest by reception time (stable), in one compiled call.
         cn = self.conns
-        events, n_est, n_failed = sk.event_records(
-            self._ev.take_due(until)["ev"],
-            cn.state,
-            int(Event.ESTABLISHED),
-            int(Event.FAILED),
-            OPENING,
-            OPEN,
-            CLOSED,
-            cn.src,
-            cn.dst,
-        )
-        self._stats.connections_established += n_est
-        self._stats.connections_failed += n_failed
-        return events
-
-    def _release(self, until: float) -> np.ndarray:
-        # Segments held behind a missing one stay held until a new segment arrives (or a connection
-        # breaks): _pool_wake is the earliest time anything in the pool can change.
-        if self._pool_wake > until:
-            return _NO_MSG
-        pool = self._pool.take()
-        out, delay, h_msg, h_seg, h_lo, h_hi, wake, dead, absent, rsu_bytes = sk.release_rows(
-            pool["msg"],
-            pool["seg"],
-            self.nodes.ids,
-            self._broken,
-            self._next_exp.ravel(),
-            self._last_rel.ravel(),
-            until,
-            VEHICLE_BASE,
-        )
+        (events, n_est, n_failed, msgs, lost,
+         delay, h_msg, h_seg, h_lo, h_hi, wake, dead, absent, rsu_bytes, n_tcp) = sk.deliver(
+            ev, u, p_msg, p_seg, release,
+            cn.state, int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED, cn.src, cn.dst,
+            self.nodes.ids, self._broken, self._next_exp.ravel(), self._last_rel.ravel(), until, VEHICLE_BASE,
+        )  # fmt: skip
         st = self._stats
-        st.dropped += dead + absent
-        if h_msg.size:
-            self._pool.put(h_msg, h_seg, lo=h_lo, hi=h_hi)
-        self._pool_wake = wake
-        st.tcp_delivered += out.size
-        st.tcp_delay_sum += float(_SUM(delay))
-        st.tcp_bytes_received_by_rsus += rsu_bytes
-        return out
+        st.connections_established += n_est
+        st.connections_failed += n_failed
+        if release:
+            st.dropped += dead + absent
+            if h_msg.size:
+                self._pool.put(h_msg, h_seg, lo=h_lo, hi=h_hi)
+            self._pool_wake = wake
+            st.tcp_delivered += n_tcp
+            st.tcp_delay_sum += float(_SUM(delay))
+            st.tcp_bytes_received_by_rsus += rsu_bytes
+        st.dropped += lost
+        st.udp_received += u.size - lost
+        return Delivered(msgs, events)
 
     def stats(self) -> CommStats:
         """Counters of the run so far (messages, bytes, delays in s, connections, model-specific extras)."""

@@ -1361,3 +1361,47 @@ def unicast_settle(  # noqa: PLR0913
         ev, ev_lo, ev_hi, re, re_lo, re_hi,
         p_msg, p_seg, a_lo, a_hi, r_msg, r_seg, d_lo, d_hi, broken, t_break, not_ok,
     )  # fmt: skip
+
+
+@njit(cache=True)
+def deliver(  # noqa: PLR0913
+    ev, u, p_msg, p_seg, release, state, established, failed, opening, open_state, closed, c_src, c_dst,
+    ids, broken, next_exp, last_rel, until, vehicle_base,
+):  # fmt: skip  # pragma: no cover - compiled
+    """What one ``advance`` hands over, in one pass.
+
+    The connection events ``ev`` due (:func:`event_records`), the in-order
+    release of the pool ``p_msg``, ``p_seg`` when ``release``
+    (:func:`release_rows`), and the datagrams ``u`` and the released
+    messages in delivery order (:func:`deliveries`).
+
+    Returns ``(events, connections established, connections failed,
+    messages, datagrams dropped, then what release_rows returns but its
+    messages (empty and ``wake`` inf when not ``release``), and the number of
+    TCP messages released)``.
+    """
+    events, n_est, n_failed = event_records(ev, state, established, failed, opening, open_state, closed, c_src, c_dst)
+    if release:
+        out, delay, h_msg, h_seg, h_lo, h_hi, wake, dead, absent, rsu_bytes = release_rows(
+            p_msg, p_seg, ids, broken, next_exp, last_rel, until, vehicle_base
+        )
+    else:
+        out = np.empty(0, MESSAGE_DTYPE)
+        delay = np.empty(0)
+        h_msg = np.empty(0, MESSAGE_DTYPE)
+        h_seg = np.empty(0, SEGMENT_DTYPE)
+        h_lo = np.inf
+        h_hi = -np.inf
+        wake = np.inf
+        dead = 0
+        absent = 0
+        rsu_bytes = 0
+    if u.size == 0 and out.size == 0:
+        msgs = np.empty(0, MESSAGE_DTYPE)
+        lost = 0
+    else:
+        msgs, lost = deliveries(ids, u, out)
+    return (
+        events, n_est, n_failed, msgs, lost,
+        delay, h_msg, h_seg, h_lo, h_hi, wake, dead, absent, rsu_bytes, out.size,
+    )  # fmt: skip

@@ -69,13 +69,11 @@ MIN_RECEPTION = 1e-9
 HIDDEN_MARGIN_DB = 6.0
 
 _EMPTY = Delivered.empty()
-_NO_INT = np.zeros(0, np.int64)
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
 _NO_SEG = np.zeros(0, SEGMENT_DTYPE)
 _NO_HS = np.zeros(0, HANDSHAKE_DTYPE)
 _NO_EV = np.zeros(0, EVENT_DTYPE)
 _NO_RETRIES = np.zeros((4, 0, 0))  # the retries' uniforms when no frame is retried
-_NO_FLOAT = np.zeros(0)
 #: np.sum of a 1-D array without its Python wrapper (the same pairwise sum).
 _SUM = np.add.reduce
 

@@ -70,6 +70,7 @@ HIDDEN_MARGIN_DB = 6.0
 
 _EMPTY = Delivered.empty()
 _NO_MSG = np.zeros(0, MESSAGE_DTYPE)
+_NO_FLOAT = np.zeros(0)
 _NO_SEG = np.zeros(0, SEGMENT_DTYPE)
 _NO_HS = np.zeros(0, HANDSHAKE_DTYPE)
 _NO_EV = np.zeros(0, EVENT_DTYPE)

@@ -92,3 +92,85 @@ def test_nodes_beyond_the_link_budget_are_not_heard_and_none_is_unlimited():
         m.update_positions(ids, np.array([[100.0, 0.0], [130.0, 0.0]]), 0.0)
         m.broadcast(messages(1, kind=Kind.BEACON, src=0, size=30, sent=0.0), 0.0)
         assert m.advance(0.0).messages.size == heard, range_m
+
+
+def _reachable(pos, a, b, r):
+    return a != b and a in pos and b in pos and np.hypot(*(np.subtract(pos[a], pos[b]))) <= r
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+@pytest.mark.parametrize("range_m", [60.0, 1e12])
+def test_moving_nodes_against_a_row_by_row_reference(seed, range_m):
+    # Broadcasts, connections and sends over many position updates, each row checked against the
+    # channel's rules applied one row at a time: the receivers of a broadcast, a send delivered
+    # while both ends are within range and its connection broken at the first that is not, the
+    # connections of a node gone closed; deliveries come in time order.
+    rng = np.random.default_rng(seed)
+    rsu_xy = np.array([[0.0, 0.0], [100.0, 0.0], [50.0, 80.0]])
+    m = IdealComm(range_m=range_m)
+    m.attach(np.arange(3), rsu_xy)
+    veh = VEHICLE_BASE + np.arange(25, dtype=np.int64)
+    state = {}  # conn -> open?
+    ends = {}
+    for step in range(40):
+        t = float(step)
+        present = np.sort(rng.choice(veh, size=int(rng.integers(5, 25)), replace=False))
+        xy = rng.uniform(-60, 160, (present.size, 2))
+        m.update_positions(present, xy, t)
+        pos = {int(i): tuple(p) for i, p in zip(present, xy)} | {k: tuple(p) for k, p in enumerate(rsu_xy)}
+        ev = m.advance(t).events
+        for c in ev["conn"][ev["event"] == Event.CLOSED].tolist():
+            assert state[c] and not (ends[c][0] in pos and ends[c][1] in pos)
+            state[c] = False
+        for c, open_ in state.items():  # a connection with an end gone is closed
+            assert not open_ or (ends[c][0] in pos and ends[c][1] in pos)
+        # Connections from some vehicles to random RSUs.
+        src = rng.choice(present, size=3)
+        dst = rng.integers(0, 3, 3)
+        ids = m.connect(src, dst, t)
+        ev = m.advance(t).events
+        for c, s, d in zip(ids.tolist(), src.tolist(), dst.tolist()):
+            ends[c] = (s, d)
+            state[c] = _reachable(pos, s, d, range_m)
+            k = ev["event"][ev["conn"] == c]
+            assert k.tolist() == [Event.ESTABLISHED if state[c] else Event.FAILED]
+        # Reports over random connections (some closed, some unknown), from either end.
+        conns = rng.integers(-1, len(ends) + 2, 12)
+        frm = [ends[c][int(rng.integers(0, 2))] if c in ends else int(veh[0]) for c in conns.tolist()]
+        m.send(messages(12, kind=Kind.REPORT, src=np.array(frm), conn=conns, size=30, sent=t), t)
+        # Beacons of every RSU and of two vehicles.
+        senders = np.concatenate([np.arange(3), rng.choice(veh, 2)])
+        m.broadcast(messages(senders.size, kind=Kind.BEACON, src=senders, size=30, sent=t), t)
+        d = m.advance(t)
+        assert np.all(np.diff(d.messages["recv"]) >= 0)
+        tcp = d.messages[d.messages["conn"] >= 0]
+        want = []
+        for c, s in zip(conns.tolist(), frm):
+            if c in state and state[c] and s in ends[c]:
+                peer = ends[c][1] if ends[c][0] == s else ends[c][0]
+                if _reachable(pos, s, peer, range_m):
+                    want.append((c, peer))
+                else:
+                    state[c] = False
+        assert list(zip(tcp["conn"].tolist(), tcp["dst"].tolist())) == want
+        closed = d.events["conn"][d.events["event"] == Event.CLOSED].tolist()
+        assert sorted(closed) == sorted({c for c in closed}) and all(not state[c] for c in closed)
+        udp = d.messages[d.messages["conn"] < 0]
+        want = [
+            (int(s), j) for s in senders.tolist() if s in pos for j in sorted(pos) if _reachable(pos, s, j, range_m)
+        ]
+        assert list(zip(udp["src"].tolist(), udp["dst"].tolist())) == want
+
+
+def test_beacons_handed_over_later_use_the_positions_then():
+    # Rows handed over after their call wait for the clock; by then the positions may have changed.
+    m = IdealComm(range_m=100.0)
+    ids = _attach(m, [50.0, 150.0])
+    m.broadcast(messages(2, kind=Kind.BEACON, src=0, size=30, sent=np.array([0.7, 0.2])), 0.0)
+    d = m.advance(0.5)
+    assert d.messages["recv"].tolist() == [0.2] and d.messages["dst"].tolist() == [ids[0]]
+    m.update_positions(ids, np.array([[150.0, 0.0], [50.0, 0.0]]), 1.0)  # the 0.7 s row goes first
+    d = m.advance(1.0)
+    assert d.messages["recv"].tolist() == [0.7] and d.messages["dst"].tolist() == [ids[0]]
+    m.broadcast(messages(1, kind=Kind.BEACON, src=0, size=30, sent=1.0), 1.0)
+    assert m.advance(1.0).messages["dst"].tolist() == [ids[1]]

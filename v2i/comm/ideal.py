@@ -43,6 +43,12 @@ LINK_BUDGET = "link_budget"
 _EMPTY = Delivered.empty()
 
 
+def _member(sorted_ids: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """Mask of the values of ``x`` found in the sorted, non-empty ``sorted_ids``."""
+    k = np.minimum(np.searchsorted(sorted_ids, x), sorted_ids.size - 1)
+    return sorted_ids[k] == x
+
+
 def _cat(parts: list[np.ndarray], dtype) -> np.ndarray:
     if not parts:
         return np.zeros(0, dtype)
@@ -110,6 +116,14 @@ class IdealComm:
         self._out: list[np.ndarray] = []
         self._events: list[np.ndarray] = []
         self._pending = PendingRows()
+        # The latest delivery time queued in _out: each part is in time order (see _queue), so the
+        # whole is in order unless a part starts before the end of the one before it.
+        self._out_last = -math.inf
+        self._out_sorted = True
+        # Per connection: both ends present and within range at the positions in force (kept for the
+        # connections not closed; positions change only in update_positions).
+        self._reach = np.zeros(self.conns.src.size, bool)
+        self._new_positions()
 
     def _catch_up(self, t: float) -> None:
         """Hand over the rows whose time has come by ``t`` (s), in time order, with the state of now."""
@@ -121,6 +135,10 @@ class IdealComm:
     def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
         """Queue the rows of ``msgs`` handed over after ``t``; return those handed over now."""
         self._catch_up(t)
+        sent = msgs["sent"]
+        # What pending.split does, with the usual batch (nothing later, no nan) in three calls.
+        if not (sent > t).any() and not np.isnan(sent).any():
+            return msgs
         now, later, tau, invalid = split(msgs, t)
         self._stats.dropped += invalid
         self._pending.add(op, later, tau)
@@ -130,10 +148,58 @@ class IdealComm:
         """Set the vehicle nodes present at ``t`` (s) and their (n, 2) positions (m); nodes absent now are gone."""
         self._catch_up(t)
         gone = self.nodes.update(np.asarray(ids, np.int64), np.asarray(xy, float))
+        self._new_positions()
+        c = self.conns
+        live = np.flatnonzero(c.state[: c.n] != CLOSED)
+        if not live.size:
+            return
+        src, dst = c.src[live], c.dst[live]
         if gone.size:
-            self._break(
-                np.isin(self.conns.src[: self.conns.n], gone) | np.isin(self.conns.dst[: self.conns.n], gone), t
-            )
+            # The connections with an end gone close, in the order of their ids (gone is sorted).
+            hit = _member(gone, src) | _member(gone, dst)
+            if hit.any():
+                self._close_ids(live[hit], t)
+                keep = ~hit
+                live, src, dst = live[keep], src[keep], dst[keep]
+        self._reach[live] = self._reachable(src, dst)
+
+    def _new_positions(self) -> None:
+        """Forget what was derived from the positions before: the broadcast receivers of each node."""
+        n = self.nodes.ids.size
+        self._nb_count = np.full(n, -1, np.int64)  # receivers of each node row (-1: not searched yet)
+        self._nb_start = np.zeros(n, np.int64)  # where they start in _nb_rows
+        self._nb_rows = np.zeros(0, np.int64)
+
+    def _receivers(self, rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(count, node rows) of the receivers of senders ``rows`` within range, sender by sender.
+
+        The same pairs and order as :meth:`NodePositions.within` of ``rows``: each
+        node's receivers are searched once per position update (the RSUs' all
+        together at the first beacon) and gathered from then on.
+        """
+        count = self._nb_count
+        todo = rows[count[rows] < 0]
+        if todo.size:
+            rsu = self._rsu_rows()
+            todo = np.union1d(todo, rsu[count[rsu] < 0]) if rsu.size else np.unique(todo)
+            k, j, _ = self.nodes.within(todo, self.range_m)
+            found = np.bincount(k, minlength=todo.size)
+            count[todo] = found
+            self._nb_start[todo] = self._nb_rows.size + np.cumsum(found) - found
+            self._nb_rows = np.concatenate([self._nb_rows, j]) if self._nb_rows.size else j
+        cnt = count[rows]
+        total = int(cnt.sum())
+        if total == 0:
+            return cnt, np.zeros(0, np.int64)
+        # Each sender's run of receivers: its start, then consecutive rows.
+        ends = np.cumsum(cnt)
+        idx = np.repeat(self._nb_start[rows] - (ends - cnt), cnt) + np.arange(total)
+        return cnt, self._nb_rows.take(idx)
+
+    def _rsu_rows(self) -> np.ndarray:
+        """Node rows of the RSUs (always present)."""
+        ok, rows = self.nodes.index(self.nodes.rsu_ids)
+        return rows[ok]
 
     # -- UDP ------------------------------------------------------------------
     def broadcast(self, msgs, t) -> None:
@@ -150,13 +216,17 @@ class IdealComm:
         self._stats.extra["frames"] += msgs.size
         ids = self.nodes.ids
         if math.isfinite(self.range_m):
-            # The receivers within range of each present sender, from the nodes' spatial index
-            # (NodePositions.within: the pairs, order and distances of the full matrix below).
+            # The receivers within range of each present sender (NodePositions.within's pairs and
+            # order: the full matrix's below), found once per position update.
             src_ok, rows = self.nodes.index(msgs["src"])
-            sel = np.flatnonzero(src_ok)
-            k, ni, _ = self.nodes.within(rows[sel], self.range_m)
-            mi = sel[k]
-            heard = np.unique(mi).size
+            if src_ok.all():
+                cnt, ni = self._receivers(rows)
+                mi = np.repeat(np.arange(msgs.size), cnt)
+            else:
+                sel = np.flatnonzero(src_ok)
+                cnt, ni = self._receivers(rows[sel])
+                mi = np.repeat(sel, cnt)
+            heard = int(np.count_nonzero(cnt))
         else:
             src_ok, src_xy = self.nodes.lookup(msgs["src"])
             xy = self.nodes.xy
@@ -164,12 +234,12 @@ class IdealComm:
             hear = (d <= self.range_m) & (msgs["src"][:, None] != ids[None, :]) & src_ok[:, None]
             mi, ni = np.nonzero(hear)
             heard = int(np.sum(hear.any(axis=1)))
-        out = msgs[mi].copy()
-        out["dst"] = ids[ni]
-        out["recv"] = tau[mi]
+        out = msgs.take(mi)
+        out["dst"] = ids.take(ni)
+        out["recv"] = tau.take(mi)
         self._stats.udp_received += out.size
         self._stats.dropped += msgs.size - heard
-        self._out.append(out)
+        self._queue(out)
 
     def unicast(self, msgs, t) -> None:
         """UDP unicast of each row of ``msgs`` to ``msgs['dst']``, handed over at ``max(t, row['sent'])`` (s)."""
@@ -184,11 +254,11 @@ class IdealComm:
         self._stats.udp_sent += msgs.size
         self._stats.extra["frames"] += msgs.size
         ok = self._reachable(msgs["src"], msgs["dst"])
-        out = msgs[ok].copy()
+        out = msgs.compress(ok)
         out["recv"] = tau[ok]
         self._stats.udp_received += out.size
-        self._stats.dropped += int(np.sum(~ok))
-        self._out.append(out)
+        self._stats.dropped += msgs.size - out.size
+        self._queue(out)
 
     # -- TCP ------------------------------------------------------------------
     def connect(self, src, dst, t) -> np.ndarray:
@@ -200,6 +270,9 @@ class IdealComm:
         self._stats.connections_opened += ids.size
         ok = self._reachable(src, dst)
         self.conns.state[ids] = np.where(ok, OPEN, CLOSED)
+        if self._reach.size < self.conns.src.size:
+            self._reach = np.concatenate([self._reach, np.zeros(self.conns.src.size - self._reach.size, bool)])
+        self._reach[ids] = ok
         # SYN, SYN-ACK, ACK where the peer answers; a lone SYN otherwise.
         self._stats.extra["frames"] += int(3 * ok.sum() + (~ok).sum())
         self._stats.connections_established += int(ok.sum())
@@ -217,33 +290,41 @@ class IdealComm:
     def _send(self, msgs, tau) -> None:
         if msgs.size == 0:
             return
-        conn = msgs["conn"]
-        valid = self.conns.valid(conn)
+        conns = self.conns
+        conn, src = msgs["conn"], msgs["src"]
+        valid = (conn >= 0) & (conn < conns.n)
         c = np.where(valid, conn, 0)
-        open_ = (
-            valid
-            & (self.conns.state[c] == OPEN)
-            & ((self.conns.src[c] == msgs["src"]) | (self.conns.dst[c] == msgs["src"]))
-        )
-        dst = self.conns.peer(c, msgs["src"])
-        reach = open_ & self._reachable(msgs["src"], dst)
+        c_src, c_dst = conns.src[c], conns.dst[c]
+        fwd = c_src == src
+        open_ = valid & (conns.state[c] == OPEN) & (fwd | (c_dst == src))
+        dst = np.where(fwd, c_dst, c_src)  # the peer (ConnectionTable.peer)
+        # An open connection's ends are present and distinct; whether they are within range was
+        # found at its opening or at the last position update (the distance is symmetric).
+        reach = open_ & self._reach[c]
         self._stats.tcp_sent += msgs.size
-        self._stats.tcp_bytes_sent_by_vehicles += int(msgs["size"][msgs["src"] >= VEHICLE_BASE].sum())
-        broken = open_ & ~reach
-        if broken.any():
+        size = msgs["size"]
+        self._stats.tcp_bytes_sent_by_vehicles += int(size[src >= VEHICLE_BASE].sum())
+        n_out = int(np.count_nonzero(reach))
+        if n_out < open_.sum():
+            broken = open_ & ~reach
             # A connection breaks at the first row that finds its peer out of range.
-            first = np.full(self.conns.n, np.inf)
+            first = np.full(conns.n, np.inf)
             np.minimum.at(first, c[broken], tau[broken])
-            ids = np.flatnonzero(np.isfinite(first) & (self.conns.state[: self.conns.n] != CLOSED))
+            ids = np.flatnonzero(np.isfinite(first) & (conns.state[: conns.n] != CLOSED))
             self._close_ids(ids, first[ids])
-        out = msgs[reach].copy()
-        out["dst"] = dst[reach]
-        out["recv"] = tau[reach]
-        self._stats.extra["frames"] += 2 * out.size  # segment + its ACK
-        self._stats.tcp_delivered += out.size
+        if n_out == msgs.size:
+            out = msgs.copy()
+            out["dst"] = dst
+            out["recv"] = tau
+        else:
+            out = msgs.compress(reach)
+            out["dst"] = dst[reach]
+            out["recv"] = tau[reach]
+        self._stats.extra["frames"] += 2 * n_out  # segment + its ACK
+        self._stats.tcp_delivered += n_out
         self._stats.tcp_bytes_received_by_rsus += int(out["size"][out["dst"] < VEHICLE_BASE].sum())
-        self._stats.dropped += int(msgs.size - out.size)
-        self._out.append(out)
+        self._stats.dropped += msgs.size - n_out
+        self._queue(out)
 
     def close(self, conns, t) -> None:
         """Close connections ``conns`` at ``t`` (s) (FIN); each peer gets an ``Event.CLOSED``."""
@@ -265,8 +346,9 @@ class IdealComm:
         self._out, self._events = [], []
         # Batches are queued in time order mostly (rows handed over late come after earlier
         # calls' rows); the stable sort keeps each connection's order among equal times.
-        if msgs.size > 1 and (np.diff(msgs["recv"]) < 0).any():
-            msgs = msgs[np.argsort(msgs["recv"], kind="stable")]
+        if not self._out_sorted:
+            msgs = msgs.take(np.argsort(msgs["recv"], kind="stable"))
+        self._out_last, self._out_sorted = -math.inf, True
         if events.size > 1 and (np.diff(events["t"]) < 0).any():
             events = events[np.argsort(events["t"], kind="stable")]
         return Delivered(msgs, events)
@@ -282,9 +364,14 @@ class IdealComm:
         dist = np.hypot(*(s_xy - d_xy).T) if len(src) else np.zeros(0)
         return s_ok & d_ok & (dist <= self.range_m) & (src != dst)
 
-    def _break(self, mask: np.ndarray, t) -> None:
-        n = self.conns.n
-        self._close_ids(np.flatnonzero(mask[:n] & (self.conns.state[:n] != CLOSED)), t)
+    def _queue(self, out: np.ndarray) -> None:
+        """Queue delivered rows ``out``, in time order themselves (their hand-over times are)."""
+        if out.size:
+            recv = out["recv"]
+            if recv[0] < self._out_last:
+                self._out_sorted = False
+            self._out_last = max(self._out_last, recv[-1])
+        self._out.append(out)
 
     def _close_ids(self, ids: np.ndarray, t) -> None:
         """Close connections ``ids`` (not closed yet) at ``t`` (s; scalar or one per id)."""

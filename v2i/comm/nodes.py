@@ -77,7 +77,11 @@ class NodePositions:
         """Replace the vehicles; return the ids of vehicles that are gone."""
         before = self.ids
         self._set(np.concatenate([self.rsu_ids, vehicle_ids]), np.concatenate([self.rsu_xy, vehicle_xy.reshape(-1, 2)]))
-        return np.setdiff1d(before, self.ids, assume_unique=True)
+        if not before.size or not self.ids.size:
+            return before
+        # np.setdiff1d(before, ids, assume_unique=True), through one binary search of the sorted ids.
+        k = np.minimum(np.searchsorted(self.ids, before), self.ids.size - 1)
+        return before[self.ids[k] != before]
 
     def index(self, ids: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(present mask, row in :attr:`ids`) of ``ids``; the row is meaningless where absent."""

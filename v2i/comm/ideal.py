@@ -26,6 +26,7 @@ would let RSUs map vehicles no real radio reaches (docs/backends.md).
 from __future__ import annotations
 
 import math
+import sys
 
 import numpy as np
 
@@ -34,25 +35,24 @@ from ..params import V2IParams
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
 from .nodes import NodePositions
-from .pending import BROADCAST, SEND, UNICAST, PendingRows, split
+from .pending import BROADCAST, SEND, UNICAST, PendingRows, copy_rows, join, split, time_order
 from .propagation import Propagation, PropagationParams
+
+#: Run the compiled loops (:mod:`v2i.comm.idealkernels`) once numba is loaded in the process. The numpy
+#: code gives the same rows, events and counters; False keeps to it (the tests compare the two).
+USE_COMPILED = True
 
 #: ``range_m`` default: the link-budget range of the run's radio parameters.
 LINK_BUDGET = "link_budget"
 
 _EMPTY = Delivered.empty()
+_NO_EVENTS = np.zeros(0, EVENT_DTYPE)
 
 
 def _member(sorted_ids: np.ndarray, x: np.ndarray) -> np.ndarray:
     """Mask of the values of ``x`` found in the sorted, non-empty ``sorted_ids``."""
     k = np.minimum(np.searchsorted(sorted_ids, x), sorted_ids.size - 1)
     return sorted_ids[k] == x
-
-
-def _cat(parts: list[np.ndarray], dtype) -> np.ndarray:
-    if not parts:
-        return np.zeros(0, dtype)
-    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 class IdealComm:
@@ -115,7 +115,7 @@ class IdealComm:
         self._stats.extra.update(frames=0)
         self._out: list[np.ndarray] = []
         self._events: list[np.ndarray] = []
-        self._pending = PendingRows()
+        self._pending = PendingRows(self._time_order)
         # The latest delivery time queued in _out: each part is in time order (see _queue), so the
         # whole is in order unless a part starts before the end of the one before it.
         self._out_last = -math.inf
@@ -123,6 +123,7 @@ class IdealComm:
         # Per connection: both ends present and within range at the positions in force (kept for the
         # connections not closed; positions change only in update_positions).
         self._reach = np.zeros(self.conns.src.size, bool)
+        self._kernels = None
         self._new_positions()
 
     def _catch_up(self, t: float) -> None:
@@ -135,6 +136,12 @@ class IdealComm:
     def _defer(self, op: int, msgs: np.ndarray, t: float) -> np.ndarray:
         """Queue the rows of ``msgs`` handed over after ``t``; return those handed over now."""
         self._catch_up(t)
+        if self._kernels is not None:  # pending.split in one compiled call
+            now, later, tau, invalid = self._kernels.split_rows(msgs, float(t))
+            if later.size:
+                self._pending.add(op, later, tau)
+            self._stats.dropped += invalid
+            return now
         sent = msgs["sent"]
         # What pending.split does, with the usual batch (nothing later, no nan) in three calls.
         if not (sent > t).any() and not np.isnan(sent).any():
@@ -148,6 +155,12 @@ class IdealComm:
         """Set the vehicle nodes present at ``t`` (s) and their (n, 2) positions (m); nodes absent now are gone."""
         self._catch_up(t)
         gone = self.nodes.update(np.asarray(ids, np.int64), np.asarray(xy, float))
+        if self._kernels is None and USE_COMPILED and "numba" in sys.modules:
+            # Compiled from now on, once another layer has loaded numba (importing it here would cost a
+            # small run more than the loops save; docs/performance.md): the same rows either way.
+            from . import idealkernels
+
+            self._kernels = idealkernels
         self._new_positions()
         c = self.conns
         live = np.flatnonzero(c.state[: c.n] != CLOSED)
@@ -182,7 +195,7 @@ class IdealComm:
         if todo.size:
             rsu = self._rsu_rows()
             todo = np.union1d(todo, rsu[count[rsu] < 0]) if rsu.size else np.unique(todo)
-            k, j, _ = self.nodes.within(todo, self.range_m)
+            k, j, _ = self.nodes.within(todo, self.range_m, compiled=self._kernels is not None)
             found = np.bincount(k, minlength=todo.size)
             count[todo] = found
             self._nb_start[todo] = self._nb_rows.size + np.cumsum(found) - found
@@ -215,6 +228,21 @@ class IdealComm:
         self._stats.udp_sent += msgs.size
         self._stats.extra["frames"] += msgs.size
         ids = self.nodes.ids
+        kernels = self._kernels
+        if kernels is not None and math.isfinite(self.range_m):  # the same rows, in one or two compiled calls
+            rows, todo = kernels.sender_rows(ids, msgs["src"], self._nb_count)
+            if todo:
+                todo = kernels.receivers_todo(rows, self._nb_count, self._rsu_rows())
+                rw = self.range_m * (1 + 1e-9) + 1e-9  # neighbours.near_within's candidates, then its test
+                k, j, dx, dy = kernels.near_dxy(np.ascontiguousarray(self.nodes.xy), todo, rw * rw)
+                self._nb_rows = kernels.keep_receivers(
+                    k, j, np.hypot(dx, dy), self.range_m, todo, self._nb_count, self._nb_start, self._nb_rows
+                )
+            out, heard = kernels.broadcast_rows(msgs, rows, tau, ids, self._nb_count, self._nb_start, self._nb_rows)
+            self._stats.udp_received += out.size
+            self._stats.dropped += msgs.size - heard
+            self._queue(out)
+            return
         if math.isfinite(self.range_m):
             # The receivers within range of each present sender (NodePositions.within's pairs and
             # order: the full matrix's below), found once per position update.
@@ -291,6 +319,17 @@ class IdealComm:
         if msgs.size == 0:
             return
         conns = self.conns
+        if self._kernels is not None:  # the same rows, fates and counters in one compiled call
+            out, fate, n_broken, by_vehicles, to_rsus = self._kernels.send_rows(
+                msgs, tau, conns.src, conns.dst, conns.state, conns.n, self._reach, OPEN, VEHICLE_BASE
+            )
+            self._stats.tcp_sent += msgs.size
+            self._stats.tcp_bytes_sent_by_vehicles += by_vehicles
+            if n_broken:
+                broken = fate == 2
+                self._break_first(msgs["conn"][broken], tau[broken])
+            self._delivered_tcp(msgs.size, out, to_rsus)
+            return
         conn, src = msgs["conn"], msgs["src"]
         valid = (conn >= 0) & (conn < conns.n)
         c = np.where(valid, conn, 0)
@@ -307,23 +346,32 @@ class IdealComm:
         n_out = int(np.count_nonzero(reach))
         if n_out < open_.sum():
             broken = open_ & ~reach
-            # A connection breaks at the first row that finds its peer out of range.
-            first = np.full(conns.n, np.inf)
-            np.minimum.at(first, c[broken], tau[broken])
-            ids = np.flatnonzero(np.isfinite(first) & (conns.state[: conns.n] != CLOSED))
-            self._close_ids(ids, first[ids])
+            self._break_first(c[broken], tau[broken])
         if n_out == msgs.size:
-            out = msgs.copy()
+            out = copy_rows(msgs)
             out["dst"] = dst
             out["recv"] = tau
         else:
             out = msgs.compress(reach)
             out["dst"] = dst[reach]
             out["recv"] = tau[reach]
+        self._delivered_tcp(msgs.size, out, int(out["size"][out["dst"] < VEHICLE_BASE].sum()))
+
+    def _break_first(self, conn: np.ndarray, tau: np.ndarray) -> None:
+        """Close connections ``conn`` that found their peer out of range, each at the first of its rows' times ``tau`` (s)."""
+        n = self.conns.n
+        first = np.full(n, np.inf)
+        np.minimum.at(first, conn, tau)
+        ids = np.flatnonzero(np.isfinite(first) & (self.conns.state[:n] != CLOSED))
+        self._close_ids(ids, first[ids])
+
+    def _delivered_tcp(self, sent: int, out: np.ndarray, to_rsus: int) -> None:
+        """Count and queue the ``out`` rows of ``sent`` that reached their peer (``to_rsus`` B of them to RSUs)."""
+        n_out = out.size
         self._stats.extra["frames"] += 2 * n_out  # segment + its ACK
         self._stats.tcp_delivered += n_out
-        self._stats.tcp_bytes_received_by_rsus += int(out["size"][out["dst"] < VEHICLE_BASE].sum())
-        self._stats.dropped += msgs.size - n_out
+        self._stats.tcp_bytes_received_by_rsus += to_rsus
+        self._stats.dropped += sent - n_out
         self._queue(out)
 
     def close(self, conns, t) -> None:
@@ -341,8 +389,8 @@ class IdealComm:
         self._catch_up(until)
         if not self._out and not self._events:
             return _EMPTY
-        msgs = _cat(self._out, MESSAGE_DTYPE)
-        events = _cat(self._events, EVENT_DTYPE)
+        msgs = join(self._out, MESSAGE_DTYPE)
+        events = join(self._events) if self._events else _NO_EVENTS
         self._out, self._events = [], []
         # Batches are queued in time order mostly (rows handed over late come after earlier
         # calls' rows); the stable sort keeps each connection's order among equal times.
@@ -358,7 +406,14 @@ class IdealComm:
         return self._stats
 
     # -- helpers --------------------------------------------------------------
+    def _time_order(self, t: np.ndarray) -> np.ndarray | None:
+        """The stable order of hand-over times ``t`` (s) of the rows due (None or empty: in order already)."""
+        return self._kernels.time_order(t) if self._kernels is not None else time_order(t)
+
     def _reachable(self, src: np.ndarray, dst: np.ndarray) -> np.ndarray:
+        if self._kernels is not None:
+            ok, dx, dy = self._kernels.link_terms(self.nodes.ids, self.nodes.xy, src, dst)
+            return ok & (np.hypot(dx, dy) <= self.range_m)
         s_ok, s_xy = self.nodes.lookup(src)
         d_ok, d_xy = self.nodes.lookup(dst)
         dist = np.hypot(*(s_xy - d_xy).T) if len(src) else np.zeros(0)

@@ -44,7 +44,7 @@ from ..params import V2IParams
 from ..scenario import Network
 from ..types import UNSET, VEHICLE_BASE, Delivered, Kind, VehicleStates, messages
 from .base import RsuMapViews
-from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap, compiled
+from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap, check_compiled, compile_budget, compiled, load_compiled
 from .paper.intersection import IntersectionApp
 from .screen import to_rsus
 
@@ -179,8 +179,17 @@ class BsmProtocol(RsuMapViews):
     #: a vehicle's approach from its position).
     reads = frozenset({"x", "y", "speed"})
 
-    def __init__(self, interval: float = 0.1, size_bytes: int = PART_I_BYTES, map_distance: float = math.inf) -> None:
+    def __init__(
+        self,
+        interval: float = 0.1,
+        size_bytes: int = PART_I_BYTES,
+        map_distance: float = math.inf,
+        compiled: bool | None = None,
+    ) -> None:
         v.check("interval", interval, v.positive)
+        #: Whether the run loads numba for the compiled kernels (as PaperProtocol's).
+        self.compiled = check_compiled(compiled)
+        self._budget = None  # rows to handle before loading numba (None: never)
         v.check("map_distance", map_distance, v.positive_or_inf)
         self.map_distance = float(map_distance)
         if isinstance(size_bytes, bool) or not isinstance(size_bytes, (int, np.integer)) or size_bytes < 1:
@@ -189,8 +198,10 @@ class BsmProtocol(RsuMapViews):
         self.size_bytes = int(size_bytes)
 
     def __repr__(self) -> str:
+        more = "" if self.compiled is None else f", compiled={self.compiled}"
         return (
-            f"BsmProtocol(interval={self.interval:g}, size_bytes={self.size_bytes}, map_distance={self.map_distance:g})"
+            f"BsmProtocol(interval={self.interval:g}, size_bytes={self.size_bytes}, "
+            f"map_distance={self.map_distance:g}{more})"
         )
 
     # -- set-up ----------------------------------------------------------------------
@@ -213,6 +224,7 @@ class BsmProtocol(RsuMapViews):
         self.rsus = _BsmRsus(network, equipped, params, rng=rng, tick=tick)
         self.rsus.map_distance = self.map_distance
         self.rsus.screen.limit = max(self.rsus.screen.limit, self.size_bytes)
+        self._budget = compile_budget(self.compiled)  # as PaperProtocol's
         # Each OBU broadcasts on its own clock: a phase in [0, interval) drawn once per vehicle.
         self.phase = rng.uniform(0.0, self.interval, n_trips)
         self.next_bsm = np.full(n_trips, np.nan)
@@ -248,6 +260,9 @@ class BsmProtocol(RsuMapViews):
 
     def tick(self, comm: Any, t: float) -> None:
         """Do the periodic work at ``t`` (s): RSU advertisements, the OBUs' messages due within the tick."""
+        if self._budget == 0:
+            self._budget = None
+            load_compiled()
         self.rsus.tick(comm, t)
         if self.ids.size == 0:
             return
@@ -305,6 +320,11 @@ class BsmProtocol(RsuMapViews):
         msgs = delivered.messages
         if msgs.size == 0:
             return
+        if self._budget is not None:
+            self._budget -= msgs.size
+            if self._budget <= 0:
+                self._budget = None
+                load_compiled()
         # Malformed messages never reach the maps (docs/faults.md).
         kernels = compiled()
         screen = self.rsus.screen

@@ -47,6 +47,44 @@ _NO_INTS = np.zeros(0, np.int64)
 _NO_FLOATS = np.zeros(0)
 
 
+def check_compiled(value) -> bool | None:
+    """``value`` of a protocol's ``compiled`` option, checked: True, False or None."""
+    if value is not None and not isinstance(value, (bool, np.bool_)):
+        from ...errors import ConfigError
+
+        raise ConfigError(
+            f"compiled must be True (load numba for the compiled kernels), False (never load it) or None "
+            f"(the default: load it after {COMPILE_AFTER} deliveries), got {value!r}"
+        )
+    return None if value is None else bool(value)
+
+
+#: Rows delivered to a protocol with ``compiled=None`` before it loads numba itself for its kernels:
+#: by then the numpy code has cost about what loading numba and the cached kernels costs a fresh
+#: process (about a second of CPU), so a run pays at most about that over the better choice for its
+#: length (the rent-or-buy rule), and a long one gains the rest (docs/performance.md, "The ideal channel").
+COMPILE_AFTER = 200_000
+
+
+def compile_budget(option: bool | None) -> int | None:
+    """Rows a protocol with ``compiled=option`` handles before it loads numba: 0 at once, None never.
+
+    None where numba is loaded already (the kernels run from the start) or
+    :data:`USE_COMPILED` is off (docs/protocols.md, "Compiled kernels").
+    """
+    if option is False or not USE_COMPILED or "numba" in sys.modules:
+        return None
+    return 0 if option else COMPILE_AFTER
+
+
+def load_compiled() -> None:
+    """Import the kernels, and numba with them: from then on every layer that runs compiled where numba is loaded does."""
+    global _compiled
+    from . import compiled as module
+
+    _compiled = module
+
+
 def compiled():
     """The compiled upsert's module where numba is loaded already (by the comm model), else None.
 

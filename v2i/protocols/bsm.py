@@ -44,7 +44,7 @@ from ..params import V2IParams
 from ..scenario import Network
 from ..types import UNSET, VEHICLE_BASE, Delivered, Kind, VehicleStates, messages
 from .base import RsuMapViews
-from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap, check_compiled, compile_budget, compiled, load_compiled
+from .paper.dynamic_map import APPROACHING, LEAVING, DynamicMap, CompileBudget, check_compiled, compiled
 from .paper.intersection import IntersectionApp
 from .screen import to_rsus
 
@@ -189,7 +189,7 @@ class BsmProtocol(RsuMapViews):
         v.check("interval", interval, v.positive)
         #: Whether the run loads numba for the compiled kernels (as PaperProtocol's).
         self.compiled = check_compiled(compiled)
-        self._budget = None  # rows to handle before loading numba (None: never)
+        self._budget = CompileBudget(False)  # when the run loads numba (set at attach)
         v.check("map_distance", map_distance, v.positive_or_inf)
         self.map_distance = float(map_distance)
         if isinstance(size_bytes, bool) or not isinstance(size_bytes, (int, np.integer)) or size_bytes < 1:
@@ -224,7 +224,7 @@ class BsmProtocol(RsuMapViews):
         self.rsus = _BsmRsus(network, equipped, params, rng=rng, tick=tick)
         self.rsus.map_distance = self.map_distance
         self.rsus.screen.limit = max(self.rsus.screen.limit, self.size_bytes)
-        self._budget = compile_budget(self.compiled)  # as PaperProtocol's
+        self._budget = CompileBudget(self.compiled)  # as PaperProtocol's
         # Each OBU broadcasts on its own clock: a phase in [0, interval) drawn once per vehicle.
         self.phase = rng.uniform(0.0, self.interval, n_trips)
         self.next_bsm = np.full(n_trips, np.nan)
@@ -260,9 +260,7 @@ class BsmProtocol(RsuMapViews):
 
     def tick(self, comm: Any, t: float) -> None:
         """Do the periodic work at ``t`` (s): RSU advertisements, the OBUs' messages due within the tick."""
-        if self._budget == 0:
-            self._budget = None
-            load_compiled()
+        self._budget.tick()
         self.rsus.tick(comm, t)
         if self.ids.size == 0:
             return
@@ -320,11 +318,7 @@ class BsmProtocol(RsuMapViews):
         msgs = delivered.messages
         if msgs.size == 0:
             return
-        if self._budget is not None:
-            self._budget -= msgs.size
-            if self._budget <= 0:
-                self._budget = None
-                load_compiled()
+        self._budget.handed(msgs.size)
         # Malformed messages never reach the maps (docs/faults.md).
         kernels = compiled()
         screen = self.rsus.screen

@@ -33,12 +33,31 @@ def test_the_cli_names_a_bad_value(capsys):
 
 def test_the_rule(monkeypatch):
     pytest.importorskip("numba")
-    budget = dynamic_map.compile_budget
-    assert budget(None) is budget(True) is budget(False) is None  # numba is loaded: nothing to load
+    budget = dynamic_map.CompileBudget
+    assert not any(budget(x).active for x in (None, True, False))  # numba is loaded: nothing to load
+    loaded = []
+    monkeypatch.setattr(dynamic_map, "load_compiled", lambda: loaded.append(1))
     monkeypatch.delitem(sys.modules, "numba", raising=False)
-    assert budget(True) == 0 and budget(None) == dynamic_map.COMPILE_AFTER and budget(False) is None
+    assert not budget(False).active
+    b = budget(True)
+    b.tick()
+    assert loaded == [1] and not b.active
+    b = budget(None)
+    b.handed(dynamic_map.COMPILE_AFTER)  # enough rows, not enough ticks
+    for _ in range(dynamic_map.COMPILE_AFTER_TICKS - 1):
+        b.tick()
+    assert loaded == [1] and b.active
+    b.tick()
+    assert loaded == [1, 1] and not b.active
+    b = budget(None)
+    for _ in range(dynamic_map.COMPILE_AFTER_TICKS):
+        b.tick()
+    b.handed(dynamic_map.COMPILE_AFTER - 1)
+    assert loaded == [1, 1] and b.active
+    b.handed(1)
+    assert loaded == [1, 1, 1]
     monkeypatch.setattr(dynamic_map, "USE_COMPILED", False)
-    assert budget(True) is None and budget(None) is None
+    assert not budget(True).active and not budget(None).active
 
 
 _FRESH = """
@@ -57,6 +76,7 @@ def run(protocol, **options):
     return json.dumps(r, sort_keys=True) + trace.getvalue(), sim
 
 dynamic_map.COMPILE_AFTER = 10**9
+dynamic_map.COMPILE_AFTER_TICKS = 100
 small = run("paper")[1]
 print("numba" in sys.modules, small.comm._kernels is not None)       # a small run loads nothing
 dynamic_map.COMPILE_AFTER = 2_000                                    # reached within the run

@@ -54,27 +54,52 @@ def check_compiled(value) -> bool | None:
 
         raise ConfigError(
             f"compiled must be True (load numba for the compiled kernels), False (never load it) or None "
-            f"(the default: load it after {COMPILE_AFTER} deliveries), got {value!r}"
+            f"(the default: load it once the run has repaid it), got {value!r}"
         )
     return None if value is None else bool(value)
 
 
-#: Rows delivered to a protocol with ``compiled=None`` before it loads numba itself for its kernels:
-#: by then the numpy code has cost about what loading numba and the cached kernels costs a fresh
-#: process (about a second of CPU), so a run pays at most about that over the better choice for its
-#: length (the rent-or-buy rule), and a long one gains the rest (docs/performance.md, "The ideal channel").
+#: A protocol with ``compiled=None`` loads numba itself for its kernels once it has been handed this
+#: many rows and run :data:`COMPILE_AFTER_TICKS` instants: by then the numpy code has cost about what
+#: loading numba and the cached kernels costs a fresh process (about a second of CPU), so a run pays at
+#: most about that over the better choice for its length (the rent-or-buy rule), and a long one gains
+#: the rest. Rows alone would load it early on large networks, whose big batches numpy handles well
+#: (docs/performance.md, "The ideal channel").
 COMPILE_AFTER = 200_000
+#: Instants (application ticks: 650 s at the default 0.5 s, so that a run of the common 600 s never
+#: pays the load at its end) before the rows count, see COMPILE_AFTER.
+COMPILE_AFTER_TICKS = 1300
 
 
-def compile_budget(option: bool | None) -> int | None:
-    """Rows a protocol with ``compiled=option`` handles before it loads numba: 0 at once, None never.
+class CompileBudget:
+    """When a protocol with ``compiled=option`` loads numba itself (docs/protocols.md, "Compiled kernels").
 
-    None where numba is loaded already (the kernels run from the start) or
-    :data:`USE_COMPILED` is off (docs/protocols.md, "Compiled kernels").
+    Never where numba is loaded already (the kernels run from the start),
+    with ``option=False`` or with :data:`USE_COMPILED` off; at once with
+    ``True``; with None once the run has been handed :data:`COMPILE_AFTER`
+    rows and run :data:`COMPILE_AFTER_TICKS` ticks.
     """
-    if option is False or not USE_COMPILED or "numba" in sys.modules:
-        return None
-    return 0 if option else COMPILE_AFTER
+
+    def __init__(self, option: bool | None) -> None:
+        self.active = option is not False and USE_COMPILED and "numba" not in sys.modules
+        self.rows, self.ticks = (0, 0) if option else (COMPILE_AFTER, COMPILE_AFTER_TICKS)
+
+    def tick(self) -> None:
+        """Count an application tick."""
+        if self.active:
+            self.ticks -= 1
+            self._check()
+
+    def handed(self, rows: int) -> None:
+        """Count ``rows`` handed to the protocol."""
+        if self.active:
+            self.rows -= rows
+            self._check()
+
+    def _check(self) -> None:
+        if self.rows <= 0 and self.ticks <= 0:
+            self.active = False
+            load_compiled()
 
 
 def load_compiled() -> None:

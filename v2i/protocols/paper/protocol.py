@@ -29,7 +29,7 @@ from ...types import UNSET, VEHICLE_BASE, Delivered, Event, Kind, VehicleStates
 from ..base import RsuMapViews
 from ..screen import screen_tables
 from .dynamic_map import _EPS as MAP_EPS
-from .dynamic_map import APPROACHING, LEAVING, check_compiled, compile_budget, compiled, load_compiled
+from .dynamic_map import APPROACHING, LEAVING, CompileBudget, check_compiled, compiled
 from .intersection import IntersectionApp
 from .vehicle import IDLE, OPEN, VehicleApp
 
@@ -47,10 +47,10 @@ class PaperProtocol(RsuMapViews):
     reads = frozenset({"x", "y", "edge", "speed"})
 
     def __init__(self, compiled: bool | None = None) -> None:
-        #: True: the run loads numba for the compiled kernels; None: after COMPILE_AFTER deliveries
-        #: (at once where it is loaded); False: never loaded for them (docs/protocols.md, "Compiled kernels").
+        #: True: the run loads numba for the compiled kernels at once; None: once the run has repaid
+        #: it (CompileBudget); False: never loaded for them (docs/protocols.md, "Compiled kernels").
         self.compiled = check_compiled(compiled)
-        self._budget = None  # rows to handle before loading numba (None: never)
+        self._budget = CompileBudget(False)  # when the run loads numba (set at attach)
 
     def __repr__(self) -> str:
         return "PaperProtocol()" if self.compiled is None else f"PaperProtocol(compiled={self.compiled})"
@@ -70,7 +70,7 @@ class PaperProtocol(RsuMapViews):
         self.vehicle_app = VehicleApp(n_trips, params, tick=tick, rng=app_rng)
         self.rsu_app = IntersectionApp(network, equipped, params, rng=rng, tick=tick)
         # Counted from the first tick and delivery: a run whose controllers do not read the protocol loads nothing.
-        self._budget = compile_budget(self.compiled)
+        self._budget = CompileBudget(self.compiled)
 
     def observe(self, vehicles: VehicleStates, t: float) -> None:
         """Take the GPS fixes at ``t`` (s) of the vehicles now in the network (positions in m, speeds in m/s)."""
@@ -78,20 +78,14 @@ class PaperProtocol(RsuMapViews):
 
     def tick(self, comm: Any, t: float) -> None:
         """Do the periodic work at ``t`` (s): RSU advertisements, the OBUs' messages due within the tick."""
-        if self._budget == 0:
-            self._budget = None
-            load_compiled()
+        self._budget.tick()
         self.rsu_app.tick(comm, t)
         self.vehicle_app.tick(comm, t)
 
     def receive(self, delivered: Delivered, comm: Any, t: float) -> None:
         """Handle what the comm backend delivered by ``t`` (s): the vehicles' side, then the RSUs'."""
         msgs, events = delivered.messages, delivered.events
-        if self._budget is not None:
-            self._budget -= msgs.size
-            if self._budget <= 0:
-                self._budget = None
-                load_compiled()
+        self._budget.handed(msgs.size)
         kernels = compiled()
         if kernels is None:
             self.vehicle_app.receive(msgs, events, comm, t)

@@ -298,6 +298,34 @@ def _search_to(
 
 
 @njit(cache=True)
+def _store(buf, used, back, h, j, start, lengths):  # pragma: no cover - compiled
+    """Append route ``j`` (``back[h]`` .. ``back[0]``, origin first) to ``buf``, grown when full; return ``(buf, used)``."""
+    ln = h + 1
+    if used + ln > buf.size:
+        grown = np.empty(max(2 * buf.size, used + ln), np.int32)
+        grown[:used] = buf[:used]
+        buf = grown
+    for m in range(ln):
+        buf[used + m] = back[h - m]
+    start[j] = used
+    lengths[j] = ln
+    return buf, used + ln
+
+
+@njit(cache=True)
+def _flatten(buf, used, start, lengths):  # pragma: no cover - compiled
+    """The routes stored in ``buf`` in vehicle order, one after the other."""
+    flat = np.empty(used, np.int32)
+    p = 0
+    for j in range(lengths.size):
+        s = start[j]
+        for m in range(lengths[j]):
+            flat[p] = buf[s + m]
+            p += 1
+    return flat
+
+
+@njit(cache=True)
 def _guided(indptr, indices, weights, origins, destinations, ex, ey):  # pragma: no cover - compiled
     """:func:`routes` with each search bounded by the edges' ends (see :func:`routes`)."""
     n = indptr.size - 1
@@ -341,27 +369,10 @@ def _guided(indptr, indices, weights, origins, destinations, ex, ey):  # pragma:
             for q in range(nt):
                 dist[touched[q]] = np.inf
                 pred[touched[q]] = _NONE
-        ln = h + 1
         for q in range(i, e):
-            j = order[q]
-            if used + ln > buf.size:
-                grown = np.empty(max(2 * buf.size, used + ln), np.int32)
-                grown[:used] = buf[:used]
-                buf = grown
-            for m in range(ln):
-                buf[used + m] = back[h - m]
-            start[j] = used
-            lengths[j] = ln
-            used += ln
+            buf, used = _store(buf, used, back, h, order[q], start, lengths)
         i = e
-    flat = np.empty(used, np.int32)
-    p = 0
-    for j in range(k):
-        s = start[j]
-        for m in range(lengths[j]):
-            flat[p] = buf[s + m]
-            p += 1
-    return flat, lengths
+    return _flatten(buf, used, start, lengths), lengths
 
 
 @njit(cache=True)
@@ -435,22 +446,6 @@ def routes(indptr, indices, weights, origins, destinations, ex, ey):  # pragma: 
                     raise ValueError("routes() asked for an unreachable destination")
                 h += 1
                 back[h] = cur
-            ln = h + 1
-            if used + ln > buf.size:
-                grown = np.empty(max(2 * buf.size, used + ln), np.int32)
-                grown[:used] = buf[:used]
-                buf = grown
-            for m in range(ln):
-                buf[used + m] = back[h - m]
-            start[j] = used
-            lengths[j] = ln
-            used += ln
+            buf, used = _store(buf, used, back, h, j, start, lengths)
         i = e
-    flat = np.empty(used, np.int32)
-    p = 0
-    for j in range(k):
-        s = start[j]
-        for m in range(lengths[j]):
-            flat[p] = buf[s + m]
-            p += 1
-    return flat, lengths
+    return _flatten(buf, used, start, lengths), lengths

@@ -34,7 +34,7 @@ from ..errors import ConfigError
 from ..params import V2IParams
 from .base import EVENT_DTYPE, MESSAGE_DTYPE, VEHICLE_BASE, CommStats, Delivered, Event
 from .connections import CLOSED, OPEN, OPENING, ConnectionTable
-from .nodes import NodePositions
+from .nodes import DENSE_CELLS, NodePositions
 from .pending import BROADCAST, SEND, UNICAST, PendingRows, copy_rows, join, split, time_order
 from .propagation import Propagation, PropagationParams
 
@@ -233,10 +233,14 @@ class IdealComm:
             rows, todo = kernels.sender_rows(ids, msgs["src"], self._nb_count)
             if todo:
                 todo = kernels.receivers_todo(rows, self._nb_count, self._rsu_rows())
-                rw = self.range_m * (1 + 1e-9) + 1e-9  # neighbours.near_within's candidates, then its test
-                k, j, dx, dy = kernels.near_dxy(np.ascontiguousarray(self.nodes.xy), todo, rw * rw)
+                if todo.size * ids.size <= DENSE_CELLS:
+                    rw = self.range_m * (1 + 1e-9) + 1e-9  # neighbours.near_within's candidates, then its test
+                    k, j, dx, dy = kernels.near_dxy(np.ascontiguousarray(self.nodes.xy), todo, rw * rw)
+                    d = np.hypot(dx, dy)
+                else:  # a scan of every node per sender is quadratic: the k-d tree's pairs, order and distances
+                    k, j, d = self.nodes.within(todo, self.range_m)
                 self._nb_rows = kernels.keep_receivers(
-                    k, j, np.hypot(dx, dy), self.range_m, todo, self._nb_count, self._nb_start, self._nb_rows
+                    k, j, d, self.range_m, todo, self._nb_count, self._nb_start, self._nb_rows
                 )
             out, heard = kernels.broadcast_rows(msgs, rows, tau, ids, self._nb_count, self._nb_start, self._nb_rows)
             self._stats.udp_received += out.size

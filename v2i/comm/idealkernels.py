@@ -16,19 +16,14 @@ from numba import njit
 
 # The candidates of NodePositions.within(compiled=True) and their coordinate differences, whose
 # np.hypot keep_receivers tests: neighbours.near_within's steps, with the receivers kept per sender.
+from ..sortedsearch import lower_bound
 from .neighbours import _near_dxy as near_dxy  # noqa: F401
 
 
 @njit(cache=True)
 def _row_of(ids, x):  # pragma: no cover - compiled
     """Row of ``x`` in the sorted ``ids``, or -1 when absent."""
-    lo, hi = 0, ids.size
-    while lo < hi:
-        mid = (lo + hi) >> 1
-        if ids[mid] < x:
-            lo = mid + 1
-        else:
-            hi = mid
+    lo = lower_bound(ids, x)
     return lo if lo < ids.size and ids[lo] == x else -1
 
 

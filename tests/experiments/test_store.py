@@ -55,9 +55,9 @@ def test_row_keeps_configuration_parameters_and_provenance(tmp_path):
     assert row["config"] == cfg.to_dict()
     assert RunConfig.from_dict(row["config"]) == cfg
     assert row["params"]["d_min"] == 80.0 and row["params"]["alpha"] == 2.0  # the full set, defaults included
-    for key in ("v2i", "git_commit", "sumo", "numpy", "python", "platform"):
+    for key in ("v2i", "git_commit", "sumo", "numpy", "numpy_simd", "numba", "blas", "python", "platform"):
         assert key in row["provenance"]
-    assert row["provenance"]["sumo"]
+    assert row["provenance"]["sumo"] and row["provenance"]["numba"]
 
 
 def test_records_columns_parameters_first_then_run_keys(tmp_path):

@@ -220,3 +220,23 @@ def test_bad_store_fails_before_any_run(tmp_path, tiny_experiment):
     with pytest.raises(IncompatibleStore):
         run_sweep(tiny_experiment, junk, runner=runner, executor="sequential", progress=False)
     assert not marker.exists()
+
+
+def test_provenance_names_what_the_last_bits_depend_on(monkeypatch):
+    from v2i.experiments import sweep
+
+    assert sweep.numpy_simd()  # the targets numpy dispatches to, "baseline" or "?"
+    lib = sweep.blas_library()
+    assert lib == "?" or lib.split()[0] in {"openblas", "mkl", "blis", "accelerate", "flexiblas"}
+    # numpy versions without the names np.show_runtime reads: said, not guessed
+    import builtins
+
+    real_import = builtins.__import__
+
+    def no_cpu_names(name, *args, **kwargs):
+        if name == "numpy._core._multiarray_umath":
+            raise ImportError(name)
+        return real_import(name, *args, **kwargs)
+
+    monkeypatch.setattr(builtins, "__import__", no_cpu_names)
+    assert sweep.numpy_simd() == "?"

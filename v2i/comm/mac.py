@@ -45,6 +45,7 @@ import math
 import numpy as np
 
 from .. import validate as v
+from ..blas import one_thread
 from ..errors import ConfigError
 from . import phy
 
@@ -199,20 +200,22 @@ def finite_load_fixed_point(
     # Plain iteration while it moves p steadily one way (light load: a few steps); damped by half
     # from the first step that turns back or grows, which keeps it from oscillating at high load.
     damped, last = False, None
-    for _ in range(iterations):
-        p_old = p
-        log1m = np.log1p(-np.minimum(tau, 1 - 1e-12))
-        s = np.bincount(pair_i, weights=log1m[pair_j], minlength=n) if pair_i.size else np.zeros(n)
-        p_new = 1.0 - np.exp(s)
-        if not damped:
-            move = p_new - p_old
-            if last is not None and (np.dot(move, last) < 0 or np.dot(move, move) > np.dot(last, last)):
-                damped = True
-            last = move
-        p = 0.5 * p + 0.5 * p_new if damped else p_new
-        slot, service, rho, tau = respond(p)
-        if np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
-            break
+    # The damping's dot products on one BLAS thread: their sums do not depend on the thread count.
+    with one_thread(n):
+        for _ in range(iterations):
+            p_old = p
+            log1m = np.log1p(-np.minimum(tau, 1 - 1e-12))
+            s = np.bincount(pair_i, weights=log1m[pair_j], minlength=n) if pair_i.size else np.zeros(n)
+            p_new = 1.0 - np.exp(s)
+            if not damped:
+                move = p_new - p_old
+                if last is not None and (np.dot(move, last) < 0 or np.dot(move, move) > np.dot(last, last)):
+                    damped = True
+                last = move
+            p = 0.5 * p + 0.5 * p_new if damped else p_new
+            slot, service, rho, tau = respond(p)
+            if np.max(np.abs(p - p_old), initial=0.0) < 1e-6:
+                break
     return _solution(tau, p, slot, rho, service)
 
 
@@ -258,7 +261,9 @@ def solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterati
     the dot products that decide the damping stay ``np.dot``. An iteration
     computes only what the next one reads (``tau`` of the stations that
     offer frames); the response of every station to the solution is
-    computed once, when ``answer`` is asked for.
+    computed once, when ``answer`` is asked for. The dot products run on
+    one BLAS thread (:func:`~v2i.blas.one_thread`): their sums, and so the
+    damping, do not depend on the machine's thread count.
 
     Returns
     -------
@@ -290,23 +295,24 @@ def solve_graph(rate_hz, act, place, ptr, nbr, w, m, t_busy_s, attempts, iterati
     mk.respond_active(p, pm, np.power(base, m, out=pw), *respond_args)
     spare_p, move, last = np.empty(n), np.empty(n), None
     damped, mm_last = False, 0.0
-    for k in range(iterations):
-        p_old, p = p, spare_p
-        e = np.exp(mk.neighbour_sum(ptr, nbr, np.log1p(arg, out=lg), s), out=s)
-        moved = mk.step(e, p_old, damped, move, p, act, pm, base)
-        if not damped:
-            # np.dot(last, last) is the previous iteration's np.dot(move, move): the same call on the same values.
-            mm = np.dot(move, move)
-            if last is not None and (np.dot(move, last) < 0 or mm > mm_last):
-                damped = True
-                moved = mk.step(e, p_old, True, move, p, act, pm, base)
-            if last is None:
-                last = np.empty(n)
-            last, move, mm_last = move, last, mm
-        spare_p = p_old
-        if moved < 1e-6 or k == iterations - 1:  # the last iterate: no response needed for another one
-            break
-        mk.respond_active(p, pm, np.power(base, m, out=pw), *respond_args)
+    with one_thread(n):  # the dot products' sums must not depend on the BLAS thread count
+        for k in range(iterations):
+            p_old, p = p, spare_p
+            e = np.exp(mk.neighbour_sum(ptr, nbr, np.log1p(arg, out=lg), s), out=s)
+            moved = mk.step(e, p_old, damped, move, p, act, pm, base)
+            if not damped:
+                # np.dot(last, last) is the previous iteration's np.dot(move, move): the same call on the same values.
+                mm = np.dot(move, move)
+                if last is not None and (np.dot(move, last) < 0 or mm > mm_last):
+                    damped = True
+                    moved = mk.step(e, p_old, True, move, p, act, pm, base)
+                if last is None:
+                    last = np.empty(n)
+                last, move, mm_last = move, last, mm
+            spare_p = p_old
+            if moved < 1e-6 or k == iterations - 1:  # the last iterate: no response needed for another one
+                break
+            mk.respond_active(p, pm, np.power(base, m, out=pw), *respond_args)
     if not answer:
         return None, p
     out = np.empty((5, n))

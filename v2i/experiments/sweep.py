@@ -124,11 +124,39 @@ def provenance() -> dict[str, Any]:
         "git_commit": git_commit(),
         "sumo": _version("eclipse-sumo") or _version("libsumo"),
         "numpy": numpy.__version__,
+        "numpy_simd": numpy_simd(),
+        "numba": _version("numba"),
+        "blas": blas_library(),
         "python": platform.python_version(),
         "platform": platform.platform(),
         "machine": platform.machine(),
         "hostname": platform.node(),
     }
+
+
+def numpy_simd() -> str:
+    """The SIMD targets numpy dispatches to on this CPU (e.g. ``X86_V3 X86_V4``), ``?`` if it does not say.
+
+    numpy's float64 ``exp``, ``log1p``, ``power`` ... have their own
+    implementations on some targets (AVX-512 on x86), so the last bits of
+    their results, and of a run's float summaries, depend on them
+    (docs/reproducibility.md).
+    """
+    try:  # the names np.show_runtime reads
+        from numpy._core._multiarray_umath import __cpu_dispatch__, __cpu_features__
+    except ImportError:
+        return "?"
+    return " ".join(f for f in __cpu_dispatch__ if __cpu_features__.get(f)) or "baseline"
+
+
+def blas_library() -> str:
+    """The BLAS of numpy as threadpoolctl sees it (e.g. ``openblas 0.3.31 SkylakeX``): its kernels' sums differ by CPU."""
+    from threadpoolctl import threadpool_info
+
+    for lib in threadpool_info():
+        if lib.get("user_api") == "blas":
+            return " ".join(str(lib.get(k)) for k in ("internal_api", "version", "architecture") if lib.get(k))
+    return "?"
 
 
 # -- the sweep --------------------------------------------------------------------

@@ -42,9 +42,12 @@ def enabled() -> bool:
 
 #: Short runs whose kernels every worker should find loaded:
 #: the automaton with the statistical radio, the paper protocol and the
-#: election; the same with broadcast safety messages; the fixed cycle.
+#: election; the same on the ideal channel (its own kernels, which run
+#: where numba is loaded); the same with broadcast safety messages; the
+#: fixed cycle.
 WARM_RUNS = (
     dict(scenario="grid", traffic="ca", comm="statistical", controller="election", penetration=0.8, duration=20.0),
+    dict(scenario="grid", traffic="ca", comm="ideal", controller="election", penetration=0.8, duration=10.0),
     dict(
         scenario="single-junction",
         traffic="ca",

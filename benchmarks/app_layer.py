@@ -93,12 +93,22 @@ class _Comm:
         return self._call("update_positions", ())
 
 
+class _CommDue(_Comm):
+    """The recorded comm backend of a radio with ``next_due`` (the loop asks it before each advance)."""
+
+    def next_due(self, *args):
+        return self._call("next_due", args)
+
+
 def record(cfg: RunConfig):
     """Run ``cfg``; the comm calls (name, arguments, answer), the vehicle states, the elections and onsets."""
     sim = make_simulation(cfg)
     log, states = [], []
     comm = sim.comm
-    for name in ("broadcast", "send", "unicast", "connect", "close", "advance", "update_positions"):
+    names = ["broadcast", "send", "unicast", "connect", "close", "advance", "update_positions"]
+    if callable(getattr(comm, "next_due", None)):  # the loop's bound on empty advances, recorded with them
+        names.append("next_due")
+    for name in names:
         f = getattr(comm, name)
 
         def wrapped(*args, _f=f, _name=name):
@@ -129,7 +139,8 @@ def replay(cfg: RunConfig, log, states, elections, onsets) -> float:
     t0 = float(sim.traffic.time)
     sim.traffic.close()
     sim.traffic = _Traffic(states, t0)
-    sim.comm = sim._link = _Comm(log)
+    recorded = _CommDue if any(name == "next_due" for name, _, _ in log) else _Comm
+    sim.comm = sim._link = recorded(log)
     start = time.process_time()
     while sim.time < sim.scenario.duration - 1e-9:
         sim.step()

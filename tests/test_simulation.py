@@ -271,3 +271,65 @@ def test_reading_only_what_the_controllers_read_changes_no_result(traffic):
 
     assert run("maxpressure") == run(ReadsAllMaxPressure)
     assert run("gapout") == run(ReadsAllGapOut)
+
+
+class _Counted:
+    """A comm backend recorded: its ``advance`` calls and what each one delivered."""
+
+    def __init__(self, advance):
+        self._advance, self.calls, self.delivered = advance, 0, []
+
+    def advance(self, until):
+        d = self._advance(until)
+        self.calls += 1
+        if d.messages.size or d.events.size:
+            self.delivered.append((until, d.messages.tobytes(), d.events.tobytes()))
+        return d
+
+
+@pytest.mark.parametrize("protocol", ["paper", "bsm"])
+def test_skipping_the_empty_pumps_delivers_the_same(protocol, monkeypatch):
+    """With the statistical model's ``next_due`` the loop calls ``advance`` less, and gets the same deliveries."""
+    from v2i.scenarios import manhattan_grid
+    from v2i import simulation
+
+    def run(skip):
+        if not skip:
+            monkeypatch.setattr(simulation, "next_due_of", lambda comm: None)  # every advance called
+        sim = Simulation(
+            manhattan_grid(penetration=0.8, duration=60), traffic="ca", comm="statistical", seed=3, protocol=protocol
+        )
+        rec = _Counted(sim.comm.advance)
+        sim.comm.advance = rec.advance  # an instance attribute: next_due_of would refuse the bound, so
+        sim.comm.next_due = sim.comm.next_due  # the bound is set beside it (what a wrapper keeping it does)
+        r = sim.run()
+        monkeypatch.undo()
+        return _comparable(r), rec
+
+    (a, ra), (b, rb) = run(True), run(False)
+    assert a == b
+    assert ra.delivered == rb.delivered and len(ra.delivered) > 50
+    assert ra.calls < 0.6 * rb.calls
+
+
+class _Model:
+    def advance(self, until):
+        return None
+
+    def next_due(self):
+        return 1.0
+
+
+def test_the_bound_is_used_only_where_it_speaks_for_advance():
+    from v2i.simulation import next_due_of
+
+    m = _Model()
+    assert next_due_of(m) == m.next_due
+    assert next_due_of(object()) is None
+    lossy = type("Lossy", (_Model,), {"advance": lambda self, until: None})()  # its own advance, no bound
+    assert next_due_of(lossy) is None
+    w = _Model()
+    w.advance = lambda until: None  # a wrapper of the instance's advance
+    assert next_due_of(w) is None
+    w.next_due = lambda: 0.0
+    assert next_due_of(w) == w.next_due

@@ -217,6 +217,7 @@ class Simulation:
         for k, h in enumerate(self.heads):
             h.bind(self._heads_due, k)
         self._head_changed = set(range(len(self.heads)))
+        self._due_comm = self._next_due = None  # see _pump
         self._vs = None
         self._observe()
         self.elections = 0
@@ -565,9 +566,21 @@ class Simulation:
         return self._native_onsets[k] if k in self._native_onsets else self.heads[k].onsets
 
     def _pump(self, tau: float, rounds: int = 4) -> None:
-        """Handle what the channel delivered by ``tau``, and the answers it causes at once."""
+        """Handle what the channel delivered by ``tau``, and the answers it causes at once.
+
+        A backend whose ``next_due()`` is above ``tau`` has nothing to deliver or
+        do by then (most calls): its ``advance`` is not called. The fault
+        injector adds malformed messages of its own at its ``deliver``, so with
+        faults every round asks the backend.
+        """
+        comm = self.comm
+        if comm is not self._due_comm:  # the backend is looked at once (a benchmark may swap it)
+            self._due_comm, self._next_due = comm, next_due_of(comm)
+        next_due = self._next_due if self.faults is None else None
         for _ in range(rounds):
-            d = self.comm.advance(tau)
+            if next_due is not None and tau < next_due():
+                return
+            d = comm.advance(tau)
             if self.faults is not None:
                 d = self.faults.deliver(d, tau)
             if d.messages.size == 0 and d.events.size == 0:
@@ -889,6 +902,26 @@ def protocol_reads(protocol: Any) -> frozenset[str] | None:
             f"(columns: {', '.join(sorted(VEHICLE_COLUMNS))})"
         )
     return reads
+
+
+def next_due_of(comm: Any):
+    """``comm.next_due`` when it speaks for ``comm.advance``, else None (every ``advance`` is called).
+
+    The bound is optional (:class:`~v2i.comm.base.CommBackend`). It is trusted
+    only where the class, or the instance, that defines ``advance`` defines
+    ``next_due`` too: a subclass or a wrapper that changes ``advance`` (losses
+    drawn per call, a recorder) without its own bound gets every call.
+    """
+    f = getattr(comm, "next_due", None)
+    if not callable(f):
+        return None
+    own = getattr(comm, "__dict__", {})
+    if "advance" in own or "next_due" in own:
+        return f if "advance" in own and "next_due" in own else None
+    mro = type(comm).__mro__
+    advance_at = next((c for c in mro if "advance" in vars(c)), None)
+    bound_at = next((c for c in mro if "next_due" in vars(c)), None)
+    return f if advance_at is bound_at else None
 
 
 def _column(parts: list) -> np.ndarray:

@@ -135,3 +135,33 @@ def test_pairs_within_finds_every_pair_once(n, half_width):
     want = {(int(i), int(j)) for i, j in zip(*np.nonzero(np.triu(d <= r, k=1)))}
     assert len(got) == len(want)
     assert {(min(i, j), max(i, j)) for i, j in got.tolist()} == want
+
+
+@pytest.mark.parametrize("protocol", ["paper", "bsm"])
+def test_an_advance_below_next_due_delivers_and_changes_nothing(protocol, monkeypatch):
+    """Every advance of a closed loop (none skipped): below the bound, nothing delivered and the state as it was."""
+    import copy
+
+    from v2i import simulation
+    from v2i.scenarios import manhattan_grid
+
+    real = Statistical80211p.advance
+    below = []
+
+    def advance(self, until):
+        bound = self.next_due()
+        before = copy.deepcopy(self._stats)
+        d = real(self, until)
+        if until < bound:
+            below.append(until)
+            assert d.messages.size == 0 and d.events.size == 0
+            assert self.next_due() == bound and self._stats == before
+        else:
+            assert bound <= until
+        return d
+
+    monkeypatch.setattr(simulation, "next_due_of", lambda comm: None)  # the loop calls every advance
+    monkeypatch.setattr(Statistical80211p, "advance", advance)
+    sc = manhattan_grid(penetration=0.8, duration=30)
+    simulation.Simulation(sc, traffic="ca", comm="statistical", seed=2, protocol=protocol).run()
+    assert len(below) > 50

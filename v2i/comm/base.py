@@ -124,6 +124,14 @@ class CommBackend(Protocol):
     collect what has arrived by ``t'``. Rows of the send methods may carry a
     ``sent`` later than ``t`` (see the module docstring: they are handed to
     the stack at ``max(t, sent)``).
+
+    Optional: a backend may define ``next_due() -> float`` (s), a time such
+    that ``advance(until)`` for every ``until`` below it delivers nothing and
+    changes nothing (no hand-over, no draw, no counter). The Simulation then
+    skips the calls it knows to be empty; a backend without it, or one whose
+    ``advance`` is overridden by a subclass or an instance attribute that does
+    not define ``next_due`` too, gets every call. It is not a member of this
+    Protocol, so backends written without it still satisfy ``isinstance``.
     """
 
     name: str

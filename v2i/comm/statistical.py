@@ -1058,6 +1058,25 @@ class Statistical80211p(RadioModel):
         st.udp_received += u.size - lost
         return Delivered(msgs, events)
 
+    def next_due(self) -> float:
+        """s: :meth:`advance` of any ``until`` below this delivers nothing and changes nothing.
+
+        The earliest of what an advance would act on: rows waiting for their
+        hand-over time, handshake and segment retransmissions, connection
+        events, datagrams and the in-order pool's wake-up. Frame exchanges
+        queued for the instant's batch are drawn by an advance past their
+        time only (see :meth:`_due`), hence the next float after theirs.
+        """
+        return min(
+            self._app.min_tau,
+            self._hs.min_key,
+            self._retx.min_key,
+            self._ev.min_key,
+            self._udp.min_key,
+            self._pool_wake,
+            math.nextafter(self._q_min, math.inf),
+        )
+
     def stats(self) -> CommStats:
         """Counters of the run so far (messages, bytes, delays in s, connections, model-specific extras)."""
         self._flush()

@@ -860,3 +860,14 @@ def test_deliver_is_events_release_and_deliveries(seed):
         for w, g in zip(want, got):
             assert (w.tobytes() == g.tobytes() and w.dtype == g.dtype) if isinstance(w, np.ndarray) else w == g
         assert np.array_equal(s1, s2) and np.array_equal(e1, e2) and np.array_equal(l1, l2)
+        if not release:  # the advance without a release: deliver_datagrams, the same rows and table
+            s3 = state.copy()
+            alone = sk.deliver_datagrams(ev, u, s3, *codes, ids)
+            assert len(alone) == 5
+            for w, g in zip(got[:5], alone):
+                assert (w.tobytes() == g.tobytes() and w.dtype == g.dtype) if isinstance(w, np.ndarray) else w == g
+            assert np.array_equal(s2, s3)
+    empty = sk.deliver_datagrams(ev[:0], u[:0], state.copy(), *codes, ids)
+    assert (
+        empty[0].size == empty[3].size == 0 and empty[3].dtype == MESSAGE_DTYPE and empty[1:3] + empty[4:] == (0, 0, 0)
+    )

@@ -1028,32 +1028,36 @@ class Statistical80211p(RadioModel):
         # TCP: in-order release (head-of-line blocking). Segments held behind a missing one stay held
         # until a new segment arrives (or a connection breaks): _pool_wake is the earliest time anything
         # in the pool can change.
-        release = self._pool_wake <= until
-        if release:
-            pool = self._pool.take()
-            p_msg, p_seg = pool["msg"], pool["seg"]
-        else:
-            p_msg, p_seg = _NO_MSG, _NO_SEG
+        cn = self.conns
+        st = self._stats
+        if self._pool_wake > until:  # no in-order release: the events and datagrams alone (most calls)
+            events, n_est, n_failed, msgs, lost = sk.deliver_datagrams(
+                ev, u, cn.state, int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED, cn.src, cn.dst,
+                self.nodes.ids,
+            )  # fmt: skip
+            st.connections_established += n_est
+            st.connections_failed += n_failed
+            st.dropped += lost
+            st.udp_received += u.size - lost
+            return Delivered(msgs, events)
+        pool = self._pool.take()
         # The events applied to the table, the release, and the datagrams to nodes gone meanwhile
         # dropped, the rest by reception time (stable), in one compiled call.
-        cn = self.conns
         (events, n_est, n_failed, msgs, lost,
          delay, h_msg, h_seg, h_lo, h_hi, wake, dead, absent, rsu_bytes, n_tcp) = sk.deliver(
-            ev, u, p_msg, p_seg, release,
+            ev, u, pool["msg"], pool["seg"], True,
             cn.state, int(Event.ESTABLISHED), int(Event.FAILED), OPENING, OPEN, CLOSED, cn.src, cn.dst,
             self.nodes.ids, self._broken, self._next_exp.ravel(), self._last_rel.ravel(), until, VEHICLE_BASE,
         )  # fmt: skip
-        st = self._stats
         st.connections_established += n_est
         st.connections_failed += n_failed
-        if release:
-            st.dropped += dead + absent
-            if h_msg.size:
-                self._pool.put(h_msg, h_seg, lo=h_lo, hi=h_hi)
-            self._pool_wake = wake
-            st.tcp_delivered += n_tcp
-            st.tcp_delay_sum += float(_SUM(delay))
-            st.tcp_bytes_received_by_rsus += rsu_bytes
+        st.dropped += dead + absent
+        if h_msg.size:
+            self._pool.put(h_msg, h_seg, lo=h_lo, hi=h_hi)
+        self._pool_wake = wake
+        st.tcp_delivered += n_tcp
+        st.tcp_delay_sum += float(_SUM(delay))
+        st.tcp_bytes_received_by_rsus += rsu_bytes
         st.dropped += lost
         st.udp_received += u.size - lost
         return Delivered(msgs, events)

@@ -1405,3 +1405,18 @@ def deliver(  # noqa: PLR0913
         events, n_est, n_failed, msgs, lost,
         delay, h_msg, h_seg, h_lo, h_hi, wake, dead, absent, rsu_bytes, out.size,
     )  # fmt: skip
+
+
+@njit(cache=True)
+def deliver_datagrams(ev, u, state, established, failed, opening, open_state, closed, c_src, c_dst, ids):  # noqa: PLR0913  # pragma: no cover
+    """:func:`deliver` of an ``advance`` that releases nothing from the in-order pool, in one pass.
+
+    Returns ``(events, connections established, connections failed,
+    messages, datagrams dropped)``: the same rows as :func:`deliver` with
+    ``release`` false, without its empty arrays of the release.
+    """
+    events, n_est, n_failed = event_records(ev, state, established, failed, opening, open_state, closed, c_src, c_dst)
+    if u.size == 0:
+        return events, n_est, n_failed, np.empty(0, MESSAGE_DTYPE), 0
+    msgs, lost = deliveries(ids, u, u[:0])
+    return events, n_est, n_failed, msgs, lost

@@ -119,6 +119,31 @@ def test_pending_rows_with_a_compiled_order():
         assert op == SEND and tau.tolist() == [1.0, 1.0, 2.0, 3.0] and m["src"].tolist() == [1, 3, 2, 0]
 
 
+@pytest.mark.parametrize("seed", range(4))
+def test_pending_rows_with_a_compiled_sort_take_the_same_rows(seed):
+    """``sort`` (the order and both takes in one compiled call) against ``order`` and numpy's takes."""
+    from v2i.comm import statkernels as sk
+
+    rng = np.random.default_rng(seed)
+    a, b = PendingRows(sk.time_order), PendingRows(sk.time_order, sort=sk.time_sorted)
+    for step in range(30):
+        for _ in range(int(rng.integers(0, 3))):
+            op, n = int(rng.integers(0, 3)), int(rng.integers(1, 12))
+            rows = _rows(n, step)
+            rows["dst"] = rng.integers(0, 100, n)
+            tau = step + np.round(rng.uniform(0, 2, n), 1)  # ties, and rows in order now and then
+            if rng.random() < 0.3:
+                tau.sort()
+            a.add(op, rows, tau)
+            b.add(op, rows, tau)
+        ta, tb = a.take(step + 0.5), b.take(step + 0.5)
+        assert len(ta) == len(tb)
+        for (op1, m1, t1), (op2, m2, t2) in zip(ta, tb):
+            assert op1 == op2 and m1.tobytes() == m2.tobytes() and m1.dtype == m2.dtype
+            assert t1.tobytes() == t2.tobytes()
+        assert a.min_tau == b.min_tau
+
+
 @pytest.mark.parametrize("compiled", [False, True])
 @pytest.mark.parametrize("seed", range(5))
 def test_row_pool_take_due_is_the_joined_rows_masked(seed, compiled):

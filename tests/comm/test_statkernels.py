@@ -871,3 +871,17 @@ def test_deliver_is_events_release_and_deliveries(seed):
     assert (
         empty[0].size == empty[3].size == 0 and empty[3].dtype == MESSAGE_DTYPE and empty[1:3] + empty[4:] == (0, 0, 0)
     )
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_time_sorted_is_time_order_taken(seed):
+    rng = np.random.default_rng(seed)
+    for n in (0, 1, 2, 7, 40):
+        msgs = _messages(rng, n)
+        tau = np.round(rng.uniform(0, 2, n), 1)  # ties: the stable order keeps their row order
+        for t in (tau, np.sort(tau)):
+            order = sk.time_order(t)
+            want_m, want_t = (msgs.take(order), t.take(order)) if order.size else (msgs, t)
+            got_m, got_t = sk.time_sorted(msgs, t)
+            assert got_m.dtype == msgs.dtype and got_m.tobytes() == want_m.tobytes()
+            assert got_t.tobytes() == want_t.tobytes()

@@ -270,11 +270,16 @@ class PendingRows:
         :func:`time_order` by default (a compiled one gives the same order).
     split : callable, optional
         The pools' ``split`` (:class:`RowPool`).
+    sort : callable, optional
+        ``sort(rows, t)``: the rows and their hand-over times ``t`` (s) in the
+        stable order of ``t`` (a compiled one does the order and the two
+        ``take`` in one call); ``order`` and ``take`` when not given.
     """
 
-    def __init__(self, order=None, split=None) -> None:
+    def __init__(self, order=None, split=None, sort=None) -> None:
         self._pools = [RowPool("tau", split, msg=MESSAGE_DTYPE, tau=float) for _ in (BROADCAST, UNICAST, SEND)]
         self._order = order or time_order
+        self._sort = sort
         self.min_tau = math.inf
         """s, earliest hand-over time waiting (inf: none): lets callers skip :meth:`take`."""
 
@@ -305,9 +310,12 @@ class PendingRows:
                 continue
             cols = pool.take_due(until)
             mo, to = cols["msg"], cols["tau"]
-            order = self._order(to)
-            if order is not None and order.size:
-                mo, to = mo.take(order), to.take(order)
+            if self._sort is not None:
+                mo, to = self._sort(mo, to)
+            else:
+                order = self._order(to)
+                if order is not None and order.size:
+                    mo, to = mo.take(order), to.take(order)
             out.append((op, mo, to))
         self.min_tau = min(p.min_key for p in self._pools)
         return out

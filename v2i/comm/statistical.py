@@ -129,6 +129,11 @@ def _time_order(t: np.ndarray) -> np.ndarray:
     return sk.time_order(t)
 
 
+def _time_sorted(msgs: np.ndarray, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`~v2i.comm.statkernels.time_sorted` (rows and times in the stable order of ``t``)."""
+    return sk.time_sorted(msgs, t)
+
+
 def pairs_within(xy: np.ndarray, r: float, compiled: bool = True) -> np.ndarray:
     """Pairs of points at most ``r`` (m) apart, each once as ``(i, j)`` with ``i != j``; shape (k, 2).
 
@@ -285,7 +290,8 @@ class Statistical80211p(RadioModel):
         self._hs = RowPool("hs.due", _split_part, hs=HANDSHAKE_DTYPE)
         # Connection events as EVENT_DTYPE rows whose ends are filled when they are handed over.
         self._ev = RowPool("ev.t", _split_part, ev=EVENT_DTYPE)
-        self._app = PendingRows(_time_order, _split_part)  # application rows waiting for their hand-over time
+        # Application rows waiting for their hand-over time, sorted by it when taken in one compiled call.
+        self._app = PendingRows(_time_order, _split_part, _time_sorted)
         # Frame exchanges handed over but not drawn yet (see _flush), by kind, and their earliest time.
         self._q: dict[str, list[tuple]] = {"bc": [], "uc": [], "hs": [], "seg": []}
         self._q_min = math.inf

@@ -457,8 +457,8 @@ def test_live_rows():
     assert sk.live_rows(conn[:0], due[:0], broken, state, -1)[1] == np.inf
 
 
-def test_broadcast_rows_and_present_rows():
-    rng = np.random.default_rng(11)
+def _broadcast_inputs(rng):
+    """A batch of 8 broadcasts among 20 nodes, 3 candidate receivers each: what broadcast_rows draws from."""
     nm, n_nodes = 8, 20
     ids = np.sort(rng.choice(10**6, n_nodes, replace=False)).astype(np.int64)
     s_idx = rng.permutation(n_nodes)[:nm]
@@ -467,6 +467,12 @@ def test_broadcast_rows_and_present_rows():
     q, hid = rng.random(mi.size), rng.random(mi.size) * 0.3
     per = (rng.random(nm) * 0.2, rng.uniform(0, 1e-4, nm), rng.uniform(1, 3, nm), rng.uniform(1e-4, 5e-4, nm))
     u, at = rng.random(2 * nm + 2 * mi.size), rng.uniform(0, 1, nm)
+    return nm, n_nodes, ids, s_idx, mi, ri, q, hid, per, u, at
+
+
+def test_broadcast_rows_and_present_rows():
+    rng = np.random.default_rng(11)
+    nm, n_nodes, ids, s_idx, mi, ri, q, hid, per, u, at = _broadcast_inputs(rng)
     f1, f2 = np.zeros(n_nodes), np.zeros(n_nodes)
     rows, rcv, recv, nclash, nheard = sk.broadcast_outcome(u, at, s_idx, mi, ri, q, hid, *per, 16.0, phy.SLOT_S, f1)
     got = sk.broadcast_rows(u, at, s_idx, mi, ri, q, hid, *per, 16.0, phy.SLOT_S, f2, ids)
@@ -706,14 +712,7 @@ def test_close_rows_are_the_numpy_masks():
 
 def test_broadcast_messages_is_broadcast_rows_taken():
     rng = np.random.default_rng(15)
-    nm, n_nodes = 8, 20
-    ids = np.sort(rng.choice(10**6, n_nodes, replace=False)).astype(np.int64)
-    s_idx = rng.permutation(n_nodes)[:nm]
-    mi = np.repeat(np.arange(nm), 3)
-    ri = rng.integers(0, n_nodes, mi.size)
-    q, hid = rng.random(mi.size), rng.random(mi.size) * 0.3
-    per = (rng.random(nm) * 0.2, rng.uniform(0, 1e-4, nm), rng.uniform(1, 3, nm), rng.uniform(1e-4, 5e-4, nm))
-    u, at = rng.random(2 * nm + 2 * mi.size), rng.uniform(0, 1, nm)
+    nm, n_nodes, ids, s_idx, mi, ri, q, hid, per, u, at = _broadcast_inputs(rng)
     msgs = _messages(rng, nm)
     f1, f2 = np.zeros(n_nodes), np.zeros(n_nodes)
     rows, dst, recv, *rest = sk.broadcast_rows(u, at, s_idx, mi, ri, q, hid, *per, 16.0, phy.SLOT_S, f1, ids)

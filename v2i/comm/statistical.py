@@ -773,19 +773,7 @@ class Statistical80211p(RadioModel):
             return
         self._due(t)
         # _defer and _send in one compiled call.
-        cn = self.conns
-        out, seg, n_now, later, tau, lo, hi, invalid, vb, oversize, unusable = sk.send_call(
-            msgs,
-            t,
-            phy.MAX_PAYLOAD_B["tcp"],
-            cn.n,
-            cn.src,
-            cn.dst,
-            cn.state,
-            OPEN,
-            self._next_seq.ravel(),
-            VEHICLE_BASE,
-        )
+        out, seg, n_now, later, tau, lo, hi, invalid, vb, oversize, unusable = sk.send_call(msgs, t, *self._tcp_table())
         st = self._stats
         st.dropped += invalid + oversize + unusable
         if later.size:
@@ -795,6 +783,11 @@ class Statistical80211p(RadioModel):
         st.extra["oversize"] += oversize
         if out.size:
             self._queue("seg", (out, seg), t)
+
+    def _tcp_table(self) -> tuple:
+        """What a send checks and numbers segments against: the payload limit, the connection table, the sequence numbers."""
+        cn = self.conns
+        return phy.MAX_PAYLOAD_B["tcp"], cn.n, cn.src, cn.dst, cn.state, OPEN, self._next_seq.ravel(), VEHICLE_BASE
 
     def _send(self, msgs, at, t0: float = math.nan) -> None:
         """TCP messages handed to the stack at ``at`` (s, one time per row, non-decreasing; empty: ``t0`` for all).
@@ -806,20 +799,7 @@ class Statistical80211p(RadioModel):
             return
         st = self._stats
         st.tcp_sent += msgs.size
-        cn = self.conns
-        out, seg, vb, oversize, unusable = sk.send_batch(
-            msgs,
-            at,
-            t0,
-            phy.MAX_PAYLOAD_B["tcp"],
-            cn.n,
-            cn.src,
-            cn.dst,
-            cn.state,
-            OPEN,
-            self._next_seq.ravel(),
-            VEHICLE_BASE,
-        )
+        out, seg, vb, oversize, unusable = sk.send_batch(msgs, at, t0, *self._tcp_table())
         st.tcp_bytes_sent_by_vehicles += vb
         st.extra["oversize"] += oversize
         st.dropped += oversize + unusable

@@ -228,6 +228,12 @@ def test_provenance_names_what_the_last_bits_depend_on(monkeypatch):
     assert sweep.numpy_simd()  # the targets numpy dispatches to, "baseline" or "?"
     lib = sweep.blas_library()
     assert lib == "?" or lib.split()[0] in {"openblas", "mkl", "blis", "accelerate", "flexiblas"}
+    import scipy.linalg  # noqa: F401  (scipy's own BLAS loaded too: numpy's is the one named)
+    from threadpoolctl import threadpool_info
+
+    numpy_blas = [x for x in threadpool_info() if x["user_api"] == "blas" and "numpy" in x["filepath"]]
+    if numpy_blas:
+        assert sweep.blas_library().split()[1] == str(numpy_blas[0]["version"])
     # numpy versions without the names np.show_runtime reads: said, not guessed
     import builtins
 

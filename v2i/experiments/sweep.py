@@ -150,13 +150,18 @@ def numpy_simd() -> str:
 
 
 def blas_library() -> str:
-    """The BLAS of numpy as threadpoolctl sees it (e.g. ``openblas 0.3.31 SkylakeX``): its kernels' sums differ by CPU."""
+    """The BLAS of numpy as threadpoolctl sees it (e.g. ``openblas 0.3.31 SkylakeX``): its kernels' sums differ by CPU.
+
+    scipy ships a BLAS of its own; numpy's is the one loaded from numpy's
+    package (``numpy.libs``, ``numpy/.dylibs``), else the first listed.
+    """
     from threadpoolctl import threadpool_info
 
-    for lib in threadpool_info():
-        if lib.get("user_api") == "blas":
-            return " ".join(str(lib.get(k)) for k in ("internal_api", "version", "architecture") if lib.get(k))
-    return "?"
+    libs = [lib for lib in threadpool_info() if lib.get("user_api") == "blas"]
+    if not libs:
+        return "?"
+    lib = next((x for x in libs if "numpy" in str(x.get("filepath", ""))), libs[0])
+    return " ".join(str(lib.get(k)) for k in ("internal_api", "version", "architecture") if lib.get(k))
 
 
 # -- the sweep --------------------------------------------------------------------

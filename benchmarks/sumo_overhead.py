@@ -14,6 +14,12 @@ On the Manhattan grid (docs/scenarios.md, 1800 s):
   election run.
 * ``closed_loop_ratio``: the automaton's election run over bare libsumo's
   fixed program (target <= 1.0).
+* ``election_ratio_process``: the same election run with SUMO in its own
+  process (``--param traffic.process=true``, docs/performance.md, "The SUMO
+  backend in its own process"), each step beside the V2I work of its
+  interval; ``process_same_result`` checks its result is the in-process
+  run's. Its CPU is given for both processes (``sumo_elect_process`` and
+  ``sumo_elect_process_child``).
 
 ``--comm`` picks the radio model of the election runs (default ``ideal``;
 ``statistical`` is the closed loop of the paper's set-up).
@@ -35,6 +41,11 @@ import time
 from pathlib import Path
 
 import numpy as np
+
+try:
+    import resource  # the children's CPU time (not on Windows)
+except ImportError:  # pragma: no cover
+    resource = None
 
 from v2i.config import RunConfig
 from v2i.rng import Streams
@@ -89,9 +100,16 @@ def bare_libsumo(seed: int, duration: float, penetration: float, read: str | Non
 
 
 def v2i_run(
-    traffic: str, controller: str, seed: int, duration: float, penetration: float, comm: str = "ideal"
+    traffic: str,
+    controller: str,
+    seed: int,
+    duration: float,
+    penetration: float,
+    comm: str = "ideal",
+    process: bool = False,
 ) -> tuple[float, dict]:
     cfg = RunConfig(
+        params={"traffic.process": "true"} if process else {},
         scenario="grid",
         traffic=traffic,
         comm=comm,
@@ -104,6 +122,22 @@ def v2i_run(
     t0 = time.perf_counter()
     r = run_config(cfg).to_dict()
     return time.perf_counter() - t0, r
+
+
+def _children_cpu() -> float:
+    """s of CPU of this process's children that ended (nan where the platform does not tell)."""
+    if resource is None:
+        return float("nan")
+    u = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return u.ru_utime + u.ru_stime
+
+
+def _without_setting(r: dict) -> dict:
+    """A result without what differs between SUMO in process and in its own: the wall time, the setting."""
+    r = json.loads(json.dumps(r))
+    r.pop("wall_time_s", None)
+    r.get("traffic_extra", {}).pop("process", None)
+    return r
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -132,6 +166,12 @@ def main(argv: list[str] | None = None) -> int:
     bare_getters = best(bare_libsumo, a.seed, a.duration, 0.0, "getters", name="bare_getters")
     sumo_fixed, r_sf = best(v2i_run, "sumo", "fixed", a.seed, a.duration, 0.0, name="sumo_fixed")
     sumo_elect, r_se = best(v2i_run, "sumo", "election", a.seed, a.duration, 0.8, a.comm, name="sumo_elect")
+    child0 = _children_cpu()
+    sumo_proc, r_sp = best(
+        v2i_run, "sumo", "election", a.seed, a.duration, 0.8, a.comm, True, name="sumo_elect_process"
+    )
+    # The children's CPU (each child is waited for at its run's end), per run.
+    cpu["sumo_elect_process_child"] = (_children_cpu() - child0) / max(1, a.repeat)
     ca_fixed, r_cf = best(v2i_run, "ca", "fixed", a.seed, a.duration, 0.0, name="ca_fixed")
     ca_elect, r_ce = best(v2i_run, "ca", "election", a.seed, a.duration, 0.8, a.comm, name="ca_elect")
     out = {
@@ -145,6 +185,9 @@ def main(argv: list[str] | None = None) -> int:
         "bare_libsumo_with_getter_read_s": bare_getters,
         "sumo_fixed_s": sumo_fixed,
         "sumo_election_s": sumo_elect,
+        "sumo_election_process_s": sumo_proc,
+        "election_ratio_process": sumo_proc / bare_elect,
+        "process_same_result": _without_setting(r_sp) == _without_setting(r_se),
         "ca_fixed_s": ca_fixed,
         "ca_election_s": ca_elect,
         "fixed_ratio": sumo_fixed / bare_fixed,
@@ -183,6 +226,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"  SumoBackend fixed cycle         {sumo_fixed:7.2f} s   ratio {out['fixed_ratio']:.2f} (target <= 1.3)")
         print(
             f"  SumoBackend election 100%/80%   {sumo_elect:7.2f} s   ratio {out['election_ratio']:.2f} (target <= 2.0)"
+        )
+        print(
+            f"  the same, SUMO in its own process {sumo_proc:5.2f} s   ratio {out['election_ratio_process']:.2f}"
+            f" (same result: {out['process_same_result']})"
         )
         print(f"  automaton fixed cycle           {ca_fixed:7.2f} s   speed-up {out['ca_speedup']:.1f}x (target >= 5)")
         print(

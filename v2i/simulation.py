@@ -174,6 +174,11 @@ class Simulation:
         self.seed = parts.seed
         self.streams = Streams.from_seed(parts.seed)
         self.traffic = parts.traffic
+        if getattr(self.traffic, "process", False) is True:  # run in a child process (v2i.traffic.process)
+            from .traffic.process import TrafficProcess, can_start_children
+
+            if can_start_children():  # a sweep's worker may not: the backend runs here, to the same result
+                self.traffic = TrafficProcess(self.traffic)
         self.comm = parts.comm
         self.protocol = parts.protocol
         self.controller_name = parts.controller_name
@@ -219,6 +224,8 @@ class Simulation:
         self._head_changed = set(range(len(self.heads)))
         self._due_comm = self._next_due = None  # see _pump
         self._vs = None
+        self._overlapped = getattr(self.traffic, "overlaps_ticks", False) is True  # see step
+        self._radio_due = None  # see _update_radio
         self._observe()
         self.elections = 0
         self._closed = False
@@ -456,14 +463,31 @@ class Simulation:
         if self.v2i_active:
             t = self.time
             self.protocol.observe(vs, t)
-            eq = vs.equipped
-            ids, xy = vs.id[eq].astype(np.int64) + VEHICLE_BASE, np.column_stack([vs.x[eq], vs.y[eq]])
-            if self.security is not None:  # the attackers' invented identities are radio nodes too
-                self.security.observe(vs, t)
-                extra_ids, extra_xy = self.security.nodes()
-                ids, xy = np.concatenate([ids, extra_ids]), np.concatenate([xy, extra_xy])
-            self.comm.update_positions(ids, xy, t)
+            self._radio_due = (vs, t)
+            if not self._overlapped:
+                self._update_radio()
         self.observer.update(vs, self.time)
+
+    def _update_radio(self) -> None:
+        """The radio's positions update from the states observed last, if not done yet.
+
+        A backend that steps during the ticks (``overlaps_ticks``) has it done
+        after the next step has started, so that the two run side by side:
+        nothing between (the lights shown, the trace's sample) reads the
+        radio, and :meth:`result` and :meth:`close` do it first.
+        """
+        due = self._radio_due
+        if due is None:
+            return
+        self._radio_due = None
+        vs, t = due
+        eq = vs.equipped
+        ids, xy = vs.id[eq].astype(np.int64) + VEHICLE_BASE, np.column_stack([vs.x[eq], vs.y[eq]])
+        if self.security is not None:  # the attackers' invented identities are radio nodes too
+            self.security.observe(vs, t)
+            extra_ids, extra_xy = self.security.nodes()
+            ids, xy = np.concatenate([ids, extra_ids]), np.concatenate([xy, extra_xy])
+        self.comm.update_positions(ids, xy, t)
 
     def vehicles(self):
         """The vehicles in the network now, every column (read from the traffic backend if not yet this step)."""
@@ -519,11 +543,26 @@ class Simulation:
         self._show_signals(t0)
         if self._native_idx:
             self._read_native_signals(t0)
+        # The ticks of [t0, t0 + dt) read the states observed at t0, never the traffic backend, and the
+        # lights the step shows are set above: a backend that steps meanwhile (v2i.traffic.process)
+        # starts its step first, the others step after the ticks, to the same result.
+        overlapped = self._overlapped
+        if overlapped:
+            self._traffic_step(dt, t0)
+            self._update_radio()
         while self._tick_index * self.tick < t0 + dt - _EPS:
             tau = self._tick_index * self.tick
             if tau >= t0 - _EPS:
                 self._app_tick(tau)
             self._tick_index += 1
+        if not overlapped:
+            self._traffic_step(dt, t0)
+        self._observe()
+        if self._trace is not None:
+            self._record(trace_records.sample(self))
+        self._wall += _time.perf_counter() - w0
+
+    def _traffic_step(self, dt: float, t0: float) -> None:
         try:
             self.traffic.step(dt)
         except V2IError:
@@ -532,10 +571,6 @@ class Simulation:
             raise SimulationError(
                 f"traffic backend {getattr(self.traffic, 'name', '?')} failed at t={t0:g} s: {e}"
             ) from e
-        self._observe()
-        if self._trace is not None:
-            self._record(trace_records.sample(self))
-        self._wall += _time.perf_counter() - w0
 
     def _read_native_signals(self, t: float) -> None:
         """The lights the backend runs itself as they are now (SUMO's state, read through libsumo).
@@ -778,6 +813,7 @@ class Simulation:
             return
         self._closed = True
         try:
+            self._update_radio()
             # Keep the per-trip times: they are what a user inspects after a run.
             self.trip_log = self.traffic.trip_log()
             self.traffic.close()
@@ -792,6 +828,7 @@ class Simulation:
     # -- indicators --------------------------------------------------------------
     def result(self) -> Result:
         """Indicators at the current time (defined in docs/indicators.md)."""
+        self._update_radio()
         return Result(
             scenario=self.scenario.name,
             traffic=_name(self.traffic),

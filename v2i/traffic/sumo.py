@@ -313,6 +313,12 @@ class SumoBackend:
         How trips are routed at insertion (None: SUMO's defaults).
     sumo_args : tuple of str
         Extra SUMO options, appended last.
+    process : bool
+        Run libsumo in a child process, each step overlapped with the V2I
+        work of its interval (:mod:`v2i.traffic.process`): the same result,
+        in less wall time where a second core is free. Not with ``gui``. A
+        process that may not start children (a sweep's worker) runs it in
+        process, to the same result.
 
     The ``paper2016`` preset (``--preset paper2016``, docs/backends.md, "The
     paper's baseline") sets several of these to SUMO's defaults of 2016.
@@ -332,8 +338,12 @@ class SumoBackend:
         net: SumoNetOptions | None = None,
         routing: SumoRouting | None = None,
         sumo_args: tuple[str, ...] = (),
+        process: bool = False,
     ) -> None:
         self.gui = bool(gui)
+        self.process = bool(process)
+        if self.process and self.gui:
+            raise ConfigError("process=True runs libsumo in a child process; the GUI (gui=True) runs in this one")
         self.vehicle_type = vehicle_type if vehicle_type is not None else SumoVehicleType()
         self.time_to_teleport = float(time_to_teleport)
         if time_to_impatience is not None and not (float(time_to_impatience) >= 0):
@@ -373,6 +383,8 @@ class SumoBackend:
             given = {k: x for k, x in attrs.asdict(value).items() if x is not None}
             if given:
                 out[name] = given
+        if self.process:
+            out["process"] = True
         return out
 
     def _extra_args(self) -> tuple[str, ...]:

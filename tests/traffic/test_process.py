@@ -1,0 +1,155 @@
+"""TrafficProcess: SUMO in a child process (libsumo from the PyPI wheels), stepped beside the V2I work."""
+
+from __future__ import annotations
+
+import json
+
+import attrs
+import numpy as np
+import pytest
+
+from v2i.config import RunConfig
+from v2i.errors import ConfigError, SimulationError
+from v2i.resolve import make_simulation, run_config
+from v2i.scenario import TripList
+from v2i.scenarios import single_junction
+from v2i.traffic import process as process_mod
+from v2i.traffic.base import TrafficBackend
+from v2i.traffic.process import TrafficProcess
+from v2i.traffic.sumo import SumoBackend
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _cache(tmp_path_factory):
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setenv("V2I_CACHE_DIR", str(tmp_path_factory.mktemp("sumo-cache")))
+        yield
+
+
+def _cfg(process: bool, **kw) -> RunConfig:
+    base = dict(traffic="sumo", comm="statistical", controller="election", duration=120.0, seed=3)
+    base.update(kw)
+    return RunConfig(**base, params={"traffic.process": "true"} if process else {})
+
+
+def _same(a, b) -> None:
+    da, db = a.to_dict(), b.to_dict()
+    for d in (da, db):
+        d.pop("wall_time_s")
+        d["traffic_extra"].pop("process", None)  # the setting itself
+    assert json.dumps(da, sort_keys=True) == json.dumps(db, sort_keys=True)
+
+
+def _load(scenario, seed=0):
+    trips = scenario.realise(np.random.default_rng(seed)).trips
+    b = TrafficProcess(SumoBackend())
+    b.load(scenario, trips, np.random.default_rng(seed + 1))
+    return b
+
+
+def test_a_run_in_a_child_process_is_the_run_in_process(tmp_path):
+    a = run_config(_cfg(False), trace=tmp_path / "a.jsonl")
+    b = run_config(_cfg(True), trace=tmp_path / "b.jsonl")
+    _same(a, b)
+    assert b.traffic_extra["process"] is True
+    assert (tmp_path / "a.jsonl").read_text() == (tmp_path / "b.jsonl").read_text()
+
+
+def test_grid_with_every_junction_deciding_is_the_same():
+    kw = dict(scenario="grid", duration=90.0, penetration=0.8, equipped_junctions=1.0)
+    _same(run_config(_cfg(False, **kw)), run_config(_cfg(True, **kw)))
+
+
+def test_the_simulation_drives_the_child_and_ends_it():
+    sim = make_simulation(_cfg(True, duration=30.0))
+    assert isinstance(sim.traffic, TrafficProcess) and isinstance(sim.traffic, TrafficBackend)
+    proc = sim.traffic._proc
+    assert proc.is_alive()
+    sim.run()
+    assert not proc.is_alive() and proc.exitcode == 0
+
+
+def test_a_process_that_may_not_start_children_runs_sumo_itself(monkeypatch):
+    monkeypatch.setattr(process_mod, "can_start_children", lambda: False)
+    sim = make_simulation(_cfg(True, duration=30.0))
+    try:
+        assert isinstance(sim.traffic, SumoBackend)
+    finally:
+        sim.close()
+
+
+def test_two_sumo_runs_side_by_side_in_one_process():
+    sc = single_junction(demand=600, duration=60)
+    a, b = _load(sc, seed=1), _load(sc, seed=1)
+    try:
+        for _ in range(20):
+            a.step(1.0)
+            b.step(1.0)
+        va, vb = a.vehicles(), b.vehicles()
+        assert va.id.size > 0 and a.time == b.time == 20.0
+        for col in ("id", "x", "y", "speed", "edge"):
+            assert np.array_equal(getattr(va, col), getattr(vb, col), equal_nan=True)
+        assert a.counts() == b.counts()
+    finally:
+        a.close()
+        b.close()
+    a.close()  # twice is fine
+
+
+def test_reads_after_a_step_are_the_reads_of_the_backend():
+    sc = single_junction(demand=900, duration=60)
+    b = _load(sc)
+    try:
+        b.vehicles(frozenset({"x", "y"}), equipped_only=True)
+        b.step(30.0)
+        ahead = b.vehicles(frozenset({"x", "y"}), equipped_only=True)  # read by the child after the step
+        again = b._call("vehicles", frozenset({"x", "y"}), equipped_only=True)
+        full = b.vehicles()  # other arguments: asked for
+        assert ahead.id.size > 0 and np.array_equal(ahead.x, again.x) and np.array_equal(ahead.id, again.id)
+        assert full.id.size >= ahead.id.size and not np.isnan(full.speed).any()
+    finally:
+        b.close()
+
+
+def test_a_bad_signal_request_is_raised_at_the_next_call_that_waits():
+    b = _load(single_junction(demand=100, duration=60))
+    try:
+        b.set_signal("X", {})  # sent without waiting
+        with pytest.raises(ConfigError, match="unknown junction 'X'.*C"):
+            b.counts()
+        assert b.counts().inserted >= 0  # the backend goes on
+    finally:
+        b.close()
+
+
+def test_a_sumo_error_in_the_child_names_the_time():
+    sc = single_junction(demand=0, duration=60)
+    # C2N cannot be reached from W2C (the scenario's connections go straight on).
+    sc = attrs.evolve(sc, demand=TripList([(0.0, "W2C", "C2E"), (10.0, "W2C", "C2N")]))
+    b = _load(sc)
+    try:
+        b.step(30.0)  # returns at once
+        with pytest.raises(SimulationError, match=r"t=10 s.*no valid route"):
+            b.vehicles()
+    finally:
+        b.close()
+
+
+def test_a_child_that_dies_is_a_simulation_error():
+    b = _load(single_junction(demand=100, duration=60))
+    b._proc.kill()
+    b._proc.join()
+    with pytest.raises(SimulationError, match="process ended unexpectedly"):
+        b.counts()
+    with pytest.raises(SimulationError, match="not running"):
+        b.step(1.0)
+
+
+def test_process_is_refused_with_the_gui():
+    with pytest.raises(ConfigError, match="process=True.*gui"):
+        SumoBackend(gui=True, process=True)
+
+
+def test_the_cli_parameter_is_checked():
+    with pytest.raises(ConfigError, match="traffic.process"):
+        make_simulation(RunConfig(traffic="sumo", duration=10.0, params={"traffic.process": "maybe"}))

@@ -1,0 +1,255 @@
+"""A traffic backend run in a child process, each step overlapped with the V2I work of its interval.
+
+A Simulation step at ``t`` shows the lights, runs the application ticks of
+``[t, t + dt)`` and steps the traffic over ``(t, t + dt]``. The ticks read
+the vehicle states observed at ``t`` and the observer's views, never the
+traffic backend, and the lights the step shows were set before the ticks, so
+the step and the ticks do not depend on each other. :class:`TrafficProcess`
+runs the backend in a child process and the Simulation starts its step
+before the ticks (``overlaps_ticks``): the child moves the vehicles and reads
+the states the next observation will ask for while the parent runs the
+radio, the protocol and the controllers. Both do what they did in one
+process, in the same order each, so a run's result is the same to the bit
+(docs/performance.md, "The SUMO backend in its own process").
+
+What it costs: one message each way per step (the step, with the vehicle
+states read after it) and one per light change (sent without waiting).
+What it buys depends on the backend's share of the step: SUMO's step and
+reads are a third to a half of an election run; the automaton's step is a
+few per cent, less than the messages cost. It needs a second core: a sweep
+that already runs one worker per core gains nothing.
+
+Errors raised in the child (a SUMO failure, a bad junction id) are raised
+in the parent at its next call that waits for the child, with the child's
+message; a child that dies is a :class:`~v2i.errors.SimulationError`
+naming its exit code.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import pickle
+from collections.abc import Mapping
+from typing import Any
+
+import numpy as np
+
+from ..errors import SimulationError, V2IError
+from ..scenario import Scenario, Trips
+from .base import TrafficCounts, TripLog, VehicleStates
+
+#: The start method of the child: ``spawn`` starts a fresh interpreter, so nothing the parent holds
+#: (numba's or OpenBLAS's threads, an open libsumo) is copied into it, on every platform alike.
+START_METHOD = "spawn"
+
+#: s, how long :meth:`TrafficProcess.close` waits for the child to exit before terminating it.
+CLOSE_TIMEOUT_S = 10.0
+
+
+def can_start_children() -> bool:
+    """Whether this process may start a child (a daemonic one, such as a process pool's worker, may not)."""
+    return not mp.current_process().daemon
+
+
+def _serve(conn, backend) -> None:  # pragma: no cover - runs in the child process
+    """The child's loop: run each request on ``backend`` in order; answer those that ask for it.
+
+    A request is ``(op, args, kwargs, answer)``. A failure of a request sent
+    without waiting is kept and answered instead of the next request that
+    waits (which is not run: the backend may be closed).
+    """
+    failed: BaseException | None = None
+    while True:
+        try:
+            op, args, kwargs, answer = conn.recv()
+        except (EOFError, OSError):
+            break
+        if op == "_quit":
+            break
+        if failed is not None:
+            if answer:
+                conn.send((False, failed))
+                failed = None
+            continue
+        try:
+            if op == "_step":
+                dt, read = args
+                backend.step(dt)
+                out: Any = (backend.time, backend.vehicles(**read) if read is not None else None)
+            elif op == "_load":
+                backend.load(*args)
+                out = backend.time
+            else:
+                out = getattr(backend, op)(*args, **kwargs)
+            if answer:
+                conn.send((True, out))
+        except BaseException as e:  # noqa: BLE001 - handed to the parent, raised there
+            if answer:
+                conn.send((False, _picklable(e)))
+            else:
+                failed = _picklable(e)
+    try:
+        backend.close()
+    finally:
+        conn.close()
+
+
+def _picklable(e: BaseException) -> BaseException:
+    """``e`` if it survives pickling, else a SimulationError with its message."""
+    try:
+        pickle.loads(pickle.dumps(e))
+        return e
+    except Exception:
+        return SimulationError(f"{type(e).__name__}: {e}")
+
+
+class TrafficProcess:
+    """``backend`` run in a child process, its steps overlapped with the ticks of their interval.
+
+    Parameters
+    ----------
+    backend : TrafficBackend
+        The backend, not loaded yet; a copy of it (pickled) runs in the child.
+
+    The same :class:`~v2i.traffic.base.TrafficBackend` calls as ``backend``
+    itself. ``step`` returns at once: the child steps and then reads the
+    vehicle states with the arguments of the last ``vehicles`` call, which
+    the next call with those arguments returns. ``set_signal`` does not wait
+    for the child either. Every other call waits for what was sent before
+    it, so the calls take effect in the order they were made.
+    """
+
+    #: The Simulation starts a step before the ticks of its interval (see the module's docstring).
+    overlaps_ticks = True
+
+    def __init__(self, backend) -> None:
+        self.backend = backend
+        self.name = backend.name
+        self.capabilities = frozenset(getattr(backend, "capabilities", ()))
+        self._conn = None
+        self._proc = None
+        self._time = 0.0
+        self._stepping = False
+        self._read: dict[str, Any] | None = None  # the arguments of the last vehicles() call
+        self._read_ahead: tuple[dict[str, Any], VehicleStates] | None = None
+
+    def __repr__(self) -> str:
+        return f"TrafficProcess({self.backend!r})"
+
+    def describe(self) -> dict:
+        """The backend's own settings (its ``describe``)."""
+        return dict(getattr(self.backend, "describe", dict)())
+
+    # -- the child -------------------------------------------------------------
+    def _send(self, op: str, args: tuple = (), kwargs: Mapping | None = None, answer: bool = True) -> None:
+        if self._conn is None:
+            raise SimulationError(f"the {self.name} process is not running (load() it first, or it was closed)")
+        try:
+            self._conn.send((op, args, dict(kwargs or {}), answer))
+        except OSError:  # the child is gone (a broken pipe)
+            self._ended()
+
+    def _ended(self):
+        self._proc.join(CLOSE_TIMEOUT_S)
+        code = self._proc.exitcode
+        self.close()
+        raise SimulationError(
+            f"the {self.name} process ended unexpectedly (exit code {code}) after t={self._time:g} s"
+        ) from None
+
+    def _answer(self) -> Any:
+        try:
+            ok, out = self._conn.recv()
+        except (EOFError, OSError):
+            self._ended()
+        if not ok:
+            if not isinstance(out, V2IError):
+                self.close()
+                raise SimulationError(f"traffic backend {self.name} failed after t={self._time:g} s: {out}") from out
+            raise out
+        return out
+
+    def _call(self, op: str, *args, **kwargs) -> Any:
+        self._wait()
+        self._send(op, args, kwargs)
+        return self._answer()
+
+    def _wait(self) -> None:
+        """Take the answer of a step in flight: the new time and the states read after it."""
+        if not self._stepping:
+            return
+        self._stepping = False
+        t, vs = self._answer()
+        self._time = float(t)
+        self._read_ahead = (self._read, vs) if vs is not None else None
+
+    # -- TrafficBackend --------------------------------------------------------
+    def load(self, scenario: Scenario, trips: Trips, rng: np.random.Generator) -> None:
+        """Start the child with a copy of the backend and load it there (``rng``: a copy, advanced there)."""
+        if self._proc is not None:
+            raise SimulationError(f"this {self.name} process is running already; close() it before loading again")
+        ctx = mp.get_context(START_METHOD)
+        parent, child = ctx.Pipe()
+        self._proc = ctx.Process(target=_serve, args=(child, self.backend), daemon=True, name=f"v2i-{self.name}")
+        self._proc.start()
+        child.close()
+        self._conn = parent
+        self._send("_load", (scenario, trips, rng))
+        self._time = float(self._answer())
+
+    @property
+    def time(self) -> float:
+        """s, current simulated time (waits for a step in flight)."""
+        self._wait()
+        return self._time
+
+    def step(self, dt: float) -> None:
+        """Start a step of ``dt`` seconds in the child and return; the states read after it come with it."""
+        self._wait()
+        self._read_ahead = None
+        self._send("_step", (dt, self._read))
+        self._stepping = True
+
+    def vehicles(self, columns: frozenset[str] | None = None, *, equipped_only: bool = False) -> VehicleStates:
+        """Vehicles in the network now (those read after the last step when asked for as last time)."""
+        self._wait()
+        read = {"columns": columns, "equipped_only": equipped_only}
+        if self._read_ahead is not None and self._read_ahead[0] == read:
+            return self._read_ahead[1]
+        self._read = read
+        vs = self._call("vehicles", **read)
+        self._read_ahead = (read, vs)
+        return vs
+
+    def set_signal(self, junction: str, state: Mapping[str, str], links: str | None = None) -> None:
+        """Show ``state`` at ``junction`` (sent without waiting; a failure is raised at the next call that waits)."""
+        self._send("set_signal", (junction, dict(state), links), answer=False)
+
+    def signal_state(self, junction: str) -> str:
+        """The backend's ``signal_state`` (SUMO's state string of ``junction``)."""
+        return self._call("signal_state", junction)
+
+    def counts(self) -> TrafficCounts:
+        """Vehicles inserted, ended, running and waiting so far."""
+        return self._call("counts")
+
+    def trip_log(self) -> TripLog:
+        """Insertion and arrival times (s) of every trip so far."""
+        return self._call("trip_log")
+
+    def close(self) -> None:
+        """Close the backend in the child and end the child; safe to call twice."""
+        conn, proc = self._conn, self._proc
+        self._conn = self._proc = None
+        self._stepping = False
+        if conn is not None:
+            try:
+                conn.send(("_quit", (), {}, False))
+            except (OSError, ValueError):
+                pass
+            conn.close()
+        if proc is not None:
+            proc.join(CLOSE_TIMEOUT_S)
+            if proc.is_alive():  # pragma: no cover - a child stuck in the backend
+                proc.terminate()
+                proc.join()

@@ -153,3 +153,13 @@ def test_process_is_refused_with_the_gui():
 def test_the_cli_parameter_is_checked():
     with pytest.raises(ConfigError, match="traffic.process"):
         make_simulation(RunConfig(traffic="sumo", duration=10.0, params={"traffic.process": "maybe"}))
+
+
+def test_the_child_has_the_environment_of_its_parent(tmp_path, monkeypatch):
+    sc = single_junction(demand=100, duration=60)
+    _load(sc).close()  # a child started before the change (and the fork server with it)
+    cache = tmp_path / "cache"
+    monkeypatch.setenv("V2I_CACHE_DIR", str(cache))
+    monkeypatch.chdir(tmp_path)
+    _load(sc).close()
+    assert cache.is_dir() and any(cache.iterdir())  # the net was built in the parent's cache

@@ -28,6 +28,7 @@ naming its exit code.
 from __future__ import annotations
 
 import multiprocessing as mp
+import os
 import pickle
 from collections.abc import Mapping
 from typing import Any
@@ -38,9 +39,25 @@ from ..errors import SimulationError, V2IError
 from ..scenario import Scenario, Trips
 from .base import TrafficCounts, TripLog, VehicleStates
 
-#: The start method of the child: ``spawn`` starts a fresh interpreter, so nothing the parent holds
-#: (numba's or OpenBLAS's threads, an open libsumo) is copied into it, on every platform alike.
-START_METHOD = "spawn"
+#: Modules the children start with: imported once, by the fork server, not by every child.
+PRELOAD = ("v2i.traffic.process", "v2i.traffic.sumo", "libsumo")
+
+
+def _context():
+    """The start method of the children: nothing the parent holds (numba's or OpenBLAS's threads, an
+    open libsumo) is copied into one.
+
+    Where the platform has it, ``forkserver``: one server process, started
+    with the first child, imports :data:`PRELOAD` and forks each child from
+    itself, so a child starts in milliseconds rather than the half second an
+    interpreter takes to import numpy, v2i and libsumo (``spawn``, the
+    start method elsewhere).
+    """
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload(list(PRELOAD))
+        return ctx
+    return mp.get_context("spawn")
 
 #: s, how long :meth:`TrafficProcess.close` waits for the child to exit before terminating it.
 CLOSE_TIMEOUT_S = 10.0
@@ -77,7 +94,12 @@ def _serve(conn, backend) -> None:  # pragma: no cover - runs in the child proce
                 backend.step(dt)
                 out: Any = (backend.time, backend.vehicles(**read) if read is not None else None)
             elif op == "_load":
-                backend.load(*args)
+                env, cwd, load_args = args
+                # A forked child has the fork server's environment and directory: take the parent's.
+                os.environ.clear()
+                os.environ.update(env)
+                os.chdir(cwd)
+                backend.load(*load_args)
                 out = backend.time
             else:
                 out = getattr(backend, op)(*args, **kwargs)
@@ -188,13 +210,13 @@ class TrafficProcess:
         """Start the child with a copy of the backend and load it there (``rng``: a copy, advanced there)."""
         if self._proc is not None:
             raise SimulationError(f"this {self.name} process is running already; close() it before loading again")
-        ctx = mp.get_context(START_METHOD)
+        ctx = _context()
         parent, child = ctx.Pipe()
         self._proc = ctx.Process(target=_serve, args=(child, self.backend), daemon=True, name=f"v2i-{self.name}")
         self._proc.start()
         child.close()
         self._conn = parent
-        self._send("_load", (scenario, trips, rng))
+        self._send("_load", (dict(os.environ), os.getcwd(), (scenario, trips, rng)))
         self._time = float(self._answer())
 
     @property

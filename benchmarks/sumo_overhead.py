@@ -2,7 +2,7 @@
 
 On the Manhattan grid (docs/scenarios.md, 1800 s):
 
-* ``fixed_ratio``: the fixed cycle through ``SumoBackend`` (``run_config``,
+* ``fixed_ratio``: the fixed cycle through ``SumoBackend`` (``make_simulation``,
   penetration 0), against bare libsumo running the same built ``.net.xml``
   and the same trips file with the same SUMO options (a ``simulationStep``
   loop only, the net's own open-loop program). Target <= 1.3.
@@ -42,15 +42,10 @@ from pathlib import Path
 
 import numpy as np
 
-try:
-    import resource  # the children's CPU time (not on Windows)
-except ImportError:  # pragma: no cover
-    resource = None
-
 from v2i.config import RunConfig
 from v2i.rng import Streams
 from v2i.scenarios import manhattan_grid
-from v2i.resolve import run_config
+from v2i.resolve import make_simulation
 from v2i.traffic import sumo_build
 from v2i.traffic.sumo import SumoVehicleType, _vehicle_getters, sumo_options, trips_xml
 
@@ -120,16 +115,12 @@ def v2i_run(
         seed=seed,
     )
     t0 = time.perf_counter()
-    r = run_config(cfg).to_dict()
-    return time.perf_counter() - t0, r
-
-
-def _children_cpu() -> float:
-    """s of CPU of this process's children that ended (nan where the platform does not tell)."""
-    if resource is None:
-        return float("nan")
-    u = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return u.ru_utime + u.ru_stime
+    sim = make_simulation(cfg)
+    r = sim.run().to_dict()
+    wall = time.perf_counter() - t0
+    if process:
+        r["_child_cpu_s"] = getattr(sim.traffic, "child_cpu_s", float("nan"))  # SUMO's process
+    return wall, r
 
 
 def _without_setting(r: dict) -> dict:
@@ -166,12 +157,10 @@ def main(argv: list[str] | None = None) -> int:
     bare_getters = best(bare_libsumo, a.seed, a.duration, 0.0, "getters", name="bare_getters")
     sumo_fixed, r_sf = best(v2i_run, "sumo", "fixed", a.seed, a.duration, 0.0, name="sumo_fixed")
     sumo_elect, r_se = best(v2i_run, "sumo", "election", a.seed, a.duration, 0.8, a.comm, name="sumo_elect")
-    child0 = _children_cpu()
     sumo_proc, r_sp = best(
         v2i_run, "sumo", "election", a.seed, a.duration, 0.8, a.comm, True, name="sumo_elect_process"
     )
-    # The children's CPU (each child is waited for at its run's end), per run.
-    cpu["sumo_elect_process_child"] = (_children_cpu() - child0) / max(1, a.repeat)
+    cpu["sumo_elect_process_child"] = r_sp.pop("_child_cpu_s")  # the fastest run's
     ca_fixed, r_cf = best(v2i_run, "ca", "fixed", a.seed, a.duration, 0.0, name="ca_fixed")
     ca_elect, r_ce = best(v2i_run, "ca", "election", a.seed, a.duration, 0.8, a.comm, name="ca_elect")
     out = {

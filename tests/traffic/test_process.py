@@ -65,8 +65,10 @@ def test_the_simulation_drives_the_child_and_ends_it():
     assert isinstance(sim.traffic, TrafficProcess) and isinstance(sim.traffic, TrafficBackend)
     proc = sim.traffic._proc
     assert proc.is_alive()
+    assert np.isnan(sim.traffic.child_cpu_s)
     sim.run()
     assert not proc.is_alive() and proc.exitcode == 0
+    assert sim.traffic.child_cpu_s > 0  # the child's CPU, told at its end
 
 
 def test_a_process_that_may_not_start_children_runs_sumo_itself(monkeypatch):

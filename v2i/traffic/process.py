@@ -30,6 +30,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import pickle
+import time
 from collections.abc import Mapping
 from typing import Any
 
@@ -44,10 +45,9 @@ PRELOAD = ("v2i.traffic.process", "v2i.traffic.sumo", "libsumo")
 
 
 def _context():
-    """The start method of the children: nothing the parent holds (numba's or OpenBLAS's threads, an
-    open libsumo) is copied into one.
+    """The start method of the children, which copies nothing the parent holds into them.
 
-    Where the platform has it, ``forkserver``: one server process, started
+    Not numba's or OpenBLAS's threads, nor an open libsumo. Where the platform has it, ``forkserver``: one server process, started
     with the first child, imports :data:`PRELOAD` and forks each child from
     itself, so a child starts in milliseconds rather than the half second an
     interpreter takes to import numpy, v2i and libsumo (``spawn``, the
@@ -58,6 +58,7 @@ def _context():
         ctx.set_forkserver_preload(list(PRELOAD))
         return ctx
     return mp.get_context("spawn")
+
 
 #: s, how long :meth:`TrafficProcess.close` waits for the child to exit before terminating it.
 CLOSE_TIMEOUT_S = 10.0
@@ -82,6 +83,10 @@ def _serve(conn, backend) -> None:  # pragma: no cover - runs in the child proce
         except (EOFError, OSError):
             break
         if op == "_quit":
+            try:
+                backend.close()
+            finally:
+                conn.send((True, time.process_time()))  # the child's CPU (s), for the record
             break
         if failed is not None:
             if answer:
@@ -154,6 +159,8 @@ class TrafficProcess:
         self._stepping = False
         self._read: dict[str, Any] | None = None  # the arguments of the last vehicles() call
         self._read_ahead: tuple[dict[str, Any], VehicleStates] | None = None
+        #: s of CPU the child used, known once it has ended (nan before).
+        self.child_cpu_s = float("nan")
 
     def __repr__(self) -> str:
         return f"TrafficProcess({self.backend!r})"
@@ -263,11 +270,15 @@ class TrafficProcess:
         """Close the backend in the child and end the child; safe to call twice."""
         conn, proc = self._conn, self._proc
         self._conn = self._proc = None
-        self._stepping = False
+        stepping, self._stepping = self._stepping, False
         if conn is not None:
             try:
+                if stepping and conn.poll(CLOSE_TIMEOUT_S):  # a step's answer nobody asks for now
+                    conn.recv()
                 conn.send(("_quit", (), {}, False))
-            except (OSError, ValueError):
+                if conn.poll(CLOSE_TIMEOUT_S):
+                    self.child_cpu_s = float(conn.recv()[1])
+            except (EOFError, OSError, ValueError):
                 pass
             conn.close()
         if proc is not None:

@@ -60,15 +60,35 @@ def test_grid_with_every_junction_deciding_is_the_same():
     _same(run_config(_cfg(False, **kw)), run_config(_cfg(True, **kw)))
 
 
-def test_the_simulation_drives_the_child_and_ends_it():
+def test_the_simulation_drives_the_child_and_the_next_run_reuses_it():
     sim = make_simulation(_cfg(True, duration=30.0))
     assert isinstance(sim.traffic, TrafficProcess) and isinstance(sim.traffic, TrafficBackend)
     proc = sim.traffic._proc
-    assert proc.is_alive()
-    assert np.isnan(sim.traffic.child_cpu_s)
+    assert proc.is_alive() and np.isnan(sim.traffic.child_cpu_s)
     sim.run()
-    assert not proc.is_alive() and proc.exitcode == 0
-    assert sim.traffic.child_cpu_s > 0  # the child's CPU, told at its end
+    assert sim.traffic.child_cpu_s > 0  # the child's CPU for the run, told when it closed SUMO
+    assert proc.is_alive() and any(p is proc for p, _ in process_mod._IDLE)  # waiting for the next run
+    again = make_simulation(_cfg(True, duration=30.0))
+    try:
+        assert again.traffic._proc is proc
+    finally:
+        again.close()
+
+
+def test_a_dead_idle_child_is_replaced_and_few_are_kept():
+    sc = single_junction(demand=100, duration=60)
+    runs = [_load(sc) for _ in range(process_mod.MAX_IDLE + 1)]
+    for b in runs:
+        b.close()
+    assert len(process_mod._IDLE) == process_mod.MAX_IDLE
+    dead, _ = process_mod._IDLE[-1]
+    dead.kill()
+    dead.join()
+    b = _load(sc)
+    try:
+        assert b._proc is not dead and b._proc.is_alive()
+    finally:
+        b.close()
 
 
 def test_a_process_that_may_not_start_children_runs_sumo_itself(monkeypatch):
@@ -165,3 +185,18 @@ def test_the_child_has_the_environment_of_its_parent(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
     _load(sc).close()
     assert cache.is_dir() and any(cache.iterdir())  # the net was built in the parent's cache
+
+
+def test_a_sweep_worker_keeps_sumo_in_process(monkeypatch):
+    from v2i.experiments import executors, orphans
+
+    monkeypatch.setattr(process_mod, "_CHILDREN", True)
+    monkeypatch.setattr(orphans, "exit_with_sweep", lambda pid: None)
+    assert process_mod.can_start_children()
+    executors._init_worker(0)  # what each pool worker runs first
+    assert not process_mod.can_start_children()
+    sim = make_simulation(_cfg(True, duration=10.0))
+    try:
+        assert isinstance(sim.traffic, SumoBackend)
+    finally:
+        sim.close()

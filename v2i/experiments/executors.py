@@ -148,6 +148,19 @@ PRELOAD = [
 ]
 
 
+def _init_worker(sweep_pid: int) -> None:
+    """A pool worker's start: end with the sweep, and run SUMO in this process.
+
+    The pool runs one worker per core already, so a child process per run
+    (``traffic.process``) would only take a core from another worker; the
+    result is the same either way.
+    """
+    orphans.exit_with_sweep(sweep_pid)
+    from ..traffic.process import keep_in_process
+
+    keep_in_process()
+
+
 class LocalPool:
     """A local process pool, one fresh process per run.
 
@@ -176,7 +189,7 @@ class LocalPool:
         kwargs: dict[str, Any] = {
             "max_workers": self.capacity,
             "mp_context": self._ctx,
-            "initializer": orphans.exit_with_sweep,
+            "initializer": _init_worker,
             "initargs": (os.getpid(),),
         }
         if sys.version_info >= (3, 11):

@@ -10,7 +10,7 @@ itself, so it waits for work forever. Two guards close that gap:
   list); when it finds that it is a direct child of the sweep named by
   :data:`SWEEP_PID_ENV`, it asks Linux to SIGKILL it when that parent dies
   (``prctl(PR_SET_PDEATHSIG)``, see prctl(2));
-* every worker runs :func:`exit_with_sweep` as the pool's initializer: the
+* every worker runs :func:`exit_with_sweep` in the pool's initializer: the
   same request towards its own parent (the fork server) on Linux, and on
   every platform a daemon thread that ends the worker within
   :data:`POLL_INTERVAL` seconds once the sweep's process is gone.

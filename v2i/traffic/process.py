@@ -23,6 +23,13 @@ Errors raised in the child (a SUMO failure, a bad junction id) are raised
 in the parent at its next call that waits for the child, with the child's
 message; a child that dies is a :class:`~v2i.errors.SimulationError`
 naming its exit code.
+
+A child is a fresh interpreter (``spawn``), started by the first run of a
+process and kept, idle, for the next: starting one costs about half a
+second (numpy, v2i and libsumo imported), a run on a kept one about a
+tenth of that. Like every ``spawn`` child it imports the parent's main
+module, so a script that runs a Simulation at its top level must guard it
+with ``if __name__ == "__main__":`` (docs/backends.md).
 """
 
 from __future__ import annotations
@@ -40,54 +47,90 @@ from ..errors import SimulationError, V2IError
 from ..scenario import Scenario, Trips
 from .base import TrafficCounts, TripLog, VehicleStates
 
-#: Modules the children start with: imported once, by the fork server, not by every child.
-PRELOAD = ("v2i.traffic.process", "v2i.traffic.sumo", "libsumo")
+#: Children that ran a backend and closed it, each waiting for the next (``(process, connection)``):
+#: a child is started once per process (an interpreter importing numpy, v2i and libsumo, about half a
+#: second) and then serves one run after another.
+_IDLE: list[tuple[Any, Any]] = []
+
+#: At most this many idle children are kept; more are ended.
+MAX_IDLE = 2
 
 
-def _context():
-    """The start method of the children, which copies nothing the parent holds into them.
+def _start_child():
+    """A new child: a fresh interpreter (``spawn``), so nothing the parent holds is copied into it.
 
-    Not numba's or OpenBLAS's threads, nor an open libsumo. Where the platform has it, ``forkserver``: one server process, started
-    with the first child, imports :data:`PRELOAD` and forks each child from
-    itself, so a child starts in milliseconds rather than the half second an
-    interpreter takes to import numpy, v2i and libsumo (``spawn``, the
-    start method elsewhere).
+    Neither numba's nor OpenBLAS's threads nor an open libsumo; and the
+    same on every platform. Not the fork server of the sweeps' pool
+    (:mod:`v2i.experiments.executors`), which is one per process and
+    started with their modules.
     """
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload(list(PRELOAD))
-        return ctx
-    return mp.get_context("spawn")
+    ctx = mp.get_context("spawn")
+    parent, child = ctx.Pipe()
+    proc = ctx.Process(target=_serve, args=(child,), daemon=True, name="v2i-traffic")
+    proc.start()
+    child.close()
+    return proc, parent
 
 
-#: s, how long :meth:`TrafficProcess.close` waits for the child to exit before terminating it.
+def _take_child():
+    """An idle child that is still alive, else a new one."""
+    while _IDLE:
+        proc, conn = _IDLE.pop()
+        if proc.is_alive():
+            return proc, conn
+        conn.close()
+    return _start_child()
+
+
+#: s, how long :meth:`TrafficProcess.close` waits for the child to close the backend (and to exit).
 CLOSE_TIMEOUT_S = 10.0
 
 
+#: Whether runs of this process may start a child (see :func:`keep_in_process`).
+_CHILDREN = True
+
+
+def keep_in_process() -> None:
+    """Run every traffic backend of this process in it: for a sweep's worker, whose cores are taken."""
+    global _CHILDREN
+    _CHILDREN = False
+
+
 def can_start_children() -> bool:
-    """Whether this process may start a child (a daemonic one, such as a process pool's worker, may not)."""
-    return not mp.current_process().daemon
+    """Whether a run may start a child.
 
-
-def _serve(conn, backend) -> None:  # pragma: no cover - runs in the child process
-    """The child's loop: run each request on ``backend`` in order; answer those that ask for it.
-
-    A request is ``(op, args, kwargs, answer)``. A failure of a request sent
-    without waiting is kept and answered instead of the next request that
-    waits (which is not run: the backend may be closed).
+    Not after :func:`keep_in_process`, nor in a daemonic process (a Dask
+    worker), which may not start one.
     """
+    return _CHILDREN and not mp.current_process().daemon
+
+
+def _serve(conn) -> None:  # pragma: no cover - runs in the child process
+    """The child's loop: run each request on the backend of the run, in order; answer those that ask.
+
+    A request is ``(op, args, kwargs, answer)``. ``_load`` brings the run's
+    backend (a pickled copy), the parent's environment and directory, and
+    loads it; ``_release`` closes it and answers the CPU time (s) the run
+    took here, after which the child waits for another run. A failure of
+    a request sent without waiting is kept and answered instead of the
+    next request that waits (which is not run: the backend may be closed).
+    """
+    backend = None
     failed: BaseException | None = None
+    cpu0 = 0.0
     while True:
         try:
             op, args, kwargs, answer = conn.recv()
         except (EOFError, OSError):
             break
-        if op == "_quit":
+        if op == "_release":
             try:
-                backend.close()
+                if backend is not None:
+                    backend.close()
             finally:
-                conn.send((True, time.process_time()))  # the child's CPU (s), for the record
-            break
+                backend, failed = None, None
+                conn.send((True, time.process_time() - cpu0))
+            continue
         if failed is not None:
             if answer:
                 conn.send((False, failed))
@@ -99,8 +142,9 @@ def _serve(conn, backend) -> None:  # pragma: no cover - runs in the child proce
                 backend.step(dt)
                 out: Any = (backend.time, backend.vehicles(**read) if read is not None else None)
             elif op == "_load":
-                env, cwd, load_args = args
-                # A forked child has the fork server's environment and directory: take the parent's.
+                cpu0 = time.process_time()
+                backend, env, cwd, load_args = args
+                # The run's environment and directory are the parent's now, not at the child's start.
                 os.environ.clear()
                 os.environ.update(env)
                 os.chdir(cwd)
@@ -116,7 +160,8 @@ def _serve(conn, backend) -> None:  # pragma: no cover - runs in the child proce
             else:
                 failed = _picklable(e)
     try:
-        backend.close()
+        if backend is not None:
+            backend.close()
     finally:
         conn.close()
 
@@ -179,8 +224,9 @@ class TrafficProcess:
             self._ended()
 
     def _ended(self):
-        self._proc.join(CLOSE_TIMEOUT_S)
-        code = self._proc.exitcode
+        proc = self._proc
+        proc.join(CLOSE_TIMEOUT_S)
+        code = proc.exitcode
         self.close()
         raise SimulationError(
             f"the {self.name} process ended unexpectedly (exit code {code}) after t={self._time:g} s"
@@ -217,13 +263,8 @@ class TrafficProcess:
         """Start the child with a copy of the backend and load it there (``rng``: a copy, advanced there)."""
         if self._proc is not None:
             raise SimulationError(f"this {self.name} process is running already; close() it before loading again")
-        ctx = _context()
-        parent, child = ctx.Pipe()
-        self._proc = ctx.Process(target=_serve, args=(child, self.backend), daemon=True, name=f"v2i-{self.name}")
-        self._proc.start()
-        child.close()
-        self._conn = parent
-        self._send("_load", (dict(os.environ), os.getcwd(), (scenario, trips, rng)))
+        self._proc, self._conn = _take_child()
+        self._send("_load", (self.backend, dict(os.environ), os.getcwd(), (scenario, trips, rng)))
         self._time = float(self._answer())
 
     @property
@@ -267,22 +308,27 @@ class TrafficProcess:
         return self._call("trip_log")
 
     def close(self) -> None:
-        """Close the backend in the child and end the child; safe to call twice."""
+        """Close the backend in the child, which then waits for another run; safe to call twice."""
         conn, proc = self._conn, self._proc
         self._conn = self._proc = None
         stepping, self._stepping = self._stepping, False
-        if conn is not None:
-            try:
-                if stepping and conn.poll(CLOSE_TIMEOUT_S):  # a step's answer nobody asks for now
-                    conn.recv()
-                conn.send(("_quit", (), {}, False))
-                if conn.poll(CLOSE_TIMEOUT_S):
-                    self.child_cpu_s = float(conn.recv()[1])
-            except (EOFError, OSError, ValueError):
-                pass
-            conn.close()
-        if proc is not None:
-            proc.join(CLOSE_TIMEOUT_S)
-            if proc.is_alive():  # pragma: no cover - a child stuck in the backend
-                proc.terminate()
-                proc.join()
+        if conn is None:
+            return
+        released = False
+        try:
+            if stepping and conn.poll(CLOSE_TIMEOUT_S):  # a step's answer nobody asks for now
+                conn.recv()
+            conn.send(("_release", (), {}, True))
+            if conn.poll(CLOSE_TIMEOUT_S):
+                self.child_cpu_s = float(conn.recv()[1])
+                released = True
+        except (EOFError, OSError, ValueError):
+            pass
+        if released and proc.is_alive() and len(_IDLE) < MAX_IDLE:
+            _IDLE.append((proc, conn))
+            return
+        conn.close()
+        proc.join(CLOSE_TIMEOUT_S)
+        if proc.is_alive():  # pragma: no cover - a child stuck in the backend
+            proc.terminate()
+            proc.join()

@@ -214,6 +214,19 @@ def test_a_protocol_that_does_not_declare_its_reads_gets_every_column():
     assert traffic.asked == {(None, True)}
 
 
+@pytest.mark.parametrize("protocol", ["paper", "bsm"])
+def test_the_protocol_is_told_the_run_duration(protocol):
+    from v2i.protocols import make_protocol
+
+    told = []
+    p = make_protocol(protocol)
+    expect = p.expect_duration
+    p.expect_duration = lambda d: (told.append(d), expect(d))
+    sim = Simulation(single_junction(duration=12), controller="election", comm="ideal", protocol=p)
+    assert told == [12.0] and p._budget.total == 24  # 0.5 s ticks
+    sim.close()
+
+
 def test_a_protocol_reading_an_unknown_column_is_refused():
     from v2i.protocols.paper.protocol import PaperProtocol
 

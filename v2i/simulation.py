@@ -297,6 +297,9 @@ class Simulation:
         self.protocol.attach(
             net, self.equipped_idx, len(self.trips), p, self.streams.control, self.tick, app_rng=self.streams.app
         )
+        expect = getattr(self.protocol, "expect_duration", None)  # optional (v2i.protocols.base)
+        if callable(expect):
+            expect(float(self.scenario.duration))
         # The V2I protocol runs where a controller reads it; an open-loop or
         # ground-truth run has no RSU traffic (its comm indicators are null).
         self.v2i_active = self.source == "v2i" and self.equipped_idx.size > 0

@@ -55,6 +55,13 @@ class V2IProtocol(Protocol):
     reads less; the other columns hold nan (``edge``: -1). A protocol that
     does not define it, or a subclass that does not define it again, gets
     every column (:func:`v2i.simulation.protocol_reads`).
+
+    A protocol may also define ``expect_duration(duration_s)``: the
+    Simulation calls it after :meth:`attach` with the run's duration (s),
+    which the built-in protocols use to start their compiled kernels early
+    in a run long enough to repay them (docs/protocols.md, "Compiled
+    kernels"). It is not a member of the Protocol, so a protocol without
+    it is still one.
     """
 
     name: str

@@ -241,6 +241,10 @@ class BsmProtocol(RsuMapViews):
         self._delay_sum = 0.0
 
     # -- vehicles ----------------------------------------------------------------------
+    def expect_duration(self, duration_s: float) -> None:
+        """The run lasts ``duration_s`` (s): the compiled kernels may start early (CompileBudget.expect)."""
+        self._budget.expect(int(duration_s / self.tick_length))
+
     def observe(self, vehicles: VehicleStates, t: float) -> None:
         """Take the GPS fixes at ``t`` (s) of the vehicles now in the network (positions in m, speeds in m/s)."""
         eq = vehicles.equipped

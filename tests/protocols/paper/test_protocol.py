@@ -60,6 +60,31 @@ def test_the_rule(monkeypatch):
     assert not budget(True).active and not budget(None).active
 
 
+def test_a_run_of_known_length_loads_numba_once_the_rest_would_repay_it(monkeypatch):
+    pytest.importorskip("numba")
+    loaded = []
+    monkeypatch.setattr(dynamic_map, "load_compiled", lambda: loaded.append(1))
+    monkeypatch.delitem(sys.modules, "numba", raising=False)
+    first, rest = dynamic_map.PROJECT_AFTER_TICKS, dynamic_map.COMPILE_AFTER_TICKS
+
+    def run(total, rows_per_tick, ticks):
+        b = dynamic_map.CompileBudget(None)
+        b.expect(total)
+        for _ in range(ticks):
+            b.handed(rows_per_tick)
+            b.tick()
+        return b
+
+    b = run(first + rest, 1, first - 1)
+    assert b.active and not loaded  # too early to tell the rate
+    b.handed(1)
+    b.tick()
+    assert not b.active and loaded == [1]  # the rest is long enough and carries rows
+    assert run(first + rest - 1, 5, first).active  # what is left is too short
+    assert run(10 * rest, 0, first).active  # no rows: nothing for the kernels to do
+    assert len(loaded) == 1
+
+
 _FRESH = """
 import io, json, sys
 from v2i.simulation import Simulation
@@ -77,6 +102,7 @@ def run(protocol, **options):
 
 dynamic_map.COMPILE_AFTER = 10**9
 dynamic_map.COMPILE_AFTER_TICKS = 100
+dynamic_map.PROJECT_AFTER_TICKS = 10**9  # the rule of a run of unknown length
 small = run("paper")[1]
 print("numba" in sys.modules, small.comm._kernels is not None)       # a small run loads nothing
 dynamic_map.COMPILE_AFTER = 2_000                                    # reached within the run

@@ -71,35 +71,59 @@ COMPILE_AFTER = 200_000
 COMPILE_AFTER_TICKS = 1300
 
 
+#: Ticks a run with a known length (:meth:`CompileBudget.expect`) runs before its rows per tick so far
+#: are taken as the rate of the rest (30 s at the default 0.5 s tick).
+PROJECT_AFTER_TICKS = 60
+
+
 class CompileBudget:
     """When a protocol with ``compiled=option`` loads numba itself (docs/protocols.md, "Compiled kernels").
 
     Never where numba is loaded already (the kernels run from the start),
     with ``option=False`` or with :data:`USE_COMPILED` off; at once with
     ``True``; with None once the run has been handed :data:`COMPILE_AFTER`
-    rows and run :data:`COMPILE_AFTER_TICKS` ticks.
+    rows and run :data:`COMPILE_AFTER_TICKS` ticks, or, in a run whose
+    length is known (:meth:`expect`), as soon as what is left of it would
+    be: at least :data:`COMPILE_AFTER_TICKS` ticks, and at least
+    :data:`COMPILE_AFTER` rows at the rate so far (from
+    :data:`PROJECT_AFTER_TICKS` ticks on). The kernels give the same
+    results as the numpy code, so when they start changes no result.
     """
 
     def __init__(self, option: bool | None) -> None:
         self.active = option is not False and USE_COMPILED and "numba" not in sys.modules
         self.rows, self.ticks = (0, 0) if option else (COMPILE_AFTER, COMPILE_AFTER_TICKS)
+        self.total: int | None = None  # ticks of the whole run, where known
+        self.seen_rows = 0
+        self.seen_ticks = 0
+
+    def expect(self, ticks: int) -> None:
+        """The run will have ``ticks`` application ticks in all."""
+        self.total = int(ticks)
 
     def tick(self) -> None:
         """Count an application tick."""
         if self.active:
             self.ticks -= 1
+            self.seen_ticks += 1
             self._check()
 
     def handed(self, rows: int) -> None:
         """Count ``rows`` handed to the protocol."""
         if self.active:
             self.rows -= rows
+            self.seen_rows += rows
             self._check()
 
     def _check(self) -> None:
         if self.rows <= 0 and self.ticks <= 0:
             self.active = False
             load_compiled()
+        elif self.total is not None and self.seen_ticks >= PROJECT_AFTER_TICKS:
+            left = self.total - self.seen_ticks
+            if left >= COMPILE_AFTER_TICKS and self.seen_rows >= self.seen_ticks:
+                self.active = False
+                load_compiled()
 
 
 def load_compiled() -> None:

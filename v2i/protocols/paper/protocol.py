@@ -71,6 +71,11 @@ class PaperProtocol(RsuMapViews):
         self.rsu_app = IntersectionApp(network, equipped, params, rng=rng, tick=tick)
         # Counted from the first tick and delivery: a run whose controllers do not read the protocol loads nothing.
         self._budget = CompileBudget(self.compiled)
+        self._tick = tick
+
+    def expect_duration(self, duration_s: float) -> None:
+        """The run lasts ``duration_s`` (s): the compiled kernels may start early (CompileBudget.expect)."""
+        self._budget.expect(int(duration_s / self._tick))
 
     def observe(self, vehicles: VehicleStates, t: float) -> None:
         """Take the GPS fixes at ``t`` (s) of the vehicles now in the network (positions in m, speeds in m/s)."""

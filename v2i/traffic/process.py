@@ -37,6 +37,7 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import pickle
+import signal
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -115,6 +116,9 @@ def _serve(conn) -> None:  # pragma: no cover - runs in the child process
     a request sent without waiting is kept and answered instead of the
     next request that waits (which is not run: the backend may be closed).
     """
+    # Ctrl-C is the parent's to handle (it closes the run, and so this child's backend): the terminal
+    # sends it to both processes.
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
     backend = None
     failed: BaseException | None = None
     cpu0 = 0.0

@@ -48,6 +48,13 @@ from ..errors import SimulationError, V2IError
 from ..scenario import Scenario, Trips
 from .base import TrafficCounts, TripLog, VehicleStates
 
+#: s, how long :meth:`TrafficProcess.close` waits for the child to close the backend (and to exit).
+CLOSE_TIMEOUT_S = 10.0
+
+#: Whether runs of this process may start a child (see :func:`keep_in_process`).
+_CHILDREN = True
+
+
 #: Children that ran a backend and closed it, each waiting for the next (``(process, connection)``):
 #: a child is started once per process (an interpreter importing numpy, v2i and libsumo, about half a
 #: second) and then serves one run after another.
@@ -81,14 +88,6 @@ def _take_child():
             return proc, conn
         conn.close()
     return _start_child()
-
-
-#: s, how long :meth:`TrafficProcess.close` waits for the child to close the backend (and to exit).
-CLOSE_TIMEOUT_S = 10.0
-
-
-#: Whether runs of this process may start a child (see :func:`keep_in_process`).
-_CHILDREN = True
 
 
 def keep_in_process() -> None:

@@ -200,3 +200,11 @@ def test_a_sweep_worker_keeps_sumo_in_process(monkeypatch):
         assert isinstance(sim.traffic, SumoBackend)
     finally:
         sim.close()
+
+
+def test_highway_env_in_a_child_process_is_the_same_run():
+    pytest.importorskip("highway_env")
+    kw = dict(traffic="highway", scenario="grid", duration=60.0, penetration=0.8)
+    a, b = run_config(_cfg(False, **kw)), run_config(_cfg(True, **kw))
+    _same(a, b)
+    assert a.inserted > 0

@@ -254,11 +254,16 @@ class HighwayEnvBackend:
         when routing. Default 1.0.
     idm : IDMParameters
         Car-following and lane-change parameters (default: highway-env's own).
+    process : bool
+        Run the kinematics in a child process, each step beside the V2I work
+        of its interval (:mod:`v2i.traffic.process`): the same result, in
+        less wall time where a second core is free.
     """
 
     frequency: float = attrs.field(default=15.0, validator=v.positive)  # Hz
     jam_speed: float = attrs.field(default=1.0, validator=v.positive)  # m/s
     idm: IDMParameters = attrs.field(factory=IDMParameters, repr=lambda p: _changed_fields(p))
+    process: bool = attrs.field(default=False, converter=bool, repr=False)
 
     name = "highway"
     capabilities = frozenset({"routing", "multi_lane", "lane_change"})

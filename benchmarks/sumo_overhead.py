@@ -123,11 +123,10 @@ def v2i_run(
     return wall, r
 
 
-def _without_setting(r: dict) -> dict:
-    """A result without what differs between SUMO in process and in its own: the wall time, the setting."""
+def _without_wall_time(r: dict) -> dict:
+    """A result without what differs between two runs of one configuration: the wall time."""
     r = json.loads(json.dumps(r))
     r.pop("wall_time_s", None)
-    r.get("traffic_extra", {}).pop("process", None)
     return r
 
 
@@ -176,7 +175,7 @@ def main(argv: list[str] | None = None) -> int:
         "sumo_election_s": sumo_elect,
         "sumo_election_process_s": sumo_proc,
         "election_ratio_process": sumo_proc / bare_elect,
-        "process_same_result": _without_setting(r_sp) == _without_setting(r_se),
+        "process_same_result": _without_wall_time(r_sp) == _without_wall_time(r_se),
         "ca_fixed_s": ca_fixed,
         "ca_election_s": ca_elect,
         "fixed_ratio": sumo_fixed / bare_fixed,

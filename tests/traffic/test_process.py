@@ -36,7 +36,6 @@ def _same(a, b) -> None:
     da, db = a.to_dict(), b.to_dict()
     for d in (da, db):
         d.pop("wall_time_s")
-        d["traffic_extra"].pop("process", None)  # the setting itself
     assert json.dumps(da, sort_keys=True) == json.dumps(db, sort_keys=True)
 
 
@@ -50,8 +49,7 @@ def _load(scenario, seed=0):
 def test_a_run_in_a_child_process_is_the_run_in_process(tmp_path):
     a = run_config(_cfg(False), trace=tmp_path / "a.jsonl")
     b = run_config(_cfg(True), trace=tmp_path / "b.jsonl")
-    _same(a, b)
-    assert b.traffic_extra["process"] is True
+    _same(a, b)  # the setting is not in the result either: it changes none
     assert (tmp_path / "a.jsonl").read_text() == (tmp_path / "b.jsonl").read_text()
 
 

@@ -383,9 +383,7 @@ class SumoBackend:
             given = {k: x for k, x in attrs.asdict(value).items() if x is not None}
             if given:
                 out[name] = given
-        if self.process:
-            out["process"] = True
-        return out
+        return out  # not ``process``: where SUMO runs changes no result
 
     def _extra_args(self) -> tuple[str, ...]:
         """SUMO options of the settings given, then the user's own ``sumo_args``."""

@@ -166,7 +166,7 @@ def test_a_child_that_dies_is_a_simulation_error():
 
 
 def test_process_is_refused_with_the_gui():
-    with pytest.raises(ConfigError, match="process=True.*gui"):
+    with pytest.raises(ConfigError, match="process=True and gui=True exclude each other"):
         SumoBackend(gui=True, process=True)
 
 

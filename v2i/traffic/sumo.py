@@ -343,7 +343,10 @@ class SumoBackend:
         self.gui = bool(gui)
         self.process = bool(process)
         if self.process and self.gui:
-            raise ConfigError("process=True runs libsumo in a child process; the GUI (gui=True) runs in this one")
+            raise ConfigError(
+                "process=True and gui=True exclude each other: process runs libsumo in a child process, "
+                "the GUI runs sumo-gui through TraCI from this one"
+            )
         self.vehicle_type = vehicle_type if vehicle_type is not None else SumoVehicleType()
         self.time_to_teleport = float(time_to_teleport)
         if time_to_impatience is not None and not (float(time_to_impatience) >= 0):

@@ -181,17 +181,17 @@ def _picklable(e: BaseException) -> BaseException:
 class TrafficProcess:
     """``backend`` run in a child process, its steps overlapped with the ticks of their interval.
 
-    Parameters
-    ----------
-    backend : TrafficBackend
-        The backend, not loaded yet; a copy of it (pickled) runs in the child.
-
     The same :class:`~v2i.traffic.base.TrafficBackend` calls as ``backend``
     itself. ``step`` returns at once: the child steps and then reads the
     vehicle states with the arguments of the last ``vehicles`` call, which
     the next call with those arguments returns. ``set_signal`` does not wait
     for the child either. Every other call waits for what was sent before
     it, so the calls take effect in the order they were made.
+
+    Parameters
+    ----------
+    backend : TrafficBackend
+        The backend, not loaded yet; a copy of it (pickled) runs in the child.
     """
 
     #: The Simulation starts a step before the ticks of its interval (see the module's docstring).

@@ -46,6 +46,22 @@ def test_param_axis_goes_into_params():
     assert [c.param_dict for c in cfgs] == [{"alpha": 3.0, "d_min": 50.0}, {"alpha": 3.0, "d_min": 150.0}]
 
 
+def test_backend_and_attack_options_go_into_params_and_are_checked_per_backend():
+    exp = Experiment(
+        base=RunConfig(scenario="grid", comm="ideal", duration=30.0, attack="flood", params={"attack.rate": "5"}),
+        grid={"comm.range_m": ["100", "300"], "traffic": ["ca", "sumo"]},
+    )
+    cfgs = exp.check()
+    assert len(cfgs) == 4 and {c.param_dict["comm.range_m"] for c in cfgs} == {"100", "300"}
+    assert all(c.param_dict["attack.rate"] == "5" for c in cfgs)
+    # An option of one backend only: refused where the configuration's backend has none.
+    exp = Experiment(
+        base=RunConfig(duration=30.0, params={"traffic.process": "true"}), grid={"traffic": ["sumo", "ca"]}
+    )
+    with pytest.raises(ConfigError, match="unknown option traffic.process of traffic backend 'ca'"):
+        exp.check()
+
+
 @settings(max_examples=30, deadline=None)
 @given(
     pens=st.lists(st.sampled_from([0.0, 0.1, 0.2, 0.5, 0.8, 1.0]), min_size=1, max_size=4, unique=True),

@@ -48,6 +48,7 @@ from ..config import RunConfig
 from ..convert import field_types, from_text
 from ..errors import ConfigError, UnknownBackend
 from ..faults import PARAMS as FAULT_PARAMS
+from ..options import PREFIXES as OPTION_PREFIXES
 from ..params import V2IParams, coerce
 
 #: RunConfig fields a grid axis may sweep (the seed has its own axis: ``seeds``).
@@ -56,6 +57,19 @@ RUN_AXES = tuple(n for n in attrs.fields_dict(RunConfig) if n not in ("seed", "p
 PARAM_AXES = tuple(attrs.fields_dict(V2IParams))
 #: Faults a grid axis may sweep (into ``RunConfig.params`` too; docs/faults.md).
 FAULT_AXES = tuple(FAULT_PARAMS)
+
+
+def is_option(name: str) -> bool:
+    """Whether ``name`` is a backend's, the attack's or a defence's option (``traffic.X``, ``comm.X``, ...).
+
+    Such options go into ``RunConfig.params`` as they are given: what they
+    mean depends on each configuration's backend (``traffic.process`` is
+    SUMO's, not the automaton's), so :func:`check_config` checks them, run
+    by run, as :func:`v2i.resolve.resolve` does.
+    """
+    head, dot, rest = name.partition(".")
+    return bool(dot and rest) and head in OPTION_PREFIXES
+
 
 #: RunConfig fields whose type is a number (float, or float | None): an integer there is a float.
 _FLOAT_FIELDS = tuple(n for n, kind in field_types(RunConfig).items() if kind in (float, float | None))
@@ -83,6 +97,8 @@ def coerce_value(name: str, value: Any) -> Any:
         return coerce(V2IParams, name, value)
     if name in FAULT_AXES:
         return value  # checked with the run's scenario by the resolver (v2i.faults)
+    if is_option(name):
+        return value  # checked with the run's backends by the resolver (is_option)
     cls = _controller_param(name)
     if cls is not None:
         return coerce(cls, name, value)
@@ -99,7 +115,8 @@ def unknown_parameter(name: str) -> ConfigError:
     close = difflib.get_close_matches(name, known, n=1)
     hint = f"; did you mean {close[0]!r}?" if close else ""
     return ConfigError(
-        f"unknown parameter {name!r} (not a run setting, a V2IParams field nor a controller parameter){hint}"
+        f"unknown parameter {name!r} (not a run setting, a V2IParams field, a controller parameter nor an "
+        f"option {'/'.join(OPTION_PREFIXES)}.NAME){hint}"
     )
 
 
@@ -382,7 +399,7 @@ def _build(base: RunConfig, point: Mapping[str, Any], seed: int) -> RunConfig:
     for name, value in point.items():
         if name in RUN_AXES:
             fields[name] = value
-        elif name in PARAM_AXES or name in FAULT_AXES or _controller_param(name) is not None:
+        elif name in PARAM_AXES or name in FAULT_AXES or is_option(name) or _controller_param(name) is not None:
             params[name] = value
         else:
             raise unknown_parameter(name)

@@ -39,6 +39,15 @@ def _same(a, b) -> None:
     assert json.dumps(da, sort_keys=True) == json.dumps(db, sort_keys=True)
 
 
+def _assert_sumo_runs_here():
+    """A run asking for SUMO in its own process runs it in this one."""
+    sim = make_simulation(_cfg(True, duration=10.0))
+    try:
+        assert isinstance(sim.traffic, SumoBackend)
+    finally:
+        sim.close()
+
+
 def _load(scenario, seed=0):
     trips = scenario.realise(np.random.default_rng(seed)).trips
     b = TrafficProcess(SumoBackend())
@@ -91,11 +100,7 @@ def test_a_dead_idle_child_is_replaced_and_few_are_kept():
 
 def test_a_process_that_may_not_start_children_runs_sumo_itself(monkeypatch):
     monkeypatch.setattr(process_mod, "can_start_children", lambda: False)
-    sim = make_simulation(_cfg(True, duration=30.0))
-    try:
-        assert isinstance(sim.traffic, SumoBackend)
-    finally:
-        sim.close()
+    _assert_sumo_runs_here()
 
 
 def test_two_sumo_runs_side_by_side_in_one_process():
@@ -193,11 +198,7 @@ def test_a_sweep_worker_keeps_sumo_in_process(monkeypatch):
     assert process_mod.can_start_children()
     executors._init_worker(0)  # what each pool worker runs first
     assert not process_mod.can_start_children()
-    sim = make_simulation(_cfg(True, duration=10.0))
-    try:
-        assert isinstance(sim.traffic, SumoBackend)
-    finally:
-        sim.close()
+    _assert_sumo_runs_here()
 
 
 def test_highway_env_in_a_child_process_is_the_same_run():

@@ -40,7 +40,7 @@ import pickle
 import signal
 import time
 from collections.abc import Mapping
-from typing import Any
+from typing import Any, NoReturn
 
 import numpy as np
 
@@ -226,7 +226,8 @@ class TrafficProcess:
         except OSError:  # the child is gone (a broken pipe)
             self._ended()
 
-    def _ended(self):
+    def _ended(self) -> NoReturn:
+        """Raise the child's death (its exit code), after closing what is left of it."""
         proc = self._proc
         proc.join(CLOSE_TIMEOUT_S)
         code = proc.exitcode

@@ -71,8 +71,8 @@ COMPILE_AFTER = 200_000
 COMPILE_AFTER_TICKS = 1300
 
 
-#: Ticks a run with a known length (:meth:`CompileBudget.expect`) runs before its rows per tick so far
-#: are taken as the rate of the rest (30 s at the default 0.5 s tick).
+#: Ticks a run with a known length (:meth:`CompileBudget.expect`) runs before it is judged by its rows so
+#: far (30 s at the default 0.5 s tick).
 PROJECT_AFTER_TICKS = 60
 
 
@@ -83,19 +83,29 @@ class CompileBudget:
     with ``option=False`` or with :data:`USE_COMPILED` off; at once with
     ``True``; with None once the run has been handed :data:`COMPILE_AFTER`
     rows and run :data:`COMPILE_AFTER_TICKS` ticks, or, in a run whose
-    length is known (:meth:`expect`), as soon as what is left of it would
-    be: at least :data:`COMPILE_AFTER_TICKS` ticks, and at least
-    :data:`COMPILE_AFTER` rows at the rate so far (from
-    :data:`PROJECT_AFTER_TICKS` ticks on). The kernels give the same
-    results as the numpy code, so when they start changes no result.
+    length is known (:meth:`expect`), from :data:`PROJECT_AFTER_TICKS`
+    ticks on as soon as at least :data:`COMPILE_AFTER_TICKS` ticks are
+    left and the run has been handed at least one row per tick so far (the
+    kernels' savings are per tick in every layer, docs/protocols.md). The
+    kernels give the same results as the numpy code, so when they start
+    changes no result.
     """
 
     def __init__(self, option: bool | None) -> None:
         self.active = option is not False and USE_COMPILED and "numba" not in sys.modules
         self.rows, self.ticks = (0, 0) if option else (COMPILE_AFTER, COMPILE_AFTER_TICKS)
+        self._start = (self.rows, self.ticks)  # the countdowns' starts: what was seen is derived from them
         self.total: int | None = None  # ticks of the whole run, where known
-        self.seen_rows = 0
-        self.seen_ticks = 0
+
+    @property
+    def seen_rows(self) -> int:
+        """Rows counted so far."""
+        return self._start[0] - self.rows
+
+    @property
+    def seen_ticks(self) -> int:
+        """Ticks counted so far."""
+        return self._start[1] - self.ticks
 
     def expect(self, ticks: int) -> None:
         """The run will have ``ticks`` application ticks in all."""
@@ -105,14 +115,12 @@ class CompileBudget:
         """Count an application tick."""
         if self.active:
             self.ticks -= 1
-            self.seen_ticks += 1
             self._check()
 
     def handed(self, rows: int) -> None:
         """Count ``rows`` handed to the protocol."""
         if self.active:
             self.rows -= rows
-            self.seen_rows += rows
             self._check()
 
     def _check(self) -> None:

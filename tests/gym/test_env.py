@@ -81,3 +81,30 @@ def test_waiting_reward_grows_when_an_approach_is_starved():
     assert rewards[-1] < rewards[5] < 0
     obs = env._obs()
     assert obs[3] > 5  # S2C halting count seen by the perfect source
+
+
+def test_backend_options_are_checked_when_the_env_is_made():
+    with pytest.raises(ConfigError, match=r"unknown option traffic\.proces .*did you mean traffic\.process"):
+        gymnasium.make("v2i/Grid-v0", duration=30.0, traffic="sumo", traffic_options={"proces": True})
+    with pytest.raises(ConfigError, match="range_m"):
+        gymnasium.make("v2i/Grid-v0", duration=30.0, comm_options={"range_m": -1.0})
+
+
+def _sumo_episode(**kw):
+    env = gymnasium.make("v2i/Grid-v0", duration=60.0, traffic="sumo", source="v2i", **kw).unwrapped
+    obs, _ = env.reset(seed=3)
+    out, done = [], False
+    while not done:
+        obs, r, term, trunc, info = env.step((obs[:, 0] < obs[:, 2]).astype(np.int64))
+        out.append((r, obs.tobytes(), sorted(info.items())))
+        done = term or trunc
+    kind = type(env.sim.traffic).__name__
+    env.close()
+    return kind, out
+
+
+def test_sumo_in_its_own_process_gives_the_same_episode():
+    kind, own = _sumo_episode(traffic_options={"process": True})
+    assert kind == "TrafficProcess"
+    assert own == _sumo_episode()[1]
+    assert len(own) == 12

@@ -47,6 +47,7 @@ from .. import validate as v
 from ..control.base import Decision, JunctionView, Zones, green_timing
 from ..errors import ConfigError, V2IError
 from ..params import V2IParams
+from ..resolve import check
 from ..scenario import Scenario
 from ..simulation import Simulation
 from ..viz.gym_render import has_display
@@ -76,6 +77,11 @@ class EnvConfig:
         m, observation zone upstream of each stop line.
     traffic, comm : str
         Backend names.
+    traffic_options, comm_options : mapping
+        Constructor arguments of the named backends, as ``Simulation`` takes
+        them (``traffic_options={"process": True}`` runs SUMO in its own
+        process, docs/performance.md); each is checked when the environment
+        is made.
     """
 
     source: str = attrs.field(default="perfect", validator=v.one_of("perfect", "detectors", "v2i"))
@@ -86,6 +92,8 @@ class EnvConfig:
     far: float = attrs.field(default=100.0, validator=v.positive)  # m
     traffic: str = "ca"
     comm: str = "ideal"
+    traffic_options: dict = attrs.field(factory=dict, converter=dict, hash=False)
+    comm_options: dict = attrs.field(factory=dict, converter=dict, hash=False)
 
     def __attrs_post_init__(self) -> None:
         if self.max_green < self.min_green:
@@ -189,6 +197,22 @@ class V2IEnv(gymnasium.Env):
         self._limit = np.array([e.speed_limit for e in net.edges])
         self.sim: Simulation | None = None
         self._halt = Zones().halt_speed
+        # The backends and their options are checked now, as every episode's Simulation would check them.
+        check(scenario=self.scenario, **self._run())
+
+    def _run(self) -> dict[str, Any]:
+        """The keyword arguments of every episode's Simulation but the seed and the trace."""
+        c = self.config
+        return {
+            "traffic": c.traffic,
+            "comm": c.comm,
+            "controller": AgentController,
+            "source": c.source,
+            "params": self.params,
+            "controller_options": {"min_green": c.min_green, "max_green": c.max_green, "far": c.far},
+            "traffic_options": c.traffic_options,
+            "comm_options": c.comm_options,
+        }
 
     # -- gymnasium API ------------------------------------------------------------------
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -202,18 +226,8 @@ class V2IEnv(gymnasium.Env):
             self.sim.close()
             self.sim = None
         run_seed = int(self.np_random.integers(0, 2**31 - 1))
-        c = self.config
-        self.sim = Simulation(
-            self.scenario,
-            traffic=c.traffic,
-            comm=c.comm,
-            controller=AgentController,
-            source=c.source,
-            params=self.params,
-            seed=run_seed,
-            controller_options={"min_green": c.min_green, "max_green": c.max_green, "far": c.far},
-            trace=self._renderer.new_episode() if self._renderer is not None else None,
-        )
+        trace = self._renderer.new_episode() if self._renderer is not None else None
+        self.sim = Simulation(self.scenario, seed=run_seed, trace=trace, **self._run())
         if self.render_mode == "human":
             self.render()
         return self._obs(), self._info()

@@ -147,6 +147,20 @@ def test_a_bad_signal_request_is_raised_at_the_next_call_that_waits():
         b.close()
 
 
+def test_a_bad_signal_request_sent_with_a_step_is_raised_at_the_next_call_that_waits():
+    b = _load(single_junction(demand=100, duration=60))
+    try:
+        b.set_signal("X", {})  # goes with the step
+        b.step(1.0)  # returns at once
+        with pytest.raises(ConfigError, match="unknown junction 'X'.*C"):
+            b.vehicles()
+        assert b.time == 0.0  # the step was not run after the failed request
+        b.step(1.0)
+        assert b.time == 1.0  # the backend goes on
+    finally:
+        b.close()
+
+
 def test_a_sumo_error_in_the_child_names_the_time():
     sc = single_junction(demand=0, duration=60)
     # C2N cannot be reached from W2C (the scenario's connections go straight on).

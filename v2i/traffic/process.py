@@ -12,8 +12,8 @@ radio, the protocol and the controllers. Both do what they did in one
 process, in the same order each, so a run's result is the same to the bit
 (docs/performance.md, "The SUMO backend in its own process").
 
-What it costs: one message each way per step (the step, with the vehicle
-states read after it) and one per light change (sent without waiting).
+What it costs: one message each way per step (the step, with the lights
+set since the last one, and the vehicle states read after it).
 What it buys depends on the backend's share of the step: SUMO's step and
 reads are a third to a half of an election run; the automaton's step is a
 few per cent, less than the messages cost. It needs a second core: a sweep
@@ -140,8 +140,14 @@ def _serve(conn) -> None:  # pragma: no cover - runs in the child process
                 failed = None
             continue
         try:
-            if op == "_step":
-                dt, read = args
+            if op == "_signals":
+                for sig in args:
+                    backend.set_signal(*sig)
+                out = None
+            elif op == "_step":
+                dt, read, signals = args
+                for sig in signals:  # the lights set since the last message, before the step they show in
+                    backend.set_signal(*sig)
                 backend.step(dt)
                 out: Any = (backend.time, backend.vehicles(**read) if read is not None else None)
             elif op == "_load":
@@ -185,8 +191,10 @@ class TrafficProcess:
     itself. ``step`` returns at once: the child steps and then reads the
     vehicle states with the arguments of the last ``vehicles`` call, which
     the next call with those arguments returns. ``set_signal`` does not wait
-    for the child either. Every other call waits for what was sent before
-    it, so the calls take effect in the order they were made.
+    for the child either: the lights set are sent with the next message
+    (most often the next step's, so one message each way per step). Every
+    other call waits for what was sent before it, so the calls take effect
+    in the order they were made.
 
     Parameters
     ----------
@@ -207,6 +215,7 @@ class TrafficProcess:
         self._stepping = False
         self._read: dict[str, Any] | None = None  # the arguments of the last vehicles() call
         self._read_ahead: tuple[dict[str, Any], VehicleStates] | None = None
+        self._signals: list[tuple] = []  # set_signal calls not sent yet (they go with the next message)
         #: s of CPU the child used, known once it has ended (nan before).
         self.child_cpu_s = float("nan")
 
@@ -221,6 +230,9 @@ class TrafficProcess:
     def _send(self, op: str, args: tuple = (), kwargs: Mapping | None = None, answer: bool = True) -> None:
         if self._conn is None:
             raise SimulationError(f"the {self.name} process is not running (load() it first, or it was closed)")
+        if self._signals and op != "_step":  # a step carries them itself
+            signals, self._signals = tuple(self._signals), []
+            self._send("_signals", signals, answer=False)
         try:
             self._conn.send((op, args, dict(kwargs or {}), answer))
         except OSError:  # the child is gone (a broken pipe)
@@ -281,7 +293,8 @@ class TrafficProcess:
         """Start a step of ``dt`` seconds in the child and return; the states read after it come with it."""
         self._wait()
         self._read_ahead = None
-        self._send("_step", (dt, self._read))
+        signals, self._signals = tuple(self._signals), []
+        self._send("_step", (dt, self._read, signals))
         self._stepping = True
 
     def vehicles(self, columns: frozenset[str] | None = None, *, equipped_only: bool = False) -> VehicleStates:
@@ -296,8 +309,10 @@ class TrafficProcess:
         return vs
 
     def set_signal(self, junction: str, state: Mapping[str, str], links: str | None = None) -> None:
-        """Show ``state`` at ``junction`` (sent without waiting; a failure is raised at the next call that waits)."""
-        self._send("set_signal", (junction, dict(state), links), answer=False)
+        """Show ``state`` at ``junction`` (sent with the next message; a failure is raised at the next call that waits)."""
+        if self._conn is None:
+            raise SimulationError(f"the {self.name} process is not running (load() it first, or it was closed)")
+        self._signals.append((junction, dict(state), links))
 
     def signal_state(self, junction: str) -> str:
         """The backend's ``signal_state`` (SUMO's state string of ``junction``)."""

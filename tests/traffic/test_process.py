@@ -182,6 +182,8 @@ def test_a_child_that_dies_is_a_simulation_error():
         b.counts()
     with pytest.raises(SimulationError, match="not running"):
         b.step(1.0)
+    with pytest.raises(SimulationError, match="not running"):
+        b.set_signal("C", {})  # refused at once, not kept for a message that never goes
 
 
 def test_process_is_refused_with_the_gui():

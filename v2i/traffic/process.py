@@ -227,9 +227,12 @@ class TrafficProcess:
         return dict(getattr(self.backend, "describe", dict)())
 
     # -- the child -------------------------------------------------------------
-    def _send(self, op: str, args: tuple = (), kwargs: Mapping | None = None, answer: bool = True) -> None:
+    def _require(self) -> None:
         if self._conn is None:
             raise SimulationError(f"the {self.name} process is not running (load() it first, or it was closed)")
+
+    def _send(self, op: str, args: tuple = (), kwargs: Mapping | None = None, answer: bool = True) -> None:
+        self._require()
         if self._signals and op != "_step":  # a step carries them itself
             signals, self._signals = tuple(self._signals), []
             self._send("_signals", signals, answer=False)
@@ -310,8 +313,7 @@ class TrafficProcess:
 
     def set_signal(self, junction: str, state: Mapping[str, str], links: str | None = None) -> None:
         """Show ``state`` at ``junction`` (sent with the next message; a failure is raised at the next call that waits)."""
-        if self._conn is None:
-            raise SimulationError(f"the {self.name} process is not running (load() it first, or it was closed)")
+        self._require()
         self._signals.append((junction, dict(state), links))
 
     def signal_state(self, junction: str) -> str:
